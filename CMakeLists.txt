@@ -1,0 +1,89 @@
+cmake_minimum_required(VERSION 3.20)
+project(molmra VERSION 0.1.0 DESCRIPTION "Multiresolution analysis of macromolecular surfaces" LANGUAGES CXX)
+
+option(MOLMRA_BUILD_APPS "Build the molmra command-line tool" ON)
+option(MOLMRA_BUILD_TESTS "Build the tests" ON)
+option(MOLMRA_BUILD_BENCHMARKS "Build the benchmarks (needs Google Benchmark; OpenMesh for the peer)" ON)
+option(MOLMRA_WERROR "Treat warnings as errors" OFF)
+option(MOLMRA_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+include(GNUInstallDirs)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(ZLIB REQUIRED)
+find_package(OpenMP REQUIRED COMPONENTS CXX)
+
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+
+# Warnings and sanitizers are set per target through this interface library, never globally.
+add_library(molmra_build_flags INTERFACE)
+target_compile_options(molmra_build_flags INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion)
+if(MOLMRA_WERROR)
+  target_compile_options(molmra_build_flags INTERFACE -Werror)
+endif()
+if(MOLMRA_SANITIZE)
+  target_compile_options(molmra_build_flags INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  target_link_options(molmra_build_flags INTERFACE -fsanitize=address,undefined)
+endif()
+
+add_library(molmra
+  src/mesh.cpp
+  src/halfedge.cpp
+  src/mesh_io.cpp
+  src/io_ply.cpp
+  src/io_obj_off.cpp
+  src/prepare.cpp
+  src/shapes.cpp
+  src/hierarchy.cpp
+  src/hierarchy_io.cpp
+  src/weights.cpp
+  src/decompose.cpp
+  src/reconstruct.cpp
+  src/details.cpp
+)
+add_library(molmra::molmra ALIAS molmra)
+target_compile_features(molmra PUBLIC cxx_std_20)
+set_target_properties(molmra PROPERTIES CXX_EXTENSIONS OFF POSITION_INDEPENDENT_CODE ON)
+target_include_directories(molmra
+  PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
+  PRIVATE ${PROJECT_SOURCE_DIR}/src)
+target_link_libraries(molmra PUBLIC Eigen3::Eigen PRIVATE ZLIB::ZLIB OpenMP::OpenMP_CXX $<BUILD_INTERFACE:molmra_build_flags>)
+
+if(MOLMRA_BUILD_APPS)
+  find_package(CLI11 REQUIRED)
+  add_executable(molmra_cli
+    apps/main.cpp
+    apps/common.cpp
+    apps/cmd_info.cpp
+    apps/cmd_decompose.cpp
+    apps/cmd_reconstruct.cpp
+    apps/cmd_details.cpp
+  )
+  set_target_properties(molmra_cli PROPERTIES OUTPUT_NAME molmra)
+  target_link_libraries(molmra_cli PRIVATE molmra::molmra CLI11::CLI11 molmra_build_flags)
+  install(TARGETS molmra_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+endif()
+
+if(MOLMRA_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+
+if(MOLMRA_BUILD_BENCHMARKS)
+  add_subdirectory(benchmarks)
+endif()
+
+# Installable package: find_package(molmra) gives molmra::molmra.
+include(CMakePackageConfigHelpers)
+install(TARGETS molmra molmra_build_flags EXPORT molmraTargets
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(DIRECTORY include/molmra DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(EXPORT molmraTargets NAMESPACE molmra:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/molmra)
+configure_package_config_file(cmake/molmraConfig.cmake.in ${CMAKE_BINARY_DIR}/molmraConfig.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/molmra)
+write_basic_package_version_file(${CMAKE_BINARY_DIR}/molmraConfigVersion.cmake COMPATIBILITY SameMajorVersion)
+install(FILES ${CMAKE_BINARY_DIR}/molmraConfig.cmake ${CMAKE_BINARY_DIR}/molmraConfigVersion.cmake
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/molmra)

@@ -1,0 +1,15 @@
+find_package(benchmark REQUIRED)
+add_executable(molmra_bench bench_mra.cpp)
+target_link_libraries(molmra_bench PRIVATE molmra::molmra benchmark::benchmark molmra_build_flags)
+
+add_executable(molmra_gen_mesh gen_mesh.cpp)
+target_link_libraries(molmra_gen_mesh PRIVATE molmra::molmra molmra_build_flags)
+
+# The peer of the decomposition bar: OpenMesh's Decimater with ModQuadric.
+find_package(OpenMesh QUIET)
+if(OpenMesh_FOUND)
+  add_executable(openmesh_decimate openmesh_decimate.cpp)
+  target_link_libraries(openmesh_decimate PRIVATE OpenMeshCore OpenMeshTools)
+else()
+  message(STATUS "OpenMesh not found: the peer benchmark is not built")
+endif()

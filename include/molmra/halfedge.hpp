@@ -1,0 +1,97 @@
+/// @file halfedge.hpp
+/// @brief Compact half-edge connectivity over a Mesh's faces: fast 1-ring traversal,
+/// half-edge collapse and its inverse, the vertex split.
+///
+/// Half-edge `h = 3 f + i` runs from corner i of face f to corner (i + 1) % 3. The
+/// structure is a class because its state is reused across many operations.
+#pragma once
+
+#include <molmra/mesh.hpp>
+
+#include <vector>
+
+namespace molmra {
+
+class Connectivity {
+public:
+    /// Builds the connectivity of @p faces over @p num_vertices vertices. Precondition: the
+    /// faces form an oriented 2-manifold (validate()); throws MeshError otherwise.
+    Connectivity(Index num_vertices, const std::vector<Face>& faces);
+
+    Index num_vertices() const { return static_cast<Index>(out_.size()); }
+    /// Face slots, including dead ones (collapsed faces are marked with kInvalid corners).
+    Index num_face_slots() const { return static_cast<Index>(faces_.size()); }
+    const Face& face(Index f) const { return faces_[f]; }
+    bool face_alive(Index f) const { return faces_[f][0] != kInvalid; }
+    /// Live faces, in slot order.
+    std::vector<Face> live_faces() const;
+
+    // Half-edge navigation.
+    static Index face_of(Index h) { return h / 3; }
+    static Index next(Index h) { return h - h % 3 + (h % 3 + 1) % 3; }
+    static Index prev(Index h) { return h - h % 3 + (h % 3 + 2) % 3; }
+    Index from(Index h) const { return faces_[h / 3][h % 3]; }
+    Index to(Index h) const { return faces_[h / 3][(h % 3 + 1) % 3]; }
+    Index opposite(Index h) const { return opp_[h]; }
+
+    /// One outgoing half-edge of @p v (kInvalid for an isolated or removed vertex). For a
+    /// border vertex it is the outgoing border half-edge, so that ccw rotation covers the fan.
+    Index outgoing(Index v) const { return out_[v]; }
+    bool is_alive(Index v) const { return out_[v] != kInvalid; }
+    bool is_border(Index v) const { return out_[v] != kInvalid && opp_[out_[v]] == kInvalid; }
+    /// Next outgoing half-edge counter-clockwise around from(h), or kInvalid at a border.
+    Index rotate_ccw(Index h) const { return opp_[prev(h)]; }
+
+    /// Calls f(h) for every outgoing half-edge of @p v in counter-clockwise order.
+    template <class F>
+    void for_each_outgoing(Index v, F&& f) const {
+        const Index start = out_[v];
+        if (start == kInvalid) return;
+        Index h = start;
+        do {
+            f(h);
+            h = rotate_ccw(h);
+        } while (h != kInvalid && h != start);
+    }
+
+    /// Ordered (ccw) 1-ring of @p v into @p ring; returns true if it is closed (interior
+    /// vertex), false for a border vertex (the ring then runs from the first to the last
+    /// border neighbour).
+    bool ring(Index v, std::vector<Index>& ring) const;
+    /// Valence (number of 1-ring neighbours).
+    Index valence(Index v) const;
+
+    /// Outgoing half-edge v -> p, or kInvalid if they are not adjacent.
+    Index find_halfedge(Index v, Index p) const;
+
+    /// True if the half-edge collapse of from(h) into to(h) keeps a 2-manifold: the link
+    /// condition holds, a border vertex moves only along the border, and the result is not
+    /// smaller than a tetrahedron. Geometry is not checked.
+    bool collapse_ok(Index h) const;
+
+    /// The record of a collapse, enough for split().
+    struct Collapse {
+        Index v = kInvalid, p = kInvalid, left = kInvalid, right = kInvalid;
+    };
+    /// Collapses from(h) into to(h). Precondition: collapse_ok(h). Faces (v, p, left) and
+    /// (p, v, right) die; every other face of v now uses p.
+    Collapse collapse(Index h);
+
+    /// Inverse of collapse(): re-inserts the removed vertex c.v, given its ordered ccw ring
+    /// in the fine mesh (closed or not) as recorded before the collapse. Throws MeshError
+    /// if the record does not fit the current connectivity.
+    void split(const Collapse& c, const std::vector<Index>& ring, bool closed);
+
+private:
+    void set_outgoing(Index v, Index hint);
+    void link(Index a, Index b) {
+        if (a != kInvalid) opp_[a] = b;
+        if (b != kInvalid) opp_[b] = a;
+    }
+    std::vector<Face> faces_;
+    std::vector<Index> opp_;
+    std::vector<Index> out_;
+    std::vector<Index> free_faces_;
+};
+
+}  // namespace molmra

@@ -1,0 +1,49 @@
+/// @file prepare.hpp
+/// @brief Input preparation: turns a messy mesh (triangle soups, PyMOL exports) into a
+/// valid, consistently oriented 2-manifold that decompose() accepts.
+#pragma once
+
+#include <molmra/callbacks.hpp>
+#include <molmra/mesh.hpp>
+
+#include <string>
+
+namespace molmra {
+
+struct PrepareOptions {
+    /// Vertices closer than `weld_tolerance * bbox diagonal` are merged (attributes of the
+    /// first one kept). 0 merges exactly coincident positions only. Negative disables welding.
+    double weld_tolerance = 1e-7;
+    /// Keep only the largest connected component (by face count).
+    bool largest_component = false;
+    /// Orient each closed component outward (positive enclosed volume).
+    bool orient_outward = true;
+    /// Name used in messages (usually the input file name).
+    std::string source = "mesh";
+    /// Receives one warning per kind of repair, with its count.
+    Logger log;
+};
+
+/// What prepare() did; every non-zero count was also logged as a warning.
+struct PrepareReport {
+    Index welded_vertices = 0;
+    Index degenerate_faces_removed = 0;
+    Index duplicate_faces_removed = 0;
+    Index nonmanifold_edges_cut = 0;
+    Index nonmanifold_vertices_split = 0;
+    Index faces_flipped = 0;
+    Index components_flipped = 0;
+    Index isolated_vertices_removed = 0;
+    Index components = 0;
+    Index components_dropped = 0;
+};
+
+/// Prepares @p mesh in place: welds duplicate vertices, removes degenerate and duplicate
+/// faces, cuts non-manifold edges and splits non-manifold vertices (duplicating the
+/// vertex per fan), orients every component consistently (and outward where closed),
+/// removes unreferenced vertices, optionally keeps the largest component. On return
+/// validate(mesh) holds. Throws MeshError (naming `options.source` and counting what is
+/// wrong) when a repair is impossible, e.g. a non-orientable component or an empty result.
+PrepareReport prepare(Mesh& mesh, const PrepareOptions& options = {});
+
+}  // namespace molmra

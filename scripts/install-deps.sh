@@ -1,0 +1,34 @@
+#!/usr/bin/env bash
+# Installs the Debian 12 packages that molmra needs to build, test and benchmark.
+# Idempotent and non-interactive: packages already present are skipped; apt runs only
+# when something is missing. Needs root (or sudo) only in that case.
+set -euo pipefail
+
+PACKAGES=(
+  build-essential cmake pkg-config
+  zlib1g-dev          # .gz mesh input
+  libeigen3-dev       # small dense linear algebra (quadrics, frames)
+  libcli11-dev        # command-line parsing
+  libgtest-dev googletest   # unit tests
+  libbenchmark-dev    # micro benchmarks
+  libopenmesh-dev     # peer for the decimation benchmark only
+)
+
+missing=()
+for p in "${PACKAGES[@]}"; do
+  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+    missing+=("$p")
+  fi
+done
+
+if [ ${#missing[@]} -eq 0 ]; then
+  echo "install-deps: all ${#PACKAGES[@]} packages present"
+  exit 0
+fi
+
+echo "install-deps: installing ${missing[*]}"
+SUDO=""
+if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+export DEBIAN_FRONTEND=noninteractive
+$SUDO apt-get update -qq
+$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"

@@ -1,0 +1,256 @@
+#include <molmra/error.hpp>
+#include <molmra/mesh.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <sstream>
+
+#include "edge_map.hpp"
+
+namespace molmra {
+
+std::string_view ply_type_name(ScalarType t) {
+    switch (t) {
+        case ScalarType::Int8: return "char";
+        case ScalarType::UInt8: return "uchar";
+        case ScalarType::Int16: return "short";
+        case ScalarType::UInt16: return "ushort";
+        case ScalarType::Int32: return "int";
+        case ScalarType::UInt32: return "uint";
+        case ScalarType::Float32: return "float";
+        case ScalarType::Float64: return "double";
+    }
+    return "double";
+}
+
+Mesh::Mesh() { attributes_.push_back(Attribute{"position", 3, ScalarType::Float64, {}}); }
+
+Index Mesh::add_vertex(const Vec3& p) {
+    if (num_vertices_ == kInvalid - 1) fail<MeshError>("mesh: too many vertices for 32-bit indices");
+    resize_vertices(num_vertices_ + 1);
+    set_position(num_vertices_ - 1, p);
+    return num_vertices_ - 1;
+}
+
+void Mesh::resize_vertices(Index n) {
+    num_vertices_ = n;
+    for (auto& a : attributes_) a.data.resize(static_cast<std::size_t>(n) * a.width, 0.0);
+}
+
+Attribute& Mesh::add_attribute(std::string name, int width, ScalarType type) {
+    if (name.empty()) fail<InvalidArgument>("mesh: attribute name is empty");
+    if (width < 1 || width > 64) fail<InvalidArgument>("mesh: attribute '", name, "' has width ", width, " (must be 1..64)");
+    if (has_attribute(name)) fail<InvalidArgument>("mesh: attribute '", name, "' exists already");
+    Attribute a{std::move(name), width, type, {}};
+    a.data.assign(static_cast<std::size_t>(num_vertices_) * width, 0.0);
+    attributes_.push_back(std::move(a));
+    return attributes_.back();
+}
+
+bool Mesh::has_attribute(std::string_view name) const {
+    return std::any_of(attributes_.begin(), attributes_.end(), [&](const Attribute& a) { return a.name == name; });
+}
+
+Attribute& Mesh::attribute(std::string_view name) {
+    for (auto& a : attributes_)
+        if (a.name == name) return a;
+    fail<InvalidArgument>("mesh: no attribute '", name, "'");
+}
+
+const Attribute& Mesh::attribute(std::string_view name) const {
+    for (const auto& a : attributes_)
+        if (a.name == name) return a;
+    fail<InvalidArgument>("mesh: no attribute '", name, "'");
+}
+
+void Mesh::remove_attribute(std::string_view name) {
+    if (name == "position") fail<InvalidArgument>("mesh: the attribute 'position' cannot be removed");
+    auto it = std::find_if(attributes_.begin(), attributes_.end(), [&](const Attribute& a) { return a.name == name; });
+    if (it == attributes_.end()) fail<InvalidArgument>("mesh: no attribute '", name, "'");
+    attributes_.erase(it);
+}
+
+int Mesh::num_components() const {
+    int n = 0;
+    for (const auto& a : attributes_) n += a.width;
+    return n;
+}
+
+double Mesh::bbox_diagonal() const {
+    if (num_vertices_ == 0) return 0.0;
+    Vec3 lo = Vec3::Constant(INFINITY), hi = Vec3::Constant(-INFINITY);
+    for (Index v = 0; v < num_vertices_; ++v) {
+        const Vec3 p = position(v);
+        if (!p.allFinite()) continue;
+        lo = lo.cwiseMin(p);
+        hi = hi.cwiseMax(p);
+    }
+    if (!lo.allFinite()) return 0.0;
+    return (hi - lo).norm();
+}
+
+namespace {
+
+// Union-find over vertices.
+struct DisjointSets {
+    std::vector<Index> parent;
+    explicit DisjointSets(Index n) : parent(n) { std::iota(parent.begin(), parent.end(), Index{0}); }
+    Index find(Index x) {
+        while (parent[x] != x) {
+            parent[x] = parent[parent[x]];
+            x = parent[x];
+        }
+        return x;
+    }
+    void unite(Index a, Index b) {
+        a = find(a);
+        b = find(b);
+        if (a != b) parent[std::max(a, b)] = std::min(a, b);
+    }
+};
+
+}  // namespace
+
+TopologyReport analyze(const Mesh& mesh) {
+    TopologyReport r;
+    const Index nv = mesh.num_vertices();
+    r.vertices = nv;
+    for (Index v = 0; v < nv; ++v)
+        if (!mesh.position(v).allFinite()) ++r.nonfinite_vertices;
+
+    // Faces with valid indices only take part in the topology.
+    std::vector<Face> faces;
+    faces.reserve(mesh.num_faces());
+    for (const Face& f : mesh.faces()) {
+        if (f[0] >= nv || f[1] >= nv || f[2] >= nv) {
+            ++r.bad_indices;
+            continue;
+        }
+        faces.push_back(f);
+    }
+    r.faces = static_cast<Index>(faces.size());
+
+    // Degenerate and duplicate faces.
+    {
+        std::vector<std::array<Index, 3>> keys;
+        keys.reserve(faces.size());
+        for (const Face& f : faces) {
+            bool degenerate = f[0] == f[1] || f[1] == f[2] || f[0] == f[2];
+            if (!degenerate) {
+                const Vec3 a = mesh.position(f[0]), b = mesh.position(f[1]), c = mesh.position(f[2]);
+                degenerate = (b - a).cross(c - a).squaredNorm() == 0.0;
+            }
+            if (degenerate) ++r.degenerate_faces;
+            std::array<Index, 3> k = f;
+            std::sort(k.begin(), k.end());
+            keys.push_back(k);
+        }
+        std::sort(keys.begin(), keys.end());
+        for (std::size_t i = 1; i < keys.size(); ++i)
+            if (keys[i] == keys[i - 1]) ++r.duplicate_faces;
+    }
+
+    // Edges: sort directed half-edges by undirected key.
+    const detail::EdgeTable edges(faces);
+    r.edges = edges.num_edges();
+    r.border_edges = edges.count_with(1);
+    r.nonmanifold_edges = edges.count_more_than(2);
+    r.inconsistent_edges = edges.count_inconsistent();
+
+    // Isolated vertices and components.
+    std::vector<char> used(nv, 0);
+    DisjointSets ds(nv);
+    for (const Face& f : faces) {
+        used[f[0]] = used[f[1]] = used[f[2]] = 1;
+        ds.unite(f[0], f[1]);
+        ds.unite(f[1], f[2]);
+    }
+    for (Index v = 0; v < nv; ++v) {
+        if (!used[v])
+            ++r.isolated_vertices;
+        else if (ds.find(v) == v)
+            ++r.components;
+    }
+
+    // Non-manifold vertices: faces around a vertex must form a single fan through
+    // manifold edges. Count fans per vertex with a union-find over corners.
+    {
+        // corners per vertex
+        std::vector<Index> start(nv + 1, 0);
+        for (const Face& f : faces)
+            for (Index c : f) ++start[c + 1];
+        for (Index v = 0; v < nv; ++v) start[v + 1] += start[v];
+        std::vector<Index> corner_face(start[nv]);
+        std::vector<Index> fill(start.begin(), start.end() - 1);
+        for (Index fi = 0; fi < faces.size(); ++fi)
+            for (Index c : faces[fi]) corner_face[fill[c]++] = fi;
+        std::vector<std::pair<Index, Index>> spokes;  // (other vertex, local face)
+        for (Index v = 0; v < nv; ++v) {
+            if (start[v] == start[v + 1]) continue;
+            const Index n = start[v + 1] - start[v];
+            spokes.clear();
+            for (Index i = 0; i < n; ++i) {
+                const Face& a = faces[corner_face[start[v] + i]];
+                for (Index w : a)
+                    if (w != v) spokes.emplace_back(w, i);
+            }
+            std::sort(spokes.begin(), spokes.end());
+            DisjointSets lf(n);
+            for (std::size_t s = 0; s < spokes.size();) {
+                std::size_t t = s;
+                while (t < spokes.size() && spokes[t].first == spokes[s].first) ++t;
+                if (t - s == 2 && edges.is_manifold(v, spokes[s].first)) lf.unite(spokes[s].second, spokes[s + 1].second);
+                s = t;
+            }
+            Index nfans = 0;
+            for (Index i = 0; i < n; ++i)
+                if (lf.find(i) == i) ++nfans;
+            if (nfans > 1) ++r.nonmanifold_vertices;
+        }
+    }
+    return r;
+}
+
+void validate(const Mesh& mesh, const ValidateOptions& options) {
+    std::ostringstream problems;
+    int nproblems = 0;
+    auto problem = [&](auto&&... parts) {
+        if (nproblems++) problems << "; ";
+        ((problems << parts), ...);
+    };
+    const auto& attrs = mesh.attributes();
+    if (attrs.empty() || attrs[0].name != "position" || attrs[0].width != 3)
+        fail<MeshError>("invalid mesh: attribute 0 must be 'position' of width 3");
+    for (const auto& a : attrs)
+        if (a.data.size() != static_cast<std::size_t>(mesh.num_vertices()) * a.width)
+            problem("attribute '", a.name, "' holds ", a.data.size(), " values, expected ",
+                    static_cast<std::size_t>(mesh.num_vertices()) * a.width);
+    if (nproblems) fail<MeshError>("invalid mesh: ", problems.str());
+
+    if (!options.check_topology) {
+        Index nonfinite = 0, bad = 0;
+        for (Index v = 0; v < mesh.num_vertices(); ++v)
+            if (!mesh.position(v).allFinite()) ++nonfinite;
+        for (const Face& f : mesh.faces())
+            if (f[0] >= mesh.num_vertices() || f[1] >= mesh.num_vertices() || f[2] >= mesh.num_vertices()) ++bad;
+        if (nonfinite) problem(nonfinite, " vertices with NaN or infinite positions");
+        if (bad) problem(bad, " faces with indices out of range");
+        if (nproblems) fail<MeshError>("invalid mesh: ", problems.str());
+        return;
+    }
+
+    const TopologyReport r = analyze(mesh);
+    if (r.nonfinite_vertices) problem(r.nonfinite_vertices, " vertices with NaN or infinite positions");
+    if (r.bad_indices) problem(r.bad_indices, " faces with indices out of range");
+    if (r.degenerate_faces) problem(r.degenerate_faces, " degenerate faces");
+    if (r.duplicate_faces) problem(r.duplicate_faces, " duplicate faces");
+    if (r.nonmanifold_edges) problem(r.nonmanifold_edges, " non-manifold edges");
+    if (r.inconsistent_edges) problem(r.inconsistent_edges, " edges with inconsistent orientation");
+    if (r.nonmanifold_vertices) problem(r.nonmanifold_vertices, " non-manifold vertices");
+    if (options.require_no_isolated && r.isolated_vertices) problem(r.isolated_vertices, " isolated vertices");
+    if (options.require_closed && r.border_edges) problem(r.border_edges, " border edges");
+    if (nproblems) fail<MeshError>("invalid mesh: ", problems.str());
+}
+
+}  // namespace molmra

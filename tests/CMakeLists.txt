@@ -1,0 +1,23 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+add_executable(molmra_tests
+  test_main.cpp
+  test_mesh.cpp
+  test_halfedge.cpp
+  test_shapes.cpp
+  test_mesh_io.cpp
+  test_prepare.cpp
+  test_hierarchy_io.cpp
+  test_decompose.cpp
+  test_reconstruct.cpp
+)
+target_link_libraries(molmra_tests PRIVATE molmra::molmra GTest::gtest molmra_build_flags)
+target_compile_definitions(molmra_tests PRIVATE MOLMRA_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
+  MOLMRA_EXAMPLES="${PROJECT_SOURCE_DIR}/examples")
+gtest_discover_tests(molmra_tests DISCOVERY_TIMEOUT 60)
+
+if(MOLMRA_BUILD_APPS)
+  add_test(NAME cli_end_to_end
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:molmra_cli> ${CMAKE_CURRENT_SOURCE_DIR}/data ${PROJECT_SOURCE_DIR}/examples)
+endif()
