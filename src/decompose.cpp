@@ -1,1 +1,453 @@
-// placeholder
+#include <molmra/decompose.hpp>
+#include <molmra/error.hpp>
+#include <molmra/halfedge.hpp>
+
+#include <omp.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <numeric>
+#include <string>
+
+#include "weights.hpp"
+
+namespace molmra {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+// Symmetric 4x4 quadric (a11 a12 a13 a14 a22 a23 a24 a33 a34 a44).
+struct Quadric {
+    std::array<double, 10> q{};
+    void add_plane(const Vec3& n, double d, double w) {
+        const double a = n.x(), b = n.y(), c = n.z();
+        q[0] += w * a * a; q[1] += w * a * b; q[2] += w * a * c; q[3] += w * a * d;
+        q[4] += w * b * b; q[5] += w * b * c; q[6] += w * b * d;
+        q[7] += w * c * c; q[8] += w * c * d; q[9] += w * d * d;
+    }
+    void operator+=(const Quadric& o) {
+        for (int i = 0; i < 10; ++i) q[i] += o.q[i];
+    }
+    double eval(const Vec3& p) const {
+        const double x = p.x(), y = p.y(), z = p.z();
+        return q[0] * x * x + 2 * q[1] * x * y + 2 * q[2] * x * z + 2 * q[3] * x + q[4] * y * y +
+               2 * q[5] * y * z + 2 * q[6] * y + q[7] * z * z + 2 * q[8] * z + q[9];
+    }
+};
+
+// Smallest number of vertices of a triangulation of the closed orientable surface of genus g
+// (Jungerman and Ringel; 10 for genus 2).
+Index min_triangulation_vertices(long long genus) {
+    if (genus <= 0) return 4;
+    if (genus == 2) return 10;
+    const double v = (7.0 + std::sqrt(1.0 + 48.0 * static_cast<double>(genus))) / 2.0;
+    return static_cast<Index>(std::ceil(v - 1e-9));
+}
+
+struct Candidate {
+    double cost;
+    Index v;
+    Index h;
+    std::uint8_t penalty;
+};
+
+class Decomposer {
+public:
+    Decomposer(const Mesh& mesh, const DecomposeOptions& opt)
+        : opt_(opt), mesh_(mesh), n_(mesh.num_vertices()), ncomp_(mesh.num_components()),
+          C_(mesh.num_vertices(), mesh.faces()) {
+        threads_ = opt.threads > 0 ? opt.threads : omp_get_max_threads();
+        const double s = std::sin(opt.min_angle_degrees * kPi / 180.0);
+        min_sin2_ = s * s;
+        P_.resize(n_);
+        for (Index v = 0; v < n_; ++v) P_[v] = mesh.position(v);
+        values_.resize(static_cast<std::size_t>(n_) * ncomp_);
+        int off = 0;
+        for (const auto& a : mesh.attributes()) {
+            for (Index v = 0; v < n_; ++v)
+                for (int c = 0; c < a.width; ++c)
+                    values_[static_cast<std::size_t>(v) * ncomp_ + off + c] = a.data[static_cast<std::size_t>(v) * a.width + c];
+            off += a.width;
+        }
+        valence_.assign(n_, 0);
+        locked_.assign(n_, 0);
+        label_components();
+        if (opt.cost == CollapseCost::Quadric) init_quadrics();
+    }
+
+    Hierarchy run() {
+        Hierarchy h;
+        h.num_vertices = n_;
+        h.cost = opt_.cost;
+        h.weights = opt_.weights;
+        for (const auto& a : mesh_.attributes()) h.attributes.push_back({a.name, a.width, a.type});
+        std::vector<Index> live;
+        live.reserve(n_);
+        for (Index v = 0; v < n_; ++v)
+            if (C_.is_alive(v)) live.push_back(v);
+        std::vector<Candidate> cands;
+        for (int level = 0; opt_.max_levels == 0 || level < opt_.max_levels; ++level) {
+            compute_valences(live);
+            find_candidates(live, cands);
+            if (cands.empty()) break;
+            Level L;
+            build_rows(live, L);
+            const std::vector<Index> removed = collapse_set(cands, L);
+            if (removed.empty()) break;
+            finish_level(live, removed, L);
+            h.levels.push_back(std::move(L));
+            log_message(opt_.log, LogLevel::Info,
+                        "level " + std::to_string(level) + ": " + std::to_string(live.size() + removed.size()) +
+                            " vertices, removed " + std::to_string(removed.size()));
+            if (opt_.progress && !opt_.progress(1.0 - static_cast<double>(live.size()) / n_, "decompose"))
+                fail<Cancelled>("decompose: cancelled");
+        }
+        h.base_vertices = live;
+        h.base_faces = C_.live_faces();
+        h.base_values.resize(live.size() * ncomp_);
+        for (std::size_t i = 0; i < live.size(); ++i)
+            std::copy_n(values_.begin() + static_cast<std::ptrdiff_t>(live[i]) * ncomp_, ncomp_,
+                        h.base_values.begin() + static_cast<std::ptrdiff_t>(i) * ncomp_);
+        return h;
+    }
+
+private:
+    void label_components() {
+        comp_.assign(n_, kInvalid);
+        border_mark_.assign(n_, 0);
+        std::vector<Index> members, nb;
+        for (Index s = 0; s < n_; ++s) {
+            if (comp_[s] != kInvalid || !C_.is_alive(s)) continue;
+            const Index id = static_cast<Index>(comp_count_.size());
+            long long half_edges = 0, border_half = 0;
+            members.assign(1, s);
+            comp_[s] = id;
+            for (std::size_t i = 0; i < members.size(); ++i) {
+                const Index v = members[i];
+                C_.ring(v, nb);
+                C_.for_each_outgoing(v, [&](Index hh) {
+                    ++half_edges;
+                    if (C_.opposite(hh) == kInvalid) ++border_half;
+                });
+                for (Index w : nb)
+                    if (comp_[w] == kInvalid) {
+                        comp_[w] = id;
+                        members.push_back(w);
+                    }
+            }
+            // Border loops: follow outgoing border half-edges from vertex to vertex.
+            long long loops = 0;
+            for (Index v : members) {
+                if (!C_.is_border(v) || border_mark_[v]) continue;
+                ++loops;
+                Index w = v;
+                do {
+                    border_mark_[w] = 1;
+                    w = C_.to(C_.outgoing(w));
+                } while (!border_mark_[w]);
+            }
+            const long long F = half_edges / 3;
+            const long long E = (half_edges + border_half) / 2;
+            const long long chi = static_cast<long long>(members.size()) - E + F;
+            const long long genus = std::max(0LL, (2 - chi - loops) / 2);
+            comp_count_.push_back(static_cast<Index>(members.size()));
+            comp_min_.push_back(std::max(opt_.min_vertices, min_triangulation_vertices(genus) + static_cast<Index>(2 * loops)));
+        }
+        border_mark_.clear();
+        border_mark_.shrink_to_fit();
+    }
+
+    void init_quadrics() {
+        Q_.assign(n_, Quadric{});
+        for (const Face& f : mesh_.faces()) {
+            const Vec3 a = P_[f[0]], b = P_[f[1]], c = P_[f[2]];
+            Vec3 nrm = (b - a).cross(c - a);
+            const double area2 = nrm.norm();
+            if (!(area2 > 0.0)) continue;
+            nrm /= area2;
+            const double d = -nrm.dot(a);
+            for (Index v : f) Q_[v].add_plane(nrm, d, 0.5 * area2);
+        }
+    }
+
+    void compute_valences(const std::vector<Index>& live) {
+        const std::ptrdiff_t m = static_cast<std::ptrdiff_t>(live.size());
+#pragma omp parallel for schedule(static) num_threads(threads_)
+        for (std::ptrdiff_t i = 0; i < m; ++i) valence_[live[i]] = C_.valence(live[i]);
+    }
+
+    // True if no face around v flips or becomes too thin when v moves onto p.
+    bool geometry_ok(Index v, Index p) const {
+        const Vec3& x = P_[p];
+        const Vec3& xv = P_[v];
+        bool ok = true;
+        C_.for_each_outgoing(v, [&](Index h) {
+            if (!ok) return;
+            const Index a = C_.to(h), b = C_.to(Connectivity::next(h));
+            if (a == p || b == p) return;
+            const Vec3& pa = P_[a];
+            const Vec3& pb = P_[b];
+            const Vec3 n_old = (pa - xv).cross(pb - xv);
+            const Vec3 e0 = pa - x, e1 = pb - x, e2 = pb - pa;
+            const Vec3 n_new = e0.cross(e1);
+            if (!(n_old.dot(n_new) > 0.0)) {
+                ok = false;
+                return;
+            }
+            const double a2 = n_new.squaredNorm();
+            const double l0 = e0.squaredNorm(), l1 = e1.squaredNorm(), l2 = e2.squaredNorm();
+            // sin^2 of each corner angle = |n|^2 / (|u|^2 |v|^2)
+            if (a2 < min_sin2_ * l0 * l1 || a2 < min_sin2_ * l0 * l2 || a2 < min_sin2_ * l1 * l2) ok = false;
+        });
+        return ok;
+    }
+
+    // Integrated bending of the re-triangulated neighbourhood of p after v -> p.
+    double dihedral_cost(Index v, Index p) const {
+        const Vec3& x = P_[p];
+        double cost = 0.0;
+        C_.for_each_outgoing(v, [&](Index h) {
+            const Index a = C_.to(h), b = C_.to(Connectivity::next(h));
+            if (a == p || b == p) return;
+            Vec3 n_new = (P_[a] - x).cross(P_[b] - x);
+            const double nn = n_new.norm();
+            if (!(nn > 0.0)) {
+                cost += 1e30;
+                return;
+            }
+            n_new /= nn;
+            // across the ring edge (a, b): the face on the other side
+            const Index o = C_.opposite(Connectivity::next(h));
+            if (o != kInvalid) {
+                const Index c = C_.to(Connectivity::next(o));
+                const Vec3& pa = P_[C_.from(o)];
+                Vec3 n_out = (P_[C_.to(o)] - pa).cross(P_[c] - pa);
+                const double no = n_out.norm();
+                if (no > 0.0) cost += (1.0 - n_new.dot(n_out / no)) * (P_[a] - P_[b]).norm();
+            }
+            // against the original face normal (spoke edges)
+            Vec3 n_old = (P_[a] - P_[v]).cross(P_[b] - P_[v]);
+            const double nol = n_old.norm();
+            if (nol > 0.0) cost += (1.0 - n_new.dot(n_old / nol)) * (x - P_[a]).norm();
+        });
+        return cost + 1e-9 * (P_[v] - x).norm();
+    }
+
+    double cost(Index v, Index p) const {
+        switch (opt_.cost) {
+            case CollapseCost::Edge: return (P_[v] - P_[p]).norm();
+            case CollapseCost::Quadric: {
+                Quadric q = Q_[v];
+                q += Q_[p];
+                return std::max(0.0, q.eval(P_[p])) + 1e-12 * (P_[v] - P_[p]).squaredNorm();
+            }
+            case CollapseCost::Dihedral: return dihedral_cost(v, p);
+        }
+        return 0.0;
+    }
+
+    std::uint8_t penalty(Index v, Index h) const {
+        // Creates an interior vertex of valence 3 (left, right, or the parent).
+        const Index p = C_.to(h);
+        const Index l = C_.to(Connectivity::next(h));
+        if (!C_.is_border(l) && valence_[l] == 4) return 1;
+        const Index ho = C_.opposite(h);
+        if (ho != kInvalid) {
+            const Index r = C_.to(Connectivity::next(ho));
+            if (!C_.is_border(r) && valence_[r] == 4) return 1;
+        }
+        if (!C_.is_border(p) && valence_[p] + valence_[v] == 7) return 1;
+        return 0;
+    }
+
+    void find_candidates(const std::vector<Index>& live, std::vector<Candidate>& out) {
+        const std::ptrdiff_t m = static_cast<std::ptrdiff_t>(live.size());
+        std::vector<Candidate> best(live.size());
+#pragma omp parallel num_threads(threads_)
+        {
+            std::vector<Candidate> local;
+#pragma omp for schedule(dynamic, 2048)
+            for (std::ptrdiff_t i = 0; i < m; ++i) {
+                const Index v = live[i];
+                best[i] = {0.0, v, kInvalid, 0};
+                if (comp_count_[comp_[v]] <= comp_min_[comp_[v]]) continue;
+                local.clear();
+                C_.for_each_outgoing(v, [&](Index h) {
+                    if (C_.is_border(v) && C_.opposite(h) != kInvalid) return;
+                    local.push_back({cost(v, C_.to(h)), v, h, penalty(v, h)});
+                });
+                std::sort(local.begin(), local.end(), [](const Candidate& a, const Candidate& b) {
+                    return a.penalty < b.penalty || (a.penalty == b.penalty && a.cost < b.cost);
+                });
+                for (const Candidate& c : local)
+                    if (C_.collapse_ok(c.h) && geometry_ok(v, C_.to(c.h))) {
+                        best[i] = c;
+                        break;
+                    }
+            }
+        }
+        out.clear();
+        for (const Candidate& c : best)
+            if (c.h != kInvalid) out.push_back(c);
+        std::sort(out.begin(), out.end(), [](const Candidate& a, const Candidate& b) {
+            if (a.penalty != b.penalty) return a.penalty < b.penalty;
+            if (a.cost != b.cost) return a.cost < b.cost;
+            return a.v < b.v;
+        });
+    }
+
+    // Relaxation weights and details of every live vertex (rows in live order).
+    void build_rows(const std::vector<Index>& live, Level& L) {
+        const std::size_t m = live.size();
+        L.rows = live;
+        L.offsets.assign(m + 1, 0);
+        for (std::size_t i = 0; i < m; ++i) L.offsets[i + 1] = L.offsets[i] + valence_[live[i]];
+        const std::size_t nnz = L.offsets[m];
+        L.ring.resize(nnz);
+        L.weights.resize(nnz);
+        L.closed.resize(m);
+        L.scheme.resize(m);
+        L.details.resize(m * ncomp_);
+        const std::ptrdiff_t sm = static_cast<std::ptrdiff_t>(m);
+#pragma omp parallel num_threads(threads_)
+        {
+            std::vector<Index> nb;
+            std::vector<Vec3> pos;
+#pragma omp for schedule(dynamic, 2048)
+            for (std::ptrdiff_t i = 0; i < sm; ++i) {
+                const Index v = live[i];
+                const bool closed = C_.ring(v, nb);
+                const std::size_t k = nb.size();
+                pos.resize(k);
+                for (std::size_t j = 0; j < k; ++j) pos[j] = P_[nb[j]];
+                const std::size_t o = L.offsets[i];
+                std::copy(nb.begin(), nb.end(), L.ring.begin() + static_cast<std::ptrdiff_t>(o));
+                double* w = L.weights.data() + o;
+                L.scheme[i] = static_cast<std::uint8_t>(detail::relaxation_weights(P_[v], pos.data(), k, closed, opt_.weights, w));
+                L.closed[i] = closed ? 1 : 0;
+                double* d = L.details.data() + static_cast<std::size_t>(i) * ncomp_;
+                const double* fv = values_.data() + static_cast<std::size_t>(v) * ncomp_;
+                for (int c = 0; c < ncomp_; ++c) d[c] = fv[c];
+                for (std::size_t j = 0; j < k; ++j) {
+                    const double* fj = values_.data() + static_cast<std::size_t>(nb[j]) * ncomp_;
+                    const double wj = w[j];
+                    for (int c = 0; c < ncomp_; ++c) d[c] -= wj * fj[c];
+                }
+            }
+        }
+    }
+
+    // Greedy maximal independent set of collapses; returns removed vertices in collapse order.
+    std::vector<Index> collapse_set(const std::vector<Candidate>& cands, Level& L) {
+        std::vector<Index> removed;
+        std::vector<Index> nb;
+        for (const Candidate& c : cands) {
+            const Index v = c.v;
+            if (locked_[v]) continue;
+            const Index comp = comp_[v];
+            if (comp_count_[comp] <= comp_min_[comp]) continue;
+            if (!C_.collapse_ok(c.h)) continue;
+            C_.ring(v, nb);
+            locked_[v] = 1;
+            for (Index w : nb) locked_[w] = 1;
+            touched_.push_back(v);
+            touched_.insert(touched_.end(), nb.begin(), nb.end());
+            const Connectivity::Collapse rec = C_.collapse(c.h);
+            if (opt_.cost == CollapseCost::Quadric) Q_[rec.p] += Q_[v];
+            L.parent.push_back(rec.p);
+            L.left.push_back(rec.left);
+            L.right.push_back(rec.right);
+            removed.push_back(v);
+            --comp_count_[comp];
+        }
+        for (Index w : touched_) locked_[w] = 0;
+        touched_.clear();
+        return removed;
+    }
+
+    // Reorders rows: removed first (collapse order), then survivors ascending; updates live.
+    void finish_level(std::vector<Index>& live, const std::vector<Index>& removed, Level& L) {
+        const std::size_t m = live.size();
+        // position of each vertex in the live-ordered rows
+        if (pos_.size() < n_) pos_.assign(n_, kInvalid);
+        for (std::size_t i = 0; i < m; ++i) pos_[live[i]] = static_cast<Index>(i);
+        std::vector<Index> order;
+        order.reserve(m);
+        for (Index v : removed) {
+            order.push_back(pos_[v]);
+            pos_[v] = kInvalid;  // mark removed
+        }
+        std::vector<Index> survivors;
+        survivors.reserve(m - removed.size());
+        for (std::size_t i = 0; i < m; ++i)
+            if (pos_[live[i]] != kInvalid) {
+                order.push_back(static_cast<Index>(i));
+                survivors.push_back(live[i]);
+            }
+        Level R;
+        R.num_removed = static_cast<Index>(removed.size());
+        R.parent = std::move(L.parent);
+        R.left = std::move(L.left);
+        R.right = std::move(L.right);
+        R.rows.resize(m);
+        R.closed.resize(m);
+        R.scheme.resize(m);
+        R.offsets.resize(m + 1);
+        R.ring.resize(L.ring.size());
+        R.weights.resize(L.weights.size());
+        R.details.resize(L.details.size());
+        R.offsets[0] = 0;
+        for (std::size_t r = 0; r < m; ++r) {
+            const Index i = order[r];
+            R.rows[r] = L.rows[i];
+            R.closed[r] = L.closed[i];
+            R.scheme[r] = L.scheme[i];
+            const std::uint32_t b = L.offsets[i], e = L.offsets[i + 1];
+            const std::uint32_t o = R.offsets[r];
+            std::copy(L.ring.begin() + b, L.ring.begin() + e, R.ring.begin() + o);
+            std::copy(L.weights.begin() + b, L.weights.begin() + e, R.weights.begin() + o);
+            R.offsets[r + 1] = o + (e - b);
+            std::copy_n(L.details.begin() + static_cast<std::ptrdiff_t>(i) * ncomp_, ncomp_,
+                        R.details.begin() + static_cast<std::ptrdiff_t>(r) * ncomp_);
+        }
+        for (std::size_t i = 0; i < m; ++i) pos_[live[i]] = kInvalid;
+        L = std::move(R);
+        live = std::move(survivors);
+    }
+
+    const DecomposeOptions& opt_;
+    const Mesh& mesh_;
+    Index n_;
+    int ncomp_;
+    int threads_ = 1;
+    double min_sin2_ = 0.0;
+    Connectivity C_;
+    std::vector<Vec3> P_;
+    std::vector<double> values_;
+    std::vector<Index> valence_;
+    std::vector<std::uint8_t> locked_;
+    std::vector<Index> touched_;
+    std::vector<Index> comp_;
+    std::vector<Index> comp_count_, comp_min_;
+    std::vector<Quadric> Q_;
+    std::vector<Index> pos_;
+    std::vector<char> border_mark_;
+};
+
+}  // namespace
+
+Hierarchy decompose(const Mesh& mesh, const DecomposeOptions& options) {
+    if (options.min_vertices < 4) fail<InvalidArgument>("decompose: min_vertices must be >= 4 (got ", options.min_vertices, ")");
+    if (options.max_levels < 0) fail<InvalidArgument>("decompose: max_levels must be >= 0 (got ", options.max_levels, ")");
+    if (!(options.min_angle_degrees >= 0.0 && options.min_angle_degrees < 60.0))
+        fail<InvalidArgument>("decompose: min_angle_degrees must be in [0, 60) (got ", options.min_angle_degrees, ")");
+    if (options.threads < 0) fail<InvalidArgument>("decompose: threads must be >= 0");
+    validate(mesh);
+    if (mesh.num_faces() == 0) fail<MeshError>("decompose: the mesh has no faces");
+    Decomposer d(mesh, options);
+    return d.run();
+}
+
+}  // namespace molmra

@@ -1,1 +1,300 @@
-// placeholder
+#include <molmra/error.hpp>
+#include <molmra/halfedge.hpp>
+
+#include <algorithm>
+#include <cstdint>
+
+namespace molmra {
+
+Connectivity::Connectivity(Index num_vertices, const std::vector<Face>& faces)
+    : faces_(faces), opp_(faces.size() * 3, kInvalid), out_(num_vertices, kInvalid) {
+    if (faces.size() >= kInvalid / 3) fail<MeshError>("connectivity: too many faces for 32-bit half-edge indices");
+    struct Key {
+        std::uint64_t key;
+        Index h;
+    };
+    std::vector<Key> keys;
+    keys.reserve(faces.size() * 3);
+    for (Index f = 0; f < faces_.size(); ++f) {
+        for (int i = 0; i < 3; ++i) {
+            const Index a = faces_[f][i], b = faces_[f][(i + 1) % 3];
+            if (a >= num_vertices || b >= num_vertices) fail<MeshError>("connectivity: face ", f, " has an index out of range");
+            if (a == b) fail<MeshError>("connectivity: face ", f, " is degenerate");
+            const Index lo = std::min(a, b), hi = std::max(a, b);
+            keys.push_back({(static_cast<std::uint64_t>(lo) << 32) | hi, 3 * f + static_cast<Index>(i)});
+        }
+    }
+    std::sort(keys.begin(), keys.end(), [](const Key& x, const Key& y) { return x.key < y.key; });
+    for (std::size_t i = 0; i < keys.size();) {
+        std::size_t j = i + 1;
+        while (j < keys.size() && keys[j].key == keys[i].key) ++j;
+        if (j - i == 2) {
+            const Index h0 = keys[i].h, h1 = keys[i + 1].h;
+            if (from(h0) == from(h1)) fail<MeshError>("connectivity: inconsistent orientation at edge (", from(h0), ", ", to(h0), ")");
+            link(h0, h1);
+        } else if (j - i > 2) {
+            fail<MeshError>("connectivity: non-manifold edge (", keys[i].key >> 32, ", ", keys[i].key & 0xffffffffu, ")");
+        }
+        i = j;
+    }
+    // One outgoing half-edge per vertex; the border one where it exists.
+    for (Index h = 0; h < opp_.size(); ++h) {
+        const Index v = from(h);
+        if (out_[v] == kInvalid || opp_[h] == kInvalid) out_[v] = h;
+    }
+    // Every vertex must be a single fan: count corners reached by rotation.
+    std::vector<Index> corners(num_vertices, 0);
+    for (const Face& f : faces_)
+        for (Index c : f) ++corners[c];
+    for (Index v = 0; v < num_vertices; ++v) {
+        if (out_[v] == kInvalid) continue;
+        Index n = 0;
+        for_each_outgoing(v, [&](Index) { ++n; });
+        if (n != corners[v]) fail<MeshError>("connectivity: non-manifold vertex ", v, " (", corners[v], " faces, ", n, " in its first fan)");
+    }
+}
+
+std::vector<Face> Connectivity::live_faces() const {
+    std::vector<Face> out;
+    out.reserve(faces_.size());
+    for (const Face& f : faces_)
+        if (f[0] != kInvalid) out.push_back(f);
+    return out;
+}
+
+bool Connectivity::ring(Index v, std::vector<Index>& r) const {
+    r.clear();
+    const Index start = out_[v];
+    if (start == kInvalid) return true;
+    Index h = start, last = start;
+    do {
+        r.push_back(to(h));
+        last = h;
+        h = rotate_ccw(h);
+    } while (h != kInvalid && h != start);
+    if (h == kInvalid) {
+        r.push_back(from(prev(last)));
+        return false;
+    }
+    return true;
+}
+
+Index Connectivity::valence(Index v) const {
+    Index n = 0;
+    Index last = kInvalid;
+    const Index start = out_[v];
+    if (start == kInvalid) return 0;
+    Index h = start;
+    do {
+        ++n;
+        last = h;
+        h = rotate_ccw(h);
+    } while (h != kInvalid && h != start);
+    (void)last;
+    return h == kInvalid ? n + 1 : n;
+}
+
+Index Connectivity::find_halfedge(Index v, Index p) const {
+    Index found = kInvalid;
+    const Index start = out_[v];
+    if (start == kInvalid) return kInvalid;
+    Index h = start;
+    do {
+        if (to(h) == p) return h;
+        h = rotate_ccw(h);
+    } while (h != kInvalid && h != start);
+    return found;
+}
+
+bool Connectivity::collapse_ok(Index h) const {
+    if (h == kInvalid || !face_alive(face_of(h))) return false;
+    const Index v = from(h), p = to(h);
+    const Index ho = opp_[h];
+    const bool v_border = is_border(v);
+    const bool edge_border = ho == kInvalid;
+    // A border vertex moves only along the border; an interior edge between two border
+    // vertices would pinch the surface.
+    if (v_border && !edge_border) return false;
+    if (!v_border && edge_border) return false;  // cannot happen on a manifold
+    const Index l = to(next(h));
+    const Index r = edge_border ? kInvalid : to(next(ho));
+    if (l == r) return false;
+    // Valences after the collapse: l and r lose one neighbour.
+    const Index vl = valence(l);
+    if (is_border(l) ? vl <= 2 : vl <= 3) return false;
+    if (r != kInvalid) {
+        const Index vr = valence(r);
+        if (is_border(r) ? vr <= 2 : vr <= 3) return false;
+    }
+    // Link condition: the common neighbours of v and p are exactly l (and r).
+    thread_local std::vector<Index> rv, rp;
+    ring(v, rv);
+    ring(p, rp);
+    for (Index a : rv) {
+        if (a == p || a == l || a == r) continue;
+        if (std::find(rp.begin(), rp.end(), a) != rp.end()) return false;
+    }
+    return true;
+}
+
+void Connectivity::set_outgoing(Index v, Index hint) {
+    if (hint == kInvalid) {
+        out_[v] = kInvalid;
+        return;
+    }
+    // Rotate clockwise from hint until a border half-edge or back to hint.
+    Index h = hint;
+    for (;;) {
+        const Index o = opp_[h];
+        if (o == kInvalid) {
+            out_[v] = h;
+            return;
+        }
+        const Index n = next(o);
+        if (n == hint) {
+            out_[v] = hint;
+            return;
+        }
+        h = n;
+    }
+}
+
+Connectivity::Collapse Connectivity::collapse(Index h) {
+    const Index v = from(h), p = to(h);
+    const Index ho = opp_[h];
+    const Index f0 = face_of(h);
+    const Index f1 = ho == kInvalid ? kInvalid : face_of(ho);
+    Collapse c;
+    c.v = v;
+    c.p = p;
+    c.left = to(next(h));
+    c.right = ho == kInvalid ? kInvalid : to(next(ho));
+
+    // Rename v -> p in every other face of v.
+    {
+        const Index start = out_[v];
+        Index hv = start;
+        do {
+            const Index f = face_of(hv);
+            if (f != f0 && f != f1) faces_[f][hv % 3] = p;
+            hv = rotate_ccw(hv);
+        } while (hv != kInvalid && hv != start);
+    }
+    // Glue across the dead faces.
+    const Index a0 = next(h), b0 = prev(h);
+    const Index oa0 = opp_[a0], ob0 = opp_[b0];
+    link(oa0, ob0);
+    if (oa0 == kInvalid && ob0 != kInvalid) opp_[ob0] = kInvalid;
+    if (ob0 == kInvalid && oa0 != kInvalid) opp_[oa0] = kInvalid;
+    Index oa1 = kInvalid, ob1 = kInvalid;
+    if (f1 != kInvalid) {
+        const Index a1 = next(ho), b1 = prev(ho);
+        oa1 = opp_[a1];
+        ob1 = opp_[b1];
+        link(oa1, ob1);
+        if (oa1 == kInvalid && ob1 != kInvalid) opp_[ob1] = kInvalid;
+        if (ob1 == kInvalid && oa1 != kInvalid) opp_[oa1] = kInvalid;
+    }
+    for (Index f : {f0, f1}) {
+        if (f == kInvalid) continue;
+        for (int i = 0; i < 3; ++i) {
+            faces_[f][i] = kInvalid;
+            opp_[3 * f + i] = kInvalid;
+        }
+        free_faces_.push_back(f);
+    }
+    out_[v] = kInvalid;
+    // New outgoing half-edges for p, left and right.
+    // left: oa0 is left->p (outgoing from left) if it exists, else next(ob0).
+    set_outgoing(c.left, oa0 != kInvalid ? oa0 : (ob0 != kInvalid ? next(ob0) : kInvalid));
+    if (c.right != kInvalid) set_outgoing(c.right, oa1 != kInvalid ? oa1 : (ob1 != kInvalid ? next(ob1) : kInvalid));
+    // p: ob0 was v->left, renamed p->left.
+    Index hp = kInvalid;
+    if (ob0 != kInvalid) hp = ob0;
+    else if (ob1 != kInvalid) hp = ob1;
+    else if (oa0 != kInvalid) hp = next(oa0);
+    else if (oa1 != kInvalid) hp = next(oa1);
+    set_outgoing(p, hp);
+    return c;
+}
+
+void Connectivity::split(const Collapse& c, const std::vector<Index>& ring, bool closed) {
+    const Index v = c.v, p = c.p;
+    if (v >= out_.size() || p >= out_.size()) fail<MeshError>("vertex split: index out of range");
+    if (out_[v] != kInvalid) fail<MeshError>("vertex split: vertex ", v, " is present already");
+    if (out_[p] == kInvalid) fail<MeshError>("vertex split: parent ", p, " is not present");
+    const std::size_t n = ring.size();
+    std::size_t ip = n;
+    for (std::size_t i = 0; i < n; ++i)
+        if (ring[i] == p) ip = i;
+    if (ip == n || n < 2) fail<MeshError>("vertex split: parent ", p, " is not in the ring of ", v);
+    const Index l = ring[(ip + 1) % n];
+    if (l != c.left) fail<MeshError>("vertex split: left vertex mismatch for ", v);
+    if (closed && ring[(ip + n - 1) % n] != c.right) fail<MeshError>("vertex split: right vertex mismatch for ", v);
+    if (!closed && (ip != 0 || c.right != kInvalid)) fail<MeshError>("vertex split: border record mismatch for ", v);
+
+    // Faces (p, a, b) for ring pairs (a, b) not containing p become (v, a, b).
+    const std::size_t npairs = closed ? n : n - 1;
+    std::vector<Index> renamed;  // half-edge from v (after renaming) in each renamed face
+    renamed.reserve(npairs);
+    Index first_vl = kInvalid, last_rv = kInvalid;
+    for (std::size_t i = 0; i < npairs; ++i) {
+        const Index a = ring[i], b = ring[(i + 1) % n];
+        if (a == p || b == p) continue;
+        const Index hab = find_halfedge(a, b);
+        if (hab == kInvalid) fail<MeshError>("vertex split: edge (", a, ", ", b, ") not found");
+        const Index hc = next(hab);  // b -> third
+        if (to(hc) != p) fail<MeshError>("vertex split: face (", a, ", ", b, ") does not contain ", p);
+        const Index hpv = prev(hab);  // third -> a, from p
+        renamed.push_back(hpv);
+        if (a == l) first_vl = hpv;        // v -> l
+        if (b == c.right) last_rv = hc;    // r -> v
+    }
+    for (Index hpv : renamed) faces_[face_of(hpv)][hpv % 3] = v;
+
+    auto new_face = [&](Index a, Index b, Index d) {
+        Index f;
+        if (!free_faces_.empty()) {
+            f = free_faces_.back();
+            free_faces_.pop_back();
+        } else {
+            f = static_cast<Index>(faces_.size());
+            faces_.push_back({kInvalid, kInvalid, kInvalid});
+            opp_.resize(opp_.size() + 3, kInvalid);
+        }
+        faces_[f] = {a, b, d};
+        for (int i = 0; i < 3; ++i) opp_[3 * f + i] = kInvalid;
+        return f;
+    };
+    // f0 = (v, p, l): e0 = v->p, e1 = p->l, e2 = l->v.
+    const Index f0 = new_face(v, p, l);
+    const Index e0 = 3 * f0, e1 = e0 + 1, e2 = e0 + 2;
+    // e2 pairs with the renamed face's v->l; e1 with that half-edge's former opposite (l->p).
+    if (first_vl != kInvalid) {
+        const Index olp = opp_[first_vl];
+        link(e2, first_vl);
+        if (olp != kInvalid) link(e1, olp);
+    } else {
+        // no renamed face after l (border ear): p->l's opposite is the half-edge l->p.
+        const Index hlp = find_halfedge(l, p);
+        // find_halfedge may return e-half-edges of the new face itself only for p->l; l->p
+        // lies in another face.
+        if (hlp != kInvalid && face_of(hlp) != f0) link(e1, hlp);
+    }
+    if (closed) {
+        const Index r = c.right;
+        const Index f1 = new_face(p, v, r);
+        const Index g0 = 3 * f1, g1 = g0 + 1, g2 = g0 + 2;  // p->v, v->r, r->p
+        link(e0, g0);
+        if (last_rv == kInvalid) fail<MeshError>("vertex split: no face before the right vertex of ", v);
+        const Index opr = opp_[last_rv];
+        link(g1, last_rv);
+        if (opr != kInvalid) link(g2, opr);
+        set_outgoing(r, g2);
+    }
+    set_outgoing(v, e0);
+    set_outgoing(p, e1);
+    set_outgoing(l, e2);
+}
+
+}  // namespace molmra

@@ -1,6 +1,8 @@
 #include <molmra/error.hpp>
 #include <molmra/mesh.hpp>
 
+#include <Eigen/Geometry>  // cross()
+
 #include <algorithm>
 #include <cmath>
 #include <numeric>

@@ -1,1 +1,223 @@
-// placeholder
+#include <molmra/error.hpp>
+#include <molmra/reconstruct.hpp>
+
+#include <omp.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "synthesis.hpp"
+
+namespace molmra {
+
+std::vector<double> lowpass_gains(int num_levels, int L) {
+    if (L < 0 || L > num_levels) fail<InvalidArgument>("low-pass level ", L, " is outside 0..", num_levels);
+    std::vector<double> g(num_levels, 1.0);
+    for (int k = 0; k < std::min(L, num_levels); ++k) g[k] = 0.0;
+    return g;
+}
+
+std::vector<double> highpass_gains(int num_levels, int L) {
+    if (L < 0 || L > num_levels) fail<InvalidArgument>("high-pass level ", L, " is outside 0..", num_levels);
+    std::vector<double> g(num_levels, 1.0);
+    for (int k = L + 1; k < num_levels; ++k) g[k] = 0.0;
+    return g;
+}
+
+std::vector<double> band_gains(int num_levels, int A, int B) {
+    if (A < 0 || B < A || B > num_levels) fail<InvalidArgument>("band ", A, ":", B, " is not within 0..", num_levels);
+    std::vector<double> g(num_levels, 0.0);
+    for (int k = A; k <= std::min(B, num_levels - 1); ++k) g[k] = 1.0;
+    return g;
+}
+
+namespace detail {
+
+std::vector<char> filter_mask(const Hierarchy& h, const std::vector<std::string>& names) {
+    std::vector<char> mask(h.num_components(), 0);
+    std::vector<std::string> use = names;
+    if (use.empty()) use.push_back("position");
+    for (const std::string& name : use) {
+        const int off = h.component_offset(name);
+        int width = 0;
+        for (const auto& a : h.attributes)
+            if (a.name == name) width = a.width;
+        for (int c = 0; c < width; ++c) mask[off + c] = 1;
+    }
+    return mask;
+}
+
+// Soft-threshold of the details of every filtered attribute, in a copy.
+std::vector<std::vector<double>> denoised_details(const Hierarchy& h, const std::vector<char>& mask, double threshold) {
+    const int nc = h.num_components();
+    std::vector<std::vector<double>> out(h.levels.size());
+    for (std::size_t k = 0; k < h.levels.size(); ++k) out[k] = h.levels[k].details;
+    if (h.levels.empty()) return out;
+    int off = 0;
+    for (const auto& a : h.attributes) {
+        const int w = a.width;
+        if (!mask[off]) {
+            off += w;
+            continue;
+        }
+        double T = threshold;
+        if (T < 0.0) {
+            const Level& L0 = h.levels[0];
+            std::vector<double> mags(L0.rows.size());
+            for (std::size_t i = 0; i < L0.rows.size(); ++i) {
+                double s = 0.0;
+                for (int c = 0; c < w; ++c) s += L0.details[i * nc + off + c] * L0.details[i * nc + off + c];
+                mags[i] = std::sqrt(s);
+            }
+            const std::size_t mid = mags.size() / 2;
+            std::nth_element(mags.begin(), mags.begin() + static_cast<std::ptrdiff_t>(mid), mags.end());
+            const double sigma = mags.empty() ? 0.0 : mags[mid] / 0.6745;
+            T = sigma;
+        }
+        for (auto& d : out) {
+            const std::size_t rows = d.size() / nc;
+            std::vector<double> mags(rows);
+            for (std::size_t i = 0; i < rows; ++i) {
+                double s = 0.0;
+                for (int c = 0; c < w; ++c) s += d[i * nc + off + c] * d[i * nc + off + c];
+                mags[i] = std::sqrt(s);
+            }
+            // Only noise-dominated levels (median detail below the threshold) are thresholded;
+            // signal-dominated coarse levels are kept, so soft shrinkage does not bias the shape.
+            std::vector<double> sorted = mags;
+            const std::size_t mid = sorted.size() / 2;
+            std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(mid), sorted.end());
+            if (threshold < 0.0 && !sorted.empty() && sorted[mid] > T) continue;
+            for (std::size_t i = 0; i < rows; ++i) {
+                double* x = d.data() + i * nc + off;
+                const double m = mags[i];
+                const double f = m > T ? (1.0 - T / m) : 0.0;
+                for (int c = 0; c < w; ++c) x[c] *= f;
+            }
+        }
+        off += w;
+    }
+    return out;
+}
+
+void synthesize(const Hierarchy& h, const SynthesisOptions& opt, std::vector<double>& values) {
+    const int nc = h.num_components();
+    const int K = h.num_levels();
+    if (opt.level < 0 || opt.level > K) fail<InvalidArgument>("level ", opt.level, " is outside 0..", K);
+    const int threads = opt.threads > 0 ? opt.threads : omp_get_max_threads();
+    values.assign(static_cast<std::size_t>(h.num_vertices) * nc, 0.0);
+    for (std::size_t i = 0; i < h.base_vertices.size(); ++i)
+        std::copy_n(h.base_values.begin() + static_cast<std::ptrdiff_t>(i * nc), nc,
+                    values.begin() + static_cast<std::ptrdiff_t>(h.base_vertices[i]) * nc);
+    std::vector<double> tmp;
+    std::vector<double> gain(nc, 1.0);
+    for (int k = K - 1; k >= opt.level; --k) {
+        const Level& L = h.levels[k];
+        const double* details = opt.details ? (*opt.details)[k].data() : L.details.data();
+        const double gk = k < static_cast<int>(opt.gains.size()) ? opt.gains[k] : 1.0;
+        for (int c = 0; c < nc; ++c) gain[c] = opt.mask.empty() || opt.mask[c] ? gk : 1.0;
+        const std::ptrdiff_t nr = static_cast<std::ptrdiff_t>(L.num_removed);
+        const std::ptrdiff_t nrows = static_cast<std::ptrdiff_t>(L.rows.size());
+        double* val = values.data();
+        const double* g = gain.data();
+        // New vertices first: their rings hold survivors only.
+#pragma omp parallel for schedule(static) num_threads(threads)
+        for (std::ptrdiff_t i = 0; i < nr; ++i) {
+            double* f = val + static_cast<std::size_t>(L.rows[i]) * nc;
+            const double* d = details + static_cast<std::size_t>(i) * nc;
+            for (int c = 0; c < nc; ++c) f[c] = g[c] * d[c];
+            for (std::uint32_t j = L.offsets[i]; j < L.offsets[i + 1]; ++j) {
+                const double w = L.weights[j];
+                const double* fj = val + static_cast<std::size_t>(L.ring[j]) * nc;
+                for (int c = 0; c < nc; ++c) f[c] += w * fj[c];
+            }
+        }
+        // Then the survivors, from their rings (now including the new vertices).
+        tmp.resize(static_cast<std::size_t>(nrows - nr) * nc);
+        double* t = tmp.data();
+#pragma omp parallel for schedule(static) num_threads(threads)
+        for (std::ptrdiff_t i = nr; i < nrows; ++i) {
+            double* f = t + static_cast<std::size_t>(i - nr) * nc;
+            const double* d = details + static_cast<std::size_t>(i) * nc;
+            for (int c = 0; c < nc; ++c) f[c] = g[c] * d[c];
+            for (std::uint32_t j = L.offsets[i]; j < L.offsets[i + 1]; ++j) {
+                const double w = L.weights[j];
+                const double* fj = val + static_cast<std::size_t>(L.ring[j]) * nc;
+                for (int c = 0; c < nc; ++c) f[c] += w * fj[c];
+            }
+        }
+#pragma omp parallel for schedule(static) num_threads(threads)
+        for (std::ptrdiff_t i = nr; i < nrows; ++i)
+            std::copy_n(t + static_cast<std::size_t>(i - nr) * nc, nc, val + static_cast<std::size_t>(L.rows[i]) * nc);
+        if (opt.progress && !opt.progress(static_cast<double>(K - k) / std::max(1, K - opt.level), "reconstruct"))
+            fail<Cancelled>("reconstruct: cancelled");
+    }
+}
+
+std::vector<Face> level_faces(const Hierarchy& h, int k) {
+    if (k == h.num_levels()) return h.base_faces;
+    const Level& L = h.levels[k];
+    std::vector<Face> faces;
+    faces.reserve(L.ring.size() / 3 + 4);
+    for (std::size_t i = 0; i < L.rows.size(); ++i) {
+        const Index v = L.rows[i];
+        const std::uint32_t b = L.offsets[i], e = L.offsets[i + 1];
+        const std::uint32_t n = e - b;
+        const std::uint32_t pairs = L.closed[i] ? n : (n > 0 ? n - 1 : 0);
+        for (std::uint32_t j = 0; j < pairs; ++j) {
+            const Index a = L.ring[b + j], c = L.ring[b + (j + 1) % n];
+            if (v < a && v < c) faces.push_back({v, a, c});
+        }
+    }
+    return faces;
+}
+
+Mesh make_level_mesh(const Hierarchy& h, int k, const std::vector<double>& values) {
+    const int nc = h.num_components();
+    const std::vector<Index>& verts = k == h.num_levels() ? h.base_vertices : h.levels[k].rows;
+    std::vector<Index> sorted(verts.begin(), verts.end());
+    std::sort(sorted.begin(), sorted.end());
+    std::vector<Index> map(h.num_vertices, kInvalid);
+    for (std::size_t i = 0; i < sorted.size(); ++i) map[sorted[i]] = static_cast<Index>(i);
+    Mesh m;
+    for (std::size_t a = 1; a < h.attributes.size(); ++a)
+        m.add_attribute(h.attributes[a].name, h.attributes[a].width, h.attributes[a].type);
+    m.attributes()[0].type = h.attributes[0].type;
+    m.resize_vertices(static_cast<Index>(sorted.size()));
+    int off = 0;
+    for (auto& a : m.attributes()) {
+        for (std::size_t i = 0; i < sorted.size(); ++i)
+            for (int c = 0; c < a.width; ++c) a.data[i * a.width + c] = values[static_cast<std::size_t>(sorted[i]) * nc + off + c];
+        off += a.width;
+    }
+    std::vector<Face> faces = level_faces(h, k);
+    for (Face& f : faces)
+        for (Index& c : f) c = map[c];
+    m.faces() = std::move(faces);
+    return m;
+}
+
+}  // namespace detail
+
+Mesh reconstruct(const Hierarchy& h, const ReconstructOptions& options) {
+    const int K = h.num_levels();
+    if (options.level < 0 || options.level > K) fail<InvalidArgument>("reconstruct: level ", options.level, " is outside 0..", K);
+    for (double g : options.gains)
+        if (!std::isfinite(g)) fail<InvalidArgument>("reconstruct: gains must be finite");
+    detail::SynthesisOptions so;
+    so.level = options.level;
+    so.gains = options.gains;
+    so.threads = options.threads;
+    so.progress = options.progress;
+    so.mask = detail::filter_mask(h, options.filter_attributes);
+    std::vector<std::vector<double>> denoised;
+    if (options.denoise) {
+        denoised = detail::denoised_details(h, so.mask, options.denoise->threshold);
+        so.details = &denoised;
+    }
+    std::vector<double> values;
+    detail::synthesize(h, so, values);
+    return detail::make_level_mesh(h, options.level, values);
+}
+
+}  // namespace molmra

@@ -1,1 +1,197 @@
-// placeholder
+#include <gtest/gtest.h>
+#include <molmra/decompose.hpp>
+#include <molmra/error.hpp>
+#include <molmra/halfedge.hpp>
+#include <molmra/reconstruct.hpp>
+#include <molmra/shapes.hpp>
+
+#include <map>
+#include <set>
+
+#include "test_util.hpp"
+
+using namespace molmra;
+
+namespace {
+
+ReconstructOptions at_level(int k) {
+    ReconstructOptions o;
+    o.level = k;
+    return o;
+}
+
+struct Shape {
+    std::string name;
+    Mesh mesh;
+};
+
+std::vector<Shape> shapes() {
+    std::vector<Shape> s;
+    s.push_back({"icosphere", make_icosphere(3)});
+    s.push_back({"noisy_sphere", make_noisy_sphere(3, 0.05, 3)});
+    s.push_back({"torus", make_torus(40, 16)});
+    s.push_back({"double_torus", make_double_torus(12)});
+    s.push_back({"patch", make_patch(24)});
+    s.push_back({"two_components", merge_meshes(make_icosphere(2), make_torus(24, 10))});
+    for (auto& x : s) test::add_test_attributes(x.mesh);
+    return s;
+}
+
+// Checks exact reconstruction, per-level validity and Euler characteristic.
+void check_hierarchy(const Mesh& input, const Hierarchy& h, const std::string& what) {
+    SCOPED_TRACE(what);
+    ASSERT_GT(h.num_levels(), 0);
+    validate(h, what);
+    const double diag = input.bbox_diagonal();
+    // Exact reconstruction of positions and every attribute, with the same connectivity.
+    const Mesh out = reconstruct(h, {});
+    ASSERT_EQ(out.num_vertices(), input.num_vertices());
+    EXPECT_LE(test::max_attribute_error(out, input), 1e-12 * diag);
+    EXPECT_EQ(test::face_set(out.faces()), test::face_set(input.faces()));
+    // Every level is a valid mesh with the same Euler characteristic and components.
+    const TopologyReport r0 = analyze(input);
+    for (int k = 0; k <= h.num_levels(); ++k) {
+        ReconstructOptions o;
+        o.level = k;
+        const Mesh mk = reconstruct(h, o);
+        ASSERT_NO_THROW(validate(mk)) << "level " << k;
+        const TopologyReport rk = analyze(mk);
+        EXPECT_EQ(rk.euler(), r0.euler()) << "level " << k;
+        EXPECT_EQ(rk.components, r0.components) << "level " << k;
+        EXPECT_EQ(rk.border_edges == 0, r0.border_edges == 0) << "level " << k;
+        EXPECT_EQ(mk.num_vertices(), h.level_vertices(k));
+    }
+    // The removed vertices of each level form an independent set.
+    for (const Level& L : h.levels) {
+        std::set<Index> removed(L.rows.begin(), L.rows.begin() + L.num_removed);
+        for (Index i = 0; i < L.num_removed; ++i)
+            for (std::uint32_t j = L.offsets[i]; j < L.offsets[i + 1]; ++j)
+                EXPECT_EQ(removed.count(L.ring[j]), 0u);
+    }
+}
+
+}  // namespace
+
+TEST(Decompose, ExactOnGeneratedShapesAllCostsAndWeights) {
+    for (const auto& s : shapes()) {
+        for (CollapseCost c : {CollapseCost::Edge, CollapseCost::Quadric, CollapseCost::Dihedral}) {
+            for (WeightScheme w : {WeightScheme::Cotangent, WeightScheme::MeanValue, WeightScheme::Uniform}) {
+                DecomposeOptions o;
+                o.cost = c;
+                o.weights = w;
+                const Hierarchy h = decompose(s.mesh, o);
+                check_hierarchy(s.mesh, h, s.name + "/" + std::string(to_string(c)) + "/" + std::string(to_string(w)));
+            }
+        }
+    }
+}
+
+TEST(Decompose, StopsAtMinVerticesPerComponent) {
+    const Mesh m = merge_meshes(make_icosphere(3), make_icosphere(2));
+    DecomposeOptions o;
+    o.min_vertices = 30;
+    const Hierarchy h = decompose(m, o);
+    const Mesh base = reconstruct(h, at_level(h.num_levels()));
+    // Two components, each stopped at (or just above, within one level) 30 vertices.
+    EXPECT_GE(base.num_vertices(), 60u);
+    EXPECT_LE(base.num_vertices(), 2u * 30u + 10u);
+    EXPECT_EQ(analyze(base).components, 2u);
+}
+
+TEST(Decompose, LevelsShrinkGeometrically) {
+    const Mesh m = make_noisy_sphere(4, 0.02);
+    const Hierarchy h = decompose(m, {});
+    ASSERT_GE(h.num_levels(), 8);
+    // Every level removes a substantial fraction (maximal independent set).
+    const Level& L0 = h.levels[0];
+    const double frac = static_cast<double>(L0.num_removed) / static_cast<double>(L0.rows.size());
+    EXPECT_GT(frac, 0.15);
+    EXPECT_LT(frac, 0.40);
+    for (int k = 0; k < h.num_levels(); ++k) EXPECT_GT(h.levels[k].num_removed, 0u);
+    EXPECT_LE(h.base_vertices.size(), 10u + 5u);
+}
+
+TEST(Decompose, MaxLevels) {
+    DecomposeOptions o;
+    o.max_levels = 3;
+    const Hierarchy h = decompose(make_icosphere(3), o);
+    EXPECT_EQ(h.num_levels(), 3);
+}
+
+TEST(Decompose, GenusNeedsMoreVertices) {
+    DecomposeOptions o;
+    o.min_vertices = 4;
+    const Hierarchy h = decompose(make_torus(30, 12), o);
+    EXPECT_GE(h.base_vertices.size(), 7u);  // a torus needs at least 7 vertices
+    const Mesh base = reconstruct(h, at_level(h.num_levels()));
+    EXPECT_EQ(analyze(base).euler(), 0);
+}
+
+TEST(Decompose, VertexSplitsReplayTheConnectivity) {
+    for (const auto& s : shapes()) {
+        SCOPED_TRACE(s.name);
+        const Hierarchy h = decompose(s.mesh, {});
+        Connectivity C(h.num_vertices, h.base_faces);
+        std::vector<Index> ring;
+        for (int k = h.num_levels() - 1; k >= 0; --k) {
+            const Level& L = h.levels[k];
+            for (Index i = L.num_removed; i-- > 0;) {
+                ring.assign(L.ring.begin() + L.offsets[i], L.ring.begin() + L.offsets[i + 1]);
+                C.split({L.rows[i], L.parent[i], L.left[i], L.right[i]}, ring, L.closed[i] != 0);
+            }
+            // Compare with the faces of M^k (compact numbering -> M^0 indices).
+            ReconstructOptions o;
+            o.level = k;
+            const Mesh mk = reconstruct(h, o);
+            std::vector<Index> verts(L.rows.begin(), L.rows.end());
+            std::sort(verts.begin(), verts.end());
+            std::vector<Face> fk = mk.faces();
+            for (Face& f : fk)
+                for (Index& c : f) c = verts[c];
+            EXPECT_EQ(test::face_set(C.live_faces()), test::face_set(fk)) << "level " << k;
+        }
+        EXPECT_EQ(test::face_set(C.live_faces()), test::face_set(s.mesh.faces()));
+    }
+}
+
+TEST(Decompose, RejectsBadInput) {
+    Mesh m = make_icosphere(1);
+    DecomposeOptions o;
+    o.min_vertices = 3;
+    EXPECT_THROW(decompose(m, o), InvalidArgument);
+    o = {};
+    o.max_levels = -1;
+    EXPECT_THROW(decompose(m, o), InvalidArgument);
+    Mesh bad = m;
+    bad.faces().push_back(bad.faces()[0]);  // duplicate face
+    EXPECT_THROW(decompose(bad, {}), MeshError);
+    Mesh nan = m;
+    nan.set_position(0, Vec3(NAN, 0, 0));
+    EXPECT_THROW(decompose(nan, {}), MeshError);
+}
+
+TEST(Decompose, ProgressCanCancel) {
+    DecomposeOptions o;
+    int calls = 0;
+    o.progress = [&](double f, std::string_view) {
+        EXPECT_GE(f, 0.0);
+        EXPECT_LE(f, 1.0);
+        return ++calls < 2;
+    };
+    EXPECT_THROW(decompose(make_icosphere(3), o), Cancelled);
+    EXPECT_EQ(calls, 2);
+}
+
+TEST(Decompose, ThreadsGiveIdenticalHierarchies) {
+    const Mesh m = make_noisy_sphere(4, 0.05);
+    DecomposeOptions a, b;
+    a.threads = 1;
+    b.threads = 2;
+    const Hierarchy ha = decompose(m, a), hb = decompose(m, b);
+    ASSERT_EQ(ha.num_levels(), hb.num_levels());
+    for (int k = 0; k < ha.num_levels(); ++k) {
+        EXPECT_EQ(ha.levels[k].rows, hb.levels[k].rows);
+        EXPECT_EQ(ha.levels[k].weights, hb.levels[k].weights);
+        EXPECT_EQ(ha.levels[k].details, hb.levels[k].details);
+    }
+}

@@ -14,10 +14,12 @@ namespace molmra {
 
 /// Soft-threshold denoising of details.
 struct Denoise {
-    /// Threshold; a negative value means "auto": T = sigma * sqrt(2 ln n) with
-    /// sigma = median|d| / 0.6745 over the finest level's n details (Donoho's universal
-    /// threshold). Applied per attribute to the detail vector norm: d <- d (1 - T/|d|)
-    /// where |d| > T, else 0.
+    /// Threshold (same unit as the attribute); a negative value means "auto": T = sigma =
+    /// median|d| / 0.6745 over the finest level's details (the robust noise estimate; the
+    /// universal threshold sigma sqrt(2 ln n) was measured to over-smooth, docs/algorithms.md). Applied per attribute to the detail vector norm: d <- d (1 - T/|d|)
+    /// where |d| > T, else 0. With "auto", only noise-dominated levels (median |d| of the
+    /// level below T) are thresholded, so that soft shrinkage of the large coarse details
+    /// does not shrink the shape; an explicit threshold applies to every level.
     double threshold = -1.0;
 };
 

@@ -1,0 +1,182 @@
+/// @file io_detail.hpp
+/// @brief Internal helpers shared by the mesh readers and writers (mesh_io.cpp, io_ply.cpp,
+/// io_obj_off.cpp). Not installed, not part of the public API.
+#pragma once
+
+#include <molmra/callbacks.hpp>
+#include <molmra/error.hpp>
+#include <molmra/mesh.hpp>
+#include <molmra/mesh_io.hpp>
+
+#include <charconv>
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <cstring>
+#include <limits>
+#include <string>
+#include <string_view>
+#include <system_error>
+
+namespace molmra::io_detail {
+
+// ---- Readers and writers (path is only used in messages) ------------------------------
+
+Mesh read_ply(const std::string& path, std::string_view data, const Logger& log);
+Mesh read_obj(const std::string& path, std::string_view data, const Logger& log);
+Mesh read_off(const std::string& path, std::string_view data, const Logger& log);
+
+std::string write_ply(const std::string& path, const Mesh& mesh, const WriteMeshOptions& options);
+std::string write_obj(const std::string& path, const Mesh& mesh);
+std::string write_off(const std::string& path, const Mesh& mesh);
+
+/// Throws IoError (prefixed by @p path) unless @p mesh satisfies the array invariants a
+/// writer relies on: attribute 0 is "position" of width 3, every attribute holds
+/// num_vertices() * width values and every face index is below num_vertices().
+void check_writable(const std::string& path, const Mesh& mesh);
+
+// ---- Text scanning --------------------------------------------------------------------
+
+/// ' ', '\t', '\n', '\v', '\f' or '\r'.
+inline bool is_space(char c) {
+    return c == ' ' || static_cast<unsigned>(static_cast<unsigned char>(c)) - 9u < 5u;
+}
+
+/// Removes and returns the first whitespace-separated token of @p s (empty at the end).
+inline std::string_view next_token(std::string_view& s) {
+    std::size_t i = 0;
+    const std::size_t n = s.size();
+    while (i < n && is_space(s[i])) ++i;
+    const std::size_t b = i;
+    while (i < n && !is_space(s[i])) ++i;
+    const std::string_view tok = s.substr(b, i - b);
+    s.remove_prefix(i);
+    return tok;
+}
+
+/// Iterates over the lines of a buffer ('\n' separated; a trailing '\r' is removed).
+struct LineCursor {
+    std::string_view data;
+    std::size_t pos = 0;
+    std::size_t line = 0;  ///< 1-based number of the line last returned
+
+    bool next(std::string_view& out) {
+        if (pos >= data.size()) return false;
+        const char* b = data.data() + pos;
+        const std::size_t left = data.size() - pos;
+        const void* nl = std::memchr(b, '\n', left);
+        std::size_t len = nl ? static_cast<std::size_t>(static_cast<const char*>(nl) - b) : left;
+        pos += nl ? len + 1 : len;
+        if (len > 0 && b[len - 1] == '\r') --len;
+        out = std::string_view(b, len);
+        ++line;
+        return true;
+    }
+};
+
+/// A printable, shortened copy of a token for error messages.
+inline std::string quote(std::string_view s) {
+    std::string r = "'";
+    const std::size_t n = s.size() < 40 ? s.size() : 40;
+    for (std::size_t i = 0; i < n; ++i) {
+        const unsigned char c = static_cast<unsigned char>(s[i]);
+        r += (c >= 0x20 && c < 0x7f) ? static_cast<char>(c) : '?';
+    }
+    if (s.size() > n) r += "...";
+    r += "'";
+    return r;
+}
+
+// ---- Number parsing (locale independent, std::from_chars) -----------------------------
+
+/// Outcome of parsing one number.
+enum class NumStatus { Ok, Bad, Range };
+
+namespace internal {
+inline void strip_plus(const char*& b, const char* e) {
+    if (e - b >= 2 && *b == '+' && b[1] != '-' && b[1] != '+') ++b;
+}
+}  // namespace internal
+
+/// Parses the whole token as a double. Magnitudes beyond the double range give +-infinity
+/// and tiny ones round to subnormals or zero, as strtod would; Range only for exponents
+/// beyond what long double holds.
+inline NumStatus parse_double(std::string_view tok, double& out) {
+    const char* b = tok.data();
+    const char* e = b + tok.size();
+    internal::strip_plus(b, e);
+    auto [p, ec] = std::from_chars(b, e, out);
+    if (ec == std::errc() && p == e) return NumStatus::Ok;
+    if (ec != std::errc::result_out_of_range || p != e) return NumStatus::Bad;
+    long double ld = 0;
+    auto [p2, ec2] = std::from_chars(b, e, ld);
+    if (ec2 != std::errc() || p2 != e) return NumStatus::Range;
+    constexpr long double dmax = std::numeric_limits<double>::max();
+    if (ld > dmax) out = std::numeric_limits<double>::infinity();
+    else if (ld < -dmax) out = -std::numeric_limits<double>::infinity();
+    else out = static_cast<double>(ld);
+    return NumStatus::Ok;
+}
+
+/// Parses the whole token as a float (then widened), with the same out-of-range rules.
+inline NumStatus parse_float(std::string_view tok, double& out) {
+    const char* b = tok.data();
+    const char* e = b + tok.size();
+    internal::strip_plus(b, e);
+    float f = 0;
+    auto [p, ec] = std::from_chars(b, e, f);
+    if (ec == std::errc() && p == e) {
+        out = static_cast<double>(f);
+        return NumStatus::Ok;
+    }
+    if (ec != std::errc::result_out_of_range || p != e) return NumStatus::Bad;
+    double d = 0;
+    const NumStatus st = parse_double(tok, d);
+    if (st != NumStatus::Ok) return st;
+    constexpr double fmax = static_cast<double>(std::numeric_limits<float>::max());
+    if (d > fmax) out = std::numeric_limits<double>::infinity();
+    else if (d < -fmax) out = -std::numeric_limits<double>::infinity();
+    else out = static_cast<double>(static_cast<float>(d));
+    return NumStatus::Ok;
+}
+
+/// Parses the whole token as an integer; an integral decimal like "3.0" is accepted too.
+inline NumStatus parse_int(std::string_view tok, long long& out) {
+    const char* b = tok.data();
+    const char* e = b + tok.size();
+    internal::strip_plus(b, e);
+    auto [p, ec] = std::from_chars(b, e, out);
+    if (ec == std::errc() && p == e) return NumStatus::Ok;
+    if (ec == std::errc::result_out_of_range) return NumStatus::Range;
+    if (p == b && ec != std::errc()) return NumStatus::Bad;
+    double d = 0;
+    if (parse_double(tok, d) != NumStatus::Ok || !std::isfinite(d) || d != std::floor(d)) return NumStatus::Bad;
+    if (d < -9.2e18 || d > 9.2e18) return NumStatus::Range;
+    out = static_cast<long long>(d);
+    return NumStatus::Ok;
+}
+
+// ---- Number formatting ----------------------------------------------------------------
+
+/// Appends @p v like printf("%.17g") (exact round trip of every double).
+inline void append_double(std::string& out, double v) {
+    char buf[40];
+    auto r = std::to_chars(buf, buf + sizeof buf, v, std::chars_format::general, 17);
+    out.append(buf, r.ptr);
+}
+
+/// Appends the shortest decimal form that reads back as the same float.
+inline void append_float(std::string& out, float v) {
+    char buf[40];
+    auto r = std::to_chars(buf, buf + sizeof buf, v);
+    out.append(buf, r.ptr);
+}
+
+template <class Int>
+inline void append_int(std::string& out, Int v) {
+    char buf[24];
+    auto r = std::to_chars(buf, buf + sizeof buf, v);
+    out.append(buf, r.ptr);
+}
+
+}  // namespace molmra::io_detail

@@ -1,0 +1,23 @@
+// Internal: relaxation weights of one vertex over its ordered 1-ring.
+#pragma once
+
+#include <molmra/hierarchy.hpp>
+#include <molmra/mesh.hpp>
+
+#include <cstddef>
+
+namespace molmra::detail {
+
+/// Writes the relaxation weights of the vertex at @p x over its ordered ccw ring
+/// (@p ring[0..n), closed or open) into @p w (n values, summing to 1) and returns the
+/// scheme actually used. Rules (docs/algorithms.md):
+/// - open ring (border vertex): chord-length interpolation between the two border
+///   neighbours ring[0] and ring[n-1], zero weight on the others, whatever the scheme;
+/// - Cotangent: w_j ~ cot a_j + cot b_j; unusable when a ring triangle is degenerate,
+///   the sum is not clearly positive, or sum |w| > 3 sum w: then MeanValue;
+/// - MeanValue: w_j ~ (tan(t_{j-1}/2) + tan(t_j/2)) / |x_j - x|; unusable when an angle
+///   t is within 1e-6 of pi or an edge has zero length: then Uniform.
+WeightScheme relaxation_weights(const Vec3& x, const Vec3* ring, std::size_t n, bool closed,
+                                WeightScheme requested, double* w);
+
+}  // namespace molmra::detail

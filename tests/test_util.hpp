@@ -1,0 +1,71 @@
+// Shared helpers of the tests.
+#pragma once
+
+#include <molmra/mesh.hpp>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <random>
+#include <vector>
+
+namespace molmra::test {
+
+/// A face rotated so that its smallest index comes first (orientation kept).
+inline Face canonical(Face f) {
+    while (f[0] > f[1] || f[0] > f[2]) f = {f[1], f[2], f[0]};
+    return f;
+}
+
+/// Sorted canonical oriented faces.
+inline std::vector<Face> face_set(const std::vector<Face>& faces) {
+    std::vector<Face> out;
+    out.reserve(faces.size());
+    for (const Face& f : faces) out.push_back(canonical(f));
+    std::sort(out.begin(), out.end());
+    return out;
+}
+
+/// Largest absolute difference over every attribute value (meshes of equal size).
+inline double max_attribute_error(const Mesh& a, const Mesh& b) {
+    double e = 0.0;
+    for (const Attribute& x : a.attributes()) {
+        const Attribute& y = b.attribute(x.name);
+        if (x.data.size() != y.data.size()) return INFINITY;
+        for (std::size_t i = 0; i < x.data.size(); ++i) e = std::max(e, std::abs(x.data[i] - y.data[i]));
+    }
+    return e;
+}
+
+/// Adds a smooth scalar "bumps" (width 1) and a random "noise2" (width 2) attribute.
+inline void add_test_attributes(Mesh& m, unsigned seed = 7) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    Attribute& s = m.add_attribute("bumps", 1);
+    for (Index v = 0; v < m.num_vertices(); ++v) {
+        const Vec3 p = m.position(v);
+        s.data[v] = std::sin(3 * p.x()) * std::cos(2 * p.y()) + p.z();
+    }
+    Attribute& n = m.add_attribute("noise2", 2, ScalarType::Float32);
+    for (auto& x : n.data) x = u(rng);
+}
+
+/// Umbrella-Laplacian roughness: mean over vertices of |x_i - mean of neighbours|^2.
+inline double roughness(const Mesh& m) {
+    std::vector<Vec3> sum(m.num_vertices(), Vec3::Zero());
+    std::vector<int> cnt(m.num_vertices(), 0);
+    for (const Face& f : m.faces())
+        for (int i = 0; i < 3; ++i) {
+            const Index a = f[i], b = f[(i + 1) % 3];
+            sum[a] += m.position(b);
+            ++cnt[a];
+            sum[b] += m.position(a);
+            ++cnt[b];
+        }
+    double r = 0.0;
+    for (Index v = 0; v < m.num_vertices(); ++v)
+        if (cnt[v]) r += (m.position(v) - sum[v] / cnt[v]).squaredNorm();
+    return r / m.num_vertices();
+}
+
+}  // namespace molmra::test
