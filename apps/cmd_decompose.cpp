@@ -1,1 +1,86 @@
-// placeholder
+// molmra decompose IN -o OUT.mra: multiresolution decomposition of a mesh.
+#include <molmra/decompose.hpp>
+#include <molmra/error.hpp>
+#include <molmra/hierarchy.hpp>
+
+#include <chrono>
+#include <cstdio>
+#include <memory>
+
+#include "common.hpp"
+
+namespace molmra::app {
+
+namespace {
+
+struct DecomposeCli {
+    std::string input, output;
+    std::string cost = "edge", weights = "cotan";
+    Index min_vertices = 10;
+    int max_levels = 0;
+    bool largest = false;
+    double weld = 1e-7;
+    double min_angle = 1.0;
+    GlobalOptions global;
+};
+
+int run(const DecomposeCli& o) {
+    if (mesh_extension(o.output) != "mra") fail<InvalidArgument>(o.output, ": the output of decompose must be a .mra file");
+    DecomposeOptions d;
+    d.cost = parse_collapse_cost(o.cost);
+    d.weights = parse_weight_scheme(o.weights);
+    d.min_vertices = o.min_vertices;
+    d.max_levels = o.max_levels;
+    d.min_angle_degrees = o.min_angle;
+    d.threads = o.global.threads;
+    d.log = make_logger(o.global);
+    PrepareOptions p;
+    p.weld_tolerance = o.weld;
+    p.largest_component = o.largest;
+    const auto t0 = std::chrono::steady_clock::now();
+    const Mesh mesh = load_prepared_mesh(o.input, o.global, p);
+    ProgressBar bar(o.global);
+    d.progress = bar.callback();
+    const Hierarchy h = decompose(mesh, d);
+    bar.finish();
+    write_hierarchy(o.output, h);
+    const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (!o.global.quiet) {
+        char buf[256];
+        std::snprintf(buf, sizeof buf, "%s: %u vertices, %u faces -> %d levels, base %zu vertices; %.2f s",
+                      o.output.c_str(), mesh.num_vertices(), mesh.num_faces(), h.num_levels(), h.base_vertices.size(), secs);
+        out(buf);
+    }
+    return 0;
+}
+
+}  // namespace
+
+std::function<int()> register_decompose(CLI::App& app) {
+    auto o = std::make_shared<DecomposeCli>();
+    CLI::App* cmd = app.add_subcommand("decompose", "Decompose a mesh into a multiresolution hierarchy (.mra)");
+    cmd->add_option("IN", o->input, "Input mesh (.ply, .obj, .off, optionally .gz)")->required();
+    cmd->add_option("-o,--output", o->output, "Output hierarchy (.mra)")->required();
+    cmd->add_option("--cost", o->cost, "Collapse cost: edge, quadric or dihedral")
+        ->check(CLI::IsMember({"edge", "quadric", "dihedral"}))
+        ->capture_default_str();
+    cmd->add_option("--weights", o->weights, "Relaxation weights: cotan, meanvalue or uniform")
+        ->check(CLI::IsMember({"cotan", "cotangent", "meanvalue", "uniform"}))
+        ->capture_default_str();
+    cmd->add_option("--min-vertices", o->min_vertices, "Stop a component at this many vertices (>= 4)")
+        ->check(CLI::Range(4u, 4000000000u))
+        ->capture_default_str();
+    cmd->add_option("--max-levels", o->max_levels, "Maximum number of detail levels (0: no limit)")
+        ->check(CLI::NonNegativeNumber)
+        ->capture_default_str();
+    cmd->add_flag("--largest-component", o->largest, "Keep only the largest connected component");
+    cmd->add_option("--weld-tolerance", o->weld, "Weld vertices closer than this fraction of the bounding-box diagonal")
+        ->capture_default_str();
+    cmd->add_option("--min-angle", o->min_angle, "Refuse collapses creating angles below this (degrees)")
+        ->check(CLI::Range(0.0, 59.0))
+        ->capture_default_str();
+    add_global_options(*cmd, o->global);
+    return [o]() { return run(*o); };
+}
+
+}  // namespace molmra::app

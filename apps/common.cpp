@@ -1,1 +1,99 @@
-// placeholder
+#include "common.hpp"
+
+#include <molmra/error.hpp>
+#include <molmra/mesh_io.hpp>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+
+namespace molmra::app {
+
+void add_global_options(CLI::App& cmd, GlobalOptions& g) {
+    cmd.add_flag("-q,--quiet", g.quiet, "No progress bar and no informational messages");
+    cmd.add_option("-j,--threads", g.threads, "Threads (0: all cores)")->check(CLI::NonNegativeNumber);
+}
+
+ProgressBar::ProgressBar(const GlobalOptions& g)
+    : enabled_(!g.quiet && isatty(STDERR_FILENO)), start_(std::chrono::steady_clock::now()) {}
+
+ProgressBar::~ProgressBar() { finish(); }
+
+Progress ProgressBar::callback() {
+    return [this](double fraction, std::string_view stage) {
+        if (!enabled_) return true;
+        fraction = std::clamp(fraction, 0.0, 1.0);
+        const int permille = static_cast<int>(fraction * 1000.0);
+        if (permille == last_permille_ && stage == last_stage_) return true;
+        last_permille_ = permille;
+        last_stage_ = std::string(stage);
+        constexpr int width = 40;
+        const int filled = static_cast<int>(fraction * width);
+        const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+        std::string bar(static_cast<std::size_t>(filled), '#');
+        bar.resize(width, '-');
+        std::fprintf(stderr, "\r%-12s [%s] %5.1f%% %6.1fs", last_stage_.c_str(), bar.c_str(), fraction * 100.0, secs);
+        std::fflush(stderr);
+        drawn_ = true;
+        return true;
+    };
+}
+
+void ProgressBar::finish() {
+    if (drawn_) {
+        std::fprintf(stderr, "\r\033[K");
+        std::fflush(stderr);
+        drawn_ = false;
+    }
+}
+
+Logger make_logger(const GlobalOptions& g) {
+    const bool quiet = g.quiet;
+    return [quiet](LogLevel level, std::string_view msg) {
+        if (level == LogLevel::Warning) {
+            clear_line();
+            std::fprintf(stderr, "warning: %.*s\n", static_cast<int>(msg.size()), msg.data());
+        } else if (level == LogLevel::Info && !quiet && isatty(STDERR_FILENO)) {
+            // informational messages are for terminals only
+        }
+    };
+}
+
+Mesh load_prepared_mesh(const std::string& path, const GlobalOptions& g, const PrepareOptions& prep) {
+    ReadMeshOptions ro;
+    ro.log = make_logger(g);
+    Mesh m = read_mesh(path, ro);
+    PrepareOptions po = prep;
+    po.source = path;
+    po.log = make_logger(g);
+    prepare(m, po);
+    return m;
+}
+
+bool is_hierarchy_file(const std::string& path) {
+    std::ifstream f(path, std::ios::binary);
+    char magic[8] = {};
+    f.read(magic, 8);
+    static const char expected[8] = {'\x89', 'M', 'R', 'A', '\r', '\n', '\x1a', '\n'};
+    return f.gcount() == 8 && std::equal(magic, magic + 8, expected);
+}
+
+std::string mesh_extension(const std::string& path) {
+    std::string p = path;
+    std::transform(p.begin(), p.end(), p.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+    if (p.size() > 3 && p.compare(p.size() - 3, 3, ".gz") == 0) p.resize(p.size() - 3);
+    const auto dot = p.find_last_of('.');
+    const auto slash = p.find_last_of('/');
+    if (dot == std::string::npos || (slash != std::string::npos && dot < slash)) return "";
+    return p.substr(dot + 1);
+}
+
+void clear_line() {
+    if (isatty(STDERR_FILENO)) std::fprintf(stderr, "\r\033[K");
+}
+
+void out(const std::string& line) { std::cout << line << '\n'; }
+
+}  // namespace molmra::app

@@ -1,1 +1,62 @@
-int main() { return 0; }
+// molmra: multiresolution analysis of macromolecular surfaces (command-line tool).
+#include <molmra/error.hpp>
+
+#include <cstdio>
+#include <exception>
+
+#include "common.hpp"
+
+namespace {
+
+struct Subcommand {
+    const char* name;
+    molmra::app::Register add;
+};
+
+// The table of subcommands, in pipeline order.
+const Subcommand kSubcommands[] = {
+    {"info", molmra::app::register_info},
+    {"decompose", molmra::app::register_decompose},
+    {"reconstruct", molmra::app::register_reconstruct},
+    {"details", molmra::app::register_details},
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    CLI::App app{"molmra: multiresolution (wavelet) analysis of macromolecular surfaces"};
+    app.require_subcommand(1);
+    app.set_version_flag("--version", "molmra 0.1.0");
+    std::vector<std::pair<CLI::App*, std::function<int()>>> runners;
+    for (const Subcommand& s : kSubcommands) {
+        auto run = s.add(app);
+        runners.emplace_back(app.get_subcommand(s.name), std::move(run));
+    }
+    try {
+        app.parse(argc, argv);
+    } catch (const CLI::CallForHelp& e) {
+        return app.exit(e);
+    } catch (const CLI::CallForAllHelp& e) {
+        return app.exit(e);
+    } catch (const CLI::CallForVersion& e) {
+        return app.exit(e);
+    } catch (const CLI::ParseError& e) {
+        app.exit(e);
+        return 1;
+    }
+    try {
+        for (auto& [cmd, run] : runners)
+            if (cmd->parsed()) return run();
+    } catch (const molmra::Error& e) {
+        molmra::app::clear_line();
+        std::fprintf(stderr, "molmra: error: %s\n", e.what());
+        return 1;
+    } catch (const std::bad_alloc&) {
+        std::fprintf(stderr, "molmra: error: out of memory\n");
+        return 1;
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "molmra: error: %s\n", e.what());
+        return 1;
+    }
+    return 1;
+}

@@ -7,6 +7,10 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <memory>
 #include <numeric>
 #include <string>
 
@@ -71,10 +75,31 @@ public:
                     values_[static_cast<std::size_t>(v) * ncomp_ + off + c] = a.data[static_cast<std::size_t>(v) * a.width + c];
             off += a.width;
         }
-        valence_.assign(n_, 0);
         locked_.assign(n_, 0);
+        // Border status never changes under half-edge collapses (border vertices move only
+        // along the border), so it is computed once.
+        border_.assign(n_, 0);
+        for (Index v = 0; v < n_; ++v) border_[v] = C_.is_border(v) ? 1 : 0;
         label_components();
         if (opt.cost == CollapseCost::Quadric) init_quadrics();
+    }
+
+    // Zero-area faces, isolated vertices and duplicate faces of opposite orientation (the
+    // only duplicates that the connectivity accepts: a two-face "pillow").
+    void check_input() const {
+        Index zero = 0, isolated = 0, pillows = 0;
+        const auto& faces = mesh_.faces();
+        for (Index f = 0; f < faces.size(); ++f) {
+            const Vec3& a = P_[faces[f][0]];
+            if ((P_[faces[f][1]] - a).cross(P_[faces[f][2]] - a).squaredNorm() == 0.0) ++zero;
+            const Index o0 = C_.opposite(3 * f), o1 = C_.opposite(3 * f + 1), o2 = C_.opposite(3 * f + 2);
+            if (o0 != kInvalid && o1 != kInvalid && o2 != kInvalid && o0 / 3 == o1 / 3 && o1 / 3 == o2 / 3) ++pillows;
+        }
+        for (Index v = 0; v < n_; ++v)
+            if (!C_.is_alive(v)) ++isolated;
+        if (zero || isolated || pillows)
+            fail<MeshError>("decompose: invalid mesh (run prepare() first): ", zero, " degenerate faces, ", pillows,
+                            " duplicate faces, ", isolated, " isolated vertices");
     }
 
     Hierarchy run() {
@@ -89,21 +114,32 @@ public:
             if (C_.is_alive(v)) live.push_back(v);
         std::vector<Candidate> cands;
         for (int level = 0; opt_.max_levels == 0 || level < opt_.max_levels; ++level) {
-            compute_valences(live);
+            auto t0 = std::chrono::steady_clock::now();
             find_candidates(live, cands);
+            auto t1 = std::chrono::steady_clock::now();
             if (cands.empty()) break;
-            Level L;
+            Level& L = scratch_level_;
+            L.parent.clear();
+            L.left.clear();
+            L.right.clear();
             build_rows(live, L);
+            auto t2 = std::chrono::steady_clock::now();
             const std::vector<Index> removed = collapse_set(cands, L);
+            auto t3 = std::chrono::steady_clock::now();
             if (removed.empty()) break;
-            finish_level(live, removed, L);
-            h.levels.push_back(std::move(L));
+            h.levels.push_back(finish_level(live, removed, L));
+            auto t4 = std::chrono::steady_clock::now();
+            tm_[0] += std::chrono::duration<double>(t1 - t0).count();
+            tm_[1] += std::chrono::duration<double>(t2 - t1).count();
+            tm_[2] += std::chrono::duration<double>(t3 - t2).count();
+            tm_[3] += std::chrono::duration<double>(t4 - t3).count();
             log_message(opt_.log, LogLevel::Info,
                         "level " + std::to_string(level) + ": " + std::to_string(live.size() + removed.size()) +
                             " vertices, removed " + std::to_string(removed.size()));
             if (opt_.progress && !opt_.progress(1.0 - static_cast<double>(live.size()) / n_, "decompose"))
                 fail<Cancelled>("decompose: cancelled");
         }
+        if (std::getenv("MOLMRA_TIMING")) std::fprintf(stderr, "cand %.3f rows %.3f collapse %.3f finish %.3f\n", tm_[0], tm_[1], tm_[2], tm_[3]);
         h.base_vertices = live;
         h.base_faces = C_.live_faces();
         h.base_values.resize(live.size() * ncomp_);
@@ -170,12 +206,6 @@ private:
             const double d = -nrm.dot(a);
             for (Index v : f) Q_[v].add_plane(nrm, d, 0.5 * area2);
         }
-    }
-
-    void compute_valences(const std::vector<Index>& live) {
-        const std::ptrdiff_t m = static_cast<std::ptrdiff_t>(live.size());
-#pragma omp parallel for schedule(static) num_threads(threads_)
-        for (std::ptrdiff_t i = 0; i < m; ++i) valence_[live[i]] = C_.valence(live[i]);
     }
 
     // True if no face around v flips or becomes too thin when v moves onto p.
@@ -252,45 +282,48 @@ private:
         // Creates an interior vertex of valence 3 (left, right, or the parent).
         const Index p = C_.to(h);
         const Index l = C_.to(Connectivity::next(h));
-        if (!C_.is_border(l) && valence_[l] == 4) return 1;
+        if (!border_[l] && C_.valence(l) == 4) return 1;
         const Index ho = C_.opposite(h);
         if (ho != kInvalid) {
             const Index r = C_.to(Connectivity::next(ho));
-            if (!C_.is_border(r) && valence_[r] == 4) return 1;
+            if (!border_[r] && C_.valence(r) == 4) return 1;
         }
-        if (!C_.is_border(p) && valence_[p] + valence_[v] == 7) return 1;
+        if (!border_[p] && C_.valence(p) + C_.valence(v) == 7) return 1;
         return 0;
     }
 
+    // The parents of v ordered by (penalty, cost), into out.
+    void parents(Index v, std::vector<Candidate>& out) const {
+        out.clear();
+        const bool border = border_[v] != 0;
+        C_.for_each_outgoing(v, [&](Index h) {
+            if (border && C_.opposite(h) != kInvalid) return;
+            out.push_back({cost(v, C_.to(h)), v, h, penalty(v, h)});
+        });
+        std::sort(out.begin(), out.end(), [](const Candidate& a, const Candidate& b) {
+            return a.penalty < b.penalty || (a.penalty == b.penalty && a.cost < b.cost);
+        });
+    }
+
+    // Every live vertex with its cheapest collapse, ordered by (penalty, cost, index).
+    // Validity is checked when a candidate is visited (collapse_set), which skips the
+    // checks of the many candidates that a neighbour's collapse locks first.
     void find_candidates(const std::vector<Index>& live, std::vector<Candidate>& out) {
         const std::ptrdiff_t m = static_cast<std::ptrdiff_t>(live.size());
-        std::vector<Candidate> best(live.size());
+        out.resize(live.size());
 #pragma omp parallel num_threads(threads_)
         {
             std::vector<Candidate> local;
-#pragma omp for schedule(dynamic, 2048)
+#pragma omp for schedule(dynamic, 4096)
             for (std::ptrdiff_t i = 0; i < m; ++i) {
                 const Index v = live[i];
-                best[i] = {0.0, v, kInvalid, 0};
+                out[i] = {0.0, v, kInvalid, 0};
                 if (comp_count_[comp_[v]] <= comp_min_[comp_[v]]) continue;
-                local.clear();
-                C_.for_each_outgoing(v, [&](Index h) {
-                    if (C_.is_border(v) && C_.opposite(h) != kInvalid) return;
-                    local.push_back({cost(v, C_.to(h)), v, h, penalty(v, h)});
-                });
-                std::sort(local.begin(), local.end(), [](const Candidate& a, const Candidate& b) {
-                    return a.penalty < b.penalty || (a.penalty == b.penalty && a.cost < b.cost);
-                });
-                for (const Candidate& c : local)
-                    if (C_.collapse_ok(c.h) && geometry_ok(v, C_.to(c.h))) {
-                        best[i] = c;
-                        break;
-                    }
+                parents(v, local);
+                if (!local.empty()) out[i] = local.front();
             }
         }
-        out.clear();
-        for (const Candidate& c : best)
-            if (c.h != kInvalid) out.push_back(c);
+        out.erase(std::remove_if(out.begin(), out.end(), [](const Candidate& c) { return c.h == kInvalid; }), out.end());
         std::sort(out.begin(), out.end(), [](const Candidate& a, const Candidate& b) {
             if (a.penalty != b.penalty) return a.penalty < b.penalty;
             if (a.cost != b.cost) return a.cost < b.cost;
@@ -298,12 +331,20 @@ private:
         });
     }
 
+    // The best valid collapse of v (kInvalid if none).
+    Index best_valid(Index v) {
+        parents(v, scratch_);
+        for (const Candidate& c : scratch_)
+            if (C_.collapse_ok(c.h) && geometry_ok(v, C_.to(c.h))) return c.h;
+        return kInvalid;
+    }
+
     // Relaxation weights and details of every live vertex (rows in live order).
     void build_rows(const std::vector<Index>& live, Level& L) {
         const std::size_t m = live.size();
         L.rows = live;
         L.offsets.assign(m + 1, 0);
-        for (std::size_t i = 0; i < m; ++i) L.offsets[i + 1] = L.offsets[i] + valence_[live[i]];
+        for (std::size_t i = 0; i < m; ++i) L.offsets[i + 1] = L.offsets[i] + C_.valence(live[i]);
         const std::size_t nnz = L.offsets[m];
         L.ring.resize(nnz);
         L.weights.resize(nnz);
@@ -348,13 +389,14 @@ private:
             if (locked_[v]) continue;
             const Index comp = comp_[v];
             if (comp_count_[comp] <= comp_min_[comp]) continue;
-            if (!C_.collapse_ok(c.h)) continue;
+            const Index h = best_valid(v);
+            if (h == kInvalid) continue;
             C_.ring(v, nb);
             locked_[v] = 1;
             for (Index w : nb) locked_[w] = 1;
             touched_.push_back(v);
             touched_.insert(touched_.end(), nb.begin(), nb.end());
-            const Connectivity::Collapse rec = C_.collapse(c.h);
+            const Connectivity::Collapse rec = C_.collapse(h);
             if (opt_.cost == CollapseCost::Quadric) Q_[rec.p] += Q_[v];
             L.parent.push_back(rec.p);
             L.left.push_back(rec.left);
@@ -368,7 +410,7 @@ private:
     }
 
     // Reorders rows: removed first (collapse order), then survivors ascending; updates live.
-    void finish_level(std::vector<Index>& live, const std::vector<Index>& removed, Level& L) {
+    Level finish_level(std::vector<Index>& live, const std::vector<Index>& removed, Level& L) {
         const std::size_t m = live.size();
         // position of each vertex in the live-ordered rows
         if (pos_.size() < n_) pos_.assign(n_, kInvalid);
@@ -388,33 +430,41 @@ private:
             }
         Level R;
         R.num_removed = static_cast<Index>(removed.size());
-        R.parent = std::move(L.parent);
-        R.left = std::move(L.left);
-        R.right = std::move(L.right);
+        R.parent = L.parent;
+        R.left = L.left;
+        R.right = L.right;
         R.rows.resize(m);
         R.closed.resize(m);
         R.scheme.resize(m);
         R.offsets.resize(m + 1);
+        R.offsets[0] = 0;
+        for (std::size_t r = 0; r < m; ++r) {
+            const Index i = order[r];
+            R.offsets[r + 1] = R.offsets[r] + (L.offsets[i + 1] - L.offsets[i]);
+        }
         R.ring.resize(L.ring.size());
         R.weights.resize(L.weights.size());
         R.details.resize(L.details.size());
-        R.offsets[0] = 0;
-        for (std::size_t r = 0; r < m; ++r) {
+        const std::ptrdiff_t sm = static_cast<std::ptrdiff_t>(m);
+        const int nc = ncomp_;
+#pragma omp parallel for schedule(static) num_threads(threads_)
+        for (std::ptrdiff_t r = 0; r < sm; ++r) {
             const Index i = order[r];
             R.rows[r] = L.rows[i];
             R.closed[r] = L.closed[i];
             R.scheme[r] = L.scheme[i];
-            const std::uint32_t b = L.offsets[i], e = L.offsets[i + 1];
-            const std::uint32_t o = R.offsets[r];
-            std::copy(L.ring.begin() + b, L.ring.begin() + e, R.ring.begin() + o);
-            std::copy(L.weights.begin() + b, L.weights.begin() + e, R.weights.begin() + o);
-            R.offsets[r + 1] = o + (e - b);
-            std::copy_n(L.details.begin() + static_cast<std::ptrdiff_t>(i) * ncomp_, ncomp_,
-                        R.details.begin() + static_cast<std::ptrdiff_t>(r) * ncomp_);
+            const std::uint32_t b = L.offsets[i], e = L.offsets[i + 1], o = R.offsets[r];
+            for (std::uint32_t j = 0; j < e - b; ++j) {
+                R.ring[o + j] = L.ring[b + j];
+                R.weights[o + j] = L.weights[b + j];
+            }
+            const double* src = L.details.data() + static_cast<std::size_t>(i) * nc;
+            double* dst = R.details.data() + static_cast<std::size_t>(r) * nc;
+            for (int c = 0; c < nc; ++c) dst[c] = src[c];
         }
         for (std::size_t i = 0; i < m; ++i) pos_[live[i]] = kInvalid;
-        L = std::move(R);
         live = std::move(survivors);
+        return R;
     }
 
     const DecomposeOptions& opt_;
@@ -426,9 +476,12 @@ private:
     Connectivity C_;
     std::vector<Vec3> P_;
     std::vector<double> values_;
-    std::vector<Index> valence_;
     std::vector<std::uint8_t> locked_;
+    std::vector<std::uint8_t> border_;
     std::vector<Index> touched_;
+    std::vector<Candidate> scratch_;
+    Level scratch_level_;
+    double tm_[4] = {0, 0, 0, 0};
     std::vector<Index> comp_;
     std::vector<Index> comp_count_, comp_min_;
     std::vector<Quadric> Q_;
@@ -444,9 +497,19 @@ Hierarchy decompose(const Mesh& mesh, const DecomposeOptions& options) {
     if (!(options.min_angle_degrees >= 0.0 && options.min_angle_degrees < 60.0))
         fail<InvalidArgument>("decompose: min_angle_degrees must be in [0, 60) (got ", options.min_angle_degrees, ")");
     if (options.threads < 0) fail<InvalidArgument>("decompose: threads must be >= 0");
-    validate(mesh);
+    // The conditions of validate(), checked in linear time: array sizes, finite positions
+    // and index ranges here; manifold edges and vertices and consistent orientation by the
+    // connectivity; degenerate faces, duplicate faces and isolated vertices below.
+    validate(mesh, ValidateOptions{.require_closed = false, .require_no_isolated = true, .check_topology = false});
     if (mesh.num_faces() == 0) fail<MeshError>("decompose: the mesh has no faces");
-    Decomposer d(mesh, options);
+    std::unique_ptr<Decomposer> dp;
+    try {
+        dp = std::make_unique<Decomposer>(mesh, options);
+    } catch (const MeshError& e) {
+        fail<MeshError>("decompose: invalid mesh (run prepare() first): ", e.what());
+    }
+    Decomposer& d = *dp;
+    d.check_input();
     return d.run();
 }
 

@@ -5,9 +5,41 @@
 
 #include <algorithm>
 #include <cstdint>
+#include <iterator>
 #include <vector>
 
 namespace molmra::detail {
+
+/// Stable sort of @p a by the 64-bit key `key(element)`: LSD radix sort on 8-bit digits
+/// (digits equal in every key are skipped), std::stable_sort for small inputs.
+template <class T, class Key>
+void radix_sort_by_key(std::vector<T>& a, Key&& key) {
+    if (a.size() < 256) {
+        std::stable_sort(a.begin(), a.end(), [&](const T& x, const T& y) { return key(x) < key(y); });
+        return;
+    }
+    std::uint64_t any = 0, all = ~std::uint64_t{0};
+    for (const T& x : a) {
+        any |= key(x);
+        all &= key(x);
+    }
+    const std::uint64_t varying = any ^ all;
+    std::vector<T> tmp(a.size());
+    std::size_t count[256];
+    for (int shift = 0; shift < 64; shift += 8) {
+        if (((varying >> shift) & 0xff) == 0) continue;
+        std::fill(std::begin(count), std::end(count), std::size_t{0});
+        for (const T& x : a) ++count[(key(x) >> shift) & 0xff];
+        std::size_t sum = 0;
+        for (auto& c : count) {
+            const std::size_t n = c;
+            c = sum;
+            sum += n;
+        }
+        for (const T& x : a) tmp[count[(key(x) >> shift) & 0xff]++] = x;
+        a.swap(tmp);
+    }
+}
 
 /// Sorted table of the directed half-edges of a face list, grouped by undirected edge.
 class EdgeTable {
@@ -26,9 +58,9 @@ public:
                 if (a == b) continue;
                 hes_.push_back({make_key(a, b), f, a < b});
             }
-        std::sort(hes_.begin(), hes_.end(), [](const HalfEdge& x, const HalfEdge& y) {
-            return x.key < y.key || (x.key == y.key && x.face < y.face);
-        });
+        // Stable: inside a group, half-edges stay in face order.
+        radix_sort_by_key(hes_, [](const HalfEdge& h) { return h.key; });
+        groups_.reserve(hes_.size() / 2 + 1);
         for (std::size_t i = 0; i < hes_.size();) {
             std::size_t j = i;
             while (j < hes_.size() && hes_[j].key == hes_[i].key) ++j;
@@ -68,6 +100,12 @@ public:
         return it->count;
     }
     bool is_manifold(Index a, Index b) const { return faces_on(a, b) == 2; }
+    /// Calls f(half_edge_0, half_edge_1) for every edge with exactly two faces.
+    template <class F>
+    void for_each_manifold_edge(F&& f) const {
+        for (const auto& g : groups_)
+            if (g.count == 2) f(hes_[g.first], hes_[g.first + 1]);
+    }
     /// Calls f(face0, face1) for every edge with exactly two faces.
     template <class F>
     void for_each_manifold_pair(F&& f) const {

@@ -52,6 +52,9 @@ Connectivity::Connectivity(Index num_vertices, const std::vector<Face>& faces)
         for_each_outgoing(v, [&](Index) { ++n; });
         if (n != corners[v]) fail<MeshError>("connectivity: non-manifold vertex ", v, " (", corners[v], " faces, ", n, " in its first fan)");
     }
+    val_.assign(num_vertices, 0);
+    for (Index v = 0; v < num_vertices; ++v)
+        if (out_[v] != kInvalid) val_[v] = corners[v] + (is_border(v) ? 1 : 0);
 }
 
 std::vector<Face> Connectivity::live_faces() const {
@@ -77,21 +80,6 @@ bool Connectivity::ring(Index v, std::vector<Index>& r) const {
         return false;
     }
     return true;
-}
-
-Index Connectivity::valence(Index v) const {
-    Index n = 0;
-    Index last = kInvalid;
-    const Index start = out_[v];
-    if (start == kInvalid) return 0;
-    Index h = start;
-    do {
-        ++n;
-        last = h;
-        h = rotate_ccw(h);
-    } while (h != kInvalid && h != start);
-    (void)last;
-    return h == kInvalid ? n + 1 : n;
 }
 
 Index Connectivity::find_halfedge(Index v, Index p) const {
@@ -204,6 +192,10 @@ Connectivity::Collapse Connectivity::collapse(Index h) {
         free_faces_.push_back(f);
     }
     out_[v] = kInvalid;
+    val_[p] = val_[p] + val_[v] - (f1 == kInvalid ? 3 : 4);
+    --val_[c.left];
+    if (c.right != kInvalid) --val_[c.right];
+    val_[v] = 0;
     // New outgoing half-edges for p, left and right.
     // left: oa0 is left->p (outgoing from left) if it exists, else next(ob0).
     set_outgoing(c.left, oa0 != kInvalid ? oa0 : (ob0 != kInvalid ? next(ob0) : kInvalid));
@@ -295,6 +287,10 @@ void Connectivity::split(const Collapse& c, const std::vector<Index>& ring, bool
     set_outgoing(v, e0);
     set_outgoing(p, e1);
     set_outgoing(l, e2);
+    val_[v] = static_cast<Index>(n);
+    val_[p] = val_[p] + 1 - static_cast<Index>(n) + (closed ? 3 : 2);
+    ++val_[l];
+    if (closed) ++val_[c.right];
 }
 
 }  // namespace molmra

@@ -11,6 +11,7 @@
 
 #include <algorithm>
 #include <bit>
+#include <charconv>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -161,16 +162,17 @@ Header parse_header(const std::string& path, std::string_view data) {
             have_format = true;
         } else if (kw == "element") {
             const std::string_view name = next_token(rest), count = next_token(rest);
-            long long n = 0;
             if (name.empty() || count.empty() || !next_token(rest).empty())
                 fail_line(lc.line, "malformed element line (expected 'element <name> <count>')");
-            if (parse_int(count, n) != NumStatus::Ok || n < 0)
+            std::uint64_t n = 0;
+            const auto [end, ec] = std::from_chars(count.data(), count.data() + count.size(), n);
+            if (ec != std::errc() || end != count.data() + count.size())
                 fail_line(lc.line, "bad count ", quote(count), " of element ", quote(name));
             for (const Element& e : h.elements)
                 if (e.name == name) fail_line(lc.line, "duplicate element ", quote(name));
             Element e;
             e.name = std::string(name);
-            e.count = static_cast<std::uint64_t>(n);
+            e.count = n;
             e.line = lc.line;
             h.elements.push_back(std::move(e));
         } else if (kw == "property") {

@@ -133,7 +133,8 @@ TopologyReport analyze(const Mesh& mesh) {
     }
     r.faces = static_cast<Index>(faces.size());
 
-    // Degenerate and duplicate faces.
+    // Degenerate and duplicate faces (duplicates: equal sorted vertex triples, found by a
+    // two-key radix sort).
     {
         std::vector<std::array<Index, 3>> keys;
         keys.reserve(faces.size());
@@ -148,7 +149,10 @@ TopologyReport analyze(const Mesh& mesh) {
             std::sort(k.begin(), k.end());
             keys.push_back(k);
         }
-        std::sort(keys.begin(), keys.end());
+        detail::radix_sort_by_key(keys, [](const std::array<Index, 3>& k) { return std::uint64_t{k[2]}; });
+        detail::radix_sort_by_key(keys, [](const std::array<Index, 3>& k) {
+            return (static_cast<std::uint64_t>(k[0]) << 32) | k[1];
+        });
         for (std::size_t i = 1; i < keys.size(); ++i)
             if (keys[i] == keys[i - 1]) ++r.duplicate_faces;
     }
@@ -175,40 +179,31 @@ TopologyReport analyze(const Mesh& mesh) {
             ++r.components;
     }
 
-    // Non-manifold vertices: faces around a vertex must form a single fan through
-    // manifold edges. Count fans per vertex with a union-find over corners.
+    // Non-manifold vertices: the faces around a vertex must form a single fan through
+    // manifold edges. Corners are joined across every manifold edge (at both of its end
+    // points); a vertex whose corners fall into more than one class has several fans.
     {
-        // corners per vertex
-        std::vector<Index> start(nv + 1, 0);
-        for (const Face& f : faces)
-            for (Index c : f) ++start[c + 1];
-        for (Index v = 0; v < nv; ++v) start[v + 1] += start[v];
-        std::vector<Index> corner_face(start[nv]);
-        std::vector<Index> fill(start.begin(), start.end() - 1);
-        for (Index fi = 0; fi < faces.size(); ++fi)
-            for (Index c : faces[fi]) corner_face[fill[c]++] = fi;
-        std::vector<std::pair<Index, Index>> spokes;  // (other vertex, local face)
-        for (Index v = 0; v < nv; ++v) {
-            if (start[v] == start[v + 1]) continue;
-            const Index n = start[v + 1] - start[v];
-            spokes.clear();
-            for (Index i = 0; i < n; ++i) {
-                const Face& a = faces[corner_face[start[v] + i]];
-                for (Index w : a)
-                    if (w != v) spokes.emplace_back(w, i);
+        DisjointSets corners(static_cast<Index>(faces.size() * 3));
+        auto corner = [&](Index f, Index v) {
+            const Face& t = faces[f];
+            return 3 * f + (t[0] == v ? 0u : t[1] == v ? 1u : 2u);
+        };
+        edges.for_each_manifold_edge([&](const detail::EdgeTable::HalfEdge& x, const detail::EdgeTable::HalfEdge& y) {
+            const Index a = static_cast<Index>(x.key >> 32), b = static_cast<Index>(x.key & 0xffffffffu);
+            corners.unite(corner(x.face, a), corner(y.face, a));
+            corners.unite(corner(x.face, b), corner(y.face, b));
+        });
+        std::vector<Index> fan(nv, kInvalid);
+        std::vector<char> several(nv, 0);
+        for (Index c = 0; c < faces.size() * 3; ++c) {
+            const Index v = faces[c / 3][c % 3];
+            const Index root = corners.find(c);
+            if (fan[v] == kInvalid)
+                fan[v] = root;
+            else if (fan[v] != root && !several[v]) {
+                several[v] = 1;
+                ++r.nonmanifold_vertices;
             }
-            std::sort(spokes.begin(), spokes.end());
-            DisjointSets lf(n);
-            for (std::size_t s = 0; s < spokes.size();) {
-                std::size_t t = s;
-                while (t < spokes.size() && spokes[t].first == spokes[s].first) ++t;
-                if (t - s == 2 && edges.is_manifold(v, spokes[s].first)) lf.unite(spokes[s].second, spokes[s + 1].second);
-                s = t;
-            }
-            Index nfans = 0;
-            for (Index i = 0; i < n; ++i)
-                if (lf.find(i) == i) ++nfans;
-            if (nfans > 1) ++r.nonmanifold_vertices;
         }
     }
     return r;

@@ -1,1 +1,863 @@
-// placeholder
+// Input preparation: welding, degenerate/duplicate face removal, non-manifold repair,
+// consistent and outward orientation, component selection, compaction.
+//
+// Everything is linear or n log n: hashing, radix sorts of 64-bit keys and union-find;
+// no step compares all pairs of anything.
+#include <molmra/error.hpp>
+#include <molmra/prepare.hpp>
+
+#include <Eigen/Geometry>
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <bit>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <numeric>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "edge_map.hpp"
+
+namespace molmra {
+
+namespace {
+
+// ---------------------------------------------------------------------------------------
+// Small tools
+
+std::uint64_t mix64(std::uint64_t x) {
+    // splitmix64 finaliser
+    x ^= x >> 30;
+    x *= 0xbf58476d1ce4e5b9ULL;
+    x ^= x >> 27;
+    x *= 0x94d049bb133111ebULL;
+    x ^= x >> 31;
+    return x;
+}
+
+std::uint64_t hash3(std::uint64_t a, std::uint64_t b, std::uint64_t c) {
+    return mix64(a + mix64(b + mix64(c + 0x9e3779b97f4a7c15ULL)));
+}
+
+struct KeyIdx {
+    std::uint64_t key;
+    Index idx;
+};
+
+// Stable sort by key (entries with equal keys keep their order).
+void sort_by_key(std::vector<KeyIdx>& a) {
+    detail::radix_sort_by_key(a, [](const KeyIdx& x) { return x.key; });
+}
+
+struct UnionFind {
+    std::vector<Index> parent;
+    explicit UnionFind(std::size_t n) : parent(n) { std::iota(parent.begin(), parent.end(), Index{0}); }
+    Index find(Index x) {
+        while (parent[x] != x) {
+            parent[x] = parent[parent[x]];
+            x = parent[x];
+        }
+        return x;
+    }
+    void unite(Index a, Index b) {
+        a = find(a);
+        b = find(b);
+        if (a != b) parent[std::max(a, b)] = std::min(a, b);
+    }
+};
+
+// ---------------------------------------------------------------------------------------
+// Half-edges: h = 3 f + i runs from corner i of face f to corner (i + 1) % 3.
+
+Index from(const std::vector<Face>& F, Index h) { return F[h / 3][h % 3]; }
+Index to(const std::vector<Face>& F, Index h) { return F[h / 3][(h % 3 + 1) % 3]; }
+Index next_he(Index h) { return h - h % 3 + (h % 3 + 1) % 3; }
+std::uint64_t edge_key(Index a, Index b) {
+    if (a > b) std::swap(a, b);
+    return (static_cast<std::uint64_t>(a) << 32) | b;
+}
+
+// Half-edges grouped by undirected edge (groups in key order; inside a group, by face).
+struct EdgeGroups {
+    std::vector<KeyIdx> he;     // (edge key, half-edge)
+    std::vector<Index> start;   // group g is he[start[g] .. start[g + 1])
+    Index size() const { return static_cast<Index>(start.size() - 1); }
+    Index count(Index g) const { return start[g + 1] - start[g]; }
+};
+
+EdgeGroups group_edges(const std::vector<Face>& F) {
+    EdgeGroups e;
+    e.he.resize(F.size() * 3);
+    for (std::size_t h = 0; h < e.he.size(); ++h) {
+        const Index hi = static_cast<Index>(h);
+        e.he[h] = {edge_key(from(F, hi), to(F, hi)), hi};
+    }
+    sort_by_key(e.he);
+    e.start.reserve(e.he.size() / 2 + 2);
+    for (std::size_t i = 0; i < e.he.size(); ++i)
+        if (i == 0 || e.he[i].key != e.he[i - 1].key) e.start.push_back(static_cast<Index>(i));
+    e.start.push_back(static_cast<Index>(e.he.size()));
+    return e;
+}
+
+// Flips face (a, b, c) -> (a, c, b). Its half-edges 0 and 2 swap edges (flipped_he()
+// renames half-edge ids of tables built before the flip).
+void flip_face(Face& f) { std::swap(f[1], f[2]); }
+Index flipped_he(Index h) {
+    const Index i = h % 3;
+    return i == 1 ? h : h - i + (2 - i);
+}
+
+// Corner of face f at vertex v (as a half-edge id, the one leaving v).
+Index corner_at(const std::vector<Face>& F, Index f, Index v) {
+    const Face& t = F[f];
+    return 3 * f + (t[0] == v ? 0u : t[1] == v ? 1u : 2u);
+}
+
+// ---------------------------------------------------------------------------------------
+// Welding
+
+class Welder {
+public:
+    Welder(const std::vector<double>& pos, Index nv) : pos_(pos), nv_(nv) {}
+
+    // After exact() and near(): rep[v] is the vertex v is merged into (rep[v] <= v,
+    // rep[rep[v]] == rep[v]).
+    // Exactly coincident positions: hash, sort, resolve runs (hash collisions included).
+    void exact(std::vector<Index>& rep) const {
+        rep.resize(nv_);
+        std::vector<KeyIdx> keys(nv_);
+        for (Index v = 0; v < nv_; ++v) {
+            const Vec3 q = p(v);
+            keys[v] = {hash3(bits(q.x()), bits(q.y()), bits(q.z())), v};
+        }
+        sort_by_key(keys);
+        std::vector<Index> run;
+        for (std::size_t i = 0; i < keys.size();) {
+            std::size_t j = i + 1;
+            while (j < keys.size() && keys[j].key == keys[i].key) ++j;
+            const Index first = keys[i].idx;  // smallest index of the run (stable sort)
+            rep[first] = first;
+            if (j - i > 1) {
+                const Vec3 q = p(first);
+                bool same = true;
+                for (std::size_t k = i + 1; k < j && same; ++k) same = p(keys[k].idx) == q;
+                if (same) {
+                    for (std::size_t k = i + 1; k < j; ++k) rep[keys[k].idx] = first;
+                } else {  // a hash collision: sort the run by position, then index
+                    run.clear();
+                    for (std::size_t k = i; k < j; ++k) run.push_back(keys[k].idx);
+                    std::sort(run.begin(), run.end(), [&](Index a, Index b) {
+                        const Vec3 pa = p(a), pb = p(b);
+                        for (int c = 0; c < 3; ++c)
+                            if (pa[c] != pb[c]) return pa[c] < pb[c];
+                        return a < b;
+                    });
+                    for (std::size_t k = 0; k < run.size(); ++k)
+                        rep[run[k]] = (k > 0 && p(run[k]) == p(run[k - 1])) ? rep[run[k - 1]] : run[k];
+                }
+            }
+            i = j;
+        }
+    }
+
+    // Greedy clustering of the remaining distinct positions within tol, in index order: a
+    // vertex joins the nearest earlier cluster representative within tol, or starts a
+    // cluster. Hash grid of cell size 4 tol: a point only probes a neighbouring cell along
+    // an axis when it lies within tol of that side of its own cell (about 3.4 cells on
+    // average instead of 27).
+    void near(std::vector<Index>& rep, double tol) const {
+        const double cell = 4.0 * tol;
+        Vec3 lo = Vec3::Constant(INFINITY);
+        for (Index v = 0; v < nv_; ++v) lo = lo.cwiseMin(p(v));
+        using Cell = std::array<std::int64_t, 3>;
+        struct CellRec {
+            Cell c;
+            Index head;
+        };
+        std::vector<CellRec> cells;
+        std::vector<Index> table(1024, kInvalid);  // open addressing, cell record ids
+        std::vector<Index> chain(nv_, kInvalid);   // next representative in the same cell
+        auto hash = [](const Cell& c) {
+            return hash3(static_cast<std::uint64_t>(c[0]), static_cast<std::uint64_t>(c[1]), static_cast<std::uint64_t>(c[2]));
+        };
+        auto find_slot = [&](const Cell& c) {
+            std::size_t s = hash(c) & (table.size() - 1);
+            while (table[s] != kInvalid) {
+                const Cell& t = cells[table[s]].c;
+                if (t[0] == c[0] && t[1] == c[1] && t[2] == c[2]) break;
+                s = (s + 1) & (table.size() - 1);
+            }
+            return s;
+        };
+        std::vector<Index> final_rep(nv_, kInvalid);
+        const double tol2 = tol * tol;
+        for (Index v = 0; v < nv_; ++v) {
+            if (rep[v] != v) continue;
+            const Vec3 q = p(v);
+            const Vec3 g = (q - lo) / cell;
+            Cell c;
+            int lo_n[3], hi_n[3];
+            for (int k = 0; k < 3; ++k) {
+                const double fl = std::floor(g[k]);
+                c[k] = static_cast<std::int64_t>(fl);
+                const double frac = g[k] - fl;
+                lo_n[k] = frac < 0.3 ? -1 : 0;  // within tol (0.25 cell) of the lower side, with margin
+                hi_n[k] = frac > 0.7 ? 1 : 0;
+            }
+            Index best = kInvalid;
+            double best_d2 = tol2;
+            auto probe = [&](const Cell& cc) {
+                const std::size_t s = find_slot(cc);
+                if (table[s] == kInvalid) return;
+                for (Index r = cells[table[s]].head; r != kInvalid; r = chain[r]) {
+                    const double d2 = (p(r) - q).squaredNorm();
+                    if (d2 < best_d2 || (d2 == best_d2 && (best == kInvalid || r < best))) {
+                        best_d2 = d2;
+                        best = r;
+                    }
+                }
+            };
+            for (int dx = lo_n[0]; dx <= hi_n[0]; ++dx)
+                for (int dy = lo_n[1]; dy <= hi_n[1]; ++dy)
+                    for (int dz = lo_n[2]; dz <= hi_n[2]; ++dz) probe({c[0] + dx, c[1] + dy, c[2] + dz});
+            if (best != kInvalid) {
+                final_rep[v] = best;
+                continue;
+            }
+            final_rep[v] = v;
+            std::size_t s = find_slot(c);
+            if (table[s] == kInvalid) {
+                if ((cells.size() + 1) * 2 > table.size()) {
+                    std::vector<Index> bigger(table.size() * 2, kInvalid);
+                    table.swap(bigger);
+                    for (Index id = 0; id < cells.size(); ++id) table[find_slot(cells[id].c)] = id;
+                    s = find_slot(c);
+                }
+                table[s] = static_cast<Index>(cells.size());
+                cells.push_back({c, kInvalid});
+            }
+            chain[v] = cells[table[s]].head;
+            cells[table[s]].head = v;
+        }
+        for (Index v = 0; v < nv_; ++v) rep[v] = final_rep[rep[v]];
+    }
+
+private:
+    Vec3 p(Index v) const {
+        const std::size_t i = static_cast<std::size_t>(v) * 3;
+        return {pos_[i], pos_[i + 1], pos_[i + 2]};
+    }
+    static std::uint64_t bits(double x) {
+        x += 0.0;  // -0 -> +0
+        return std::bit_cast<std::uint64_t>(x);
+    }
+
+    const std::vector<double>& pos_;
+    Index nv_;
+};
+
+// ---------------------------------------------------------------------------------------
+
+class Preparer {
+public:
+    Preparer(Mesh& mesh, const PrepareOptions& options) : mesh_(mesh), opt_(options), nv0_(mesh.num_vertices()) {}
+
+    PrepareReport run() {
+        check_input();
+        diag_ = mesh_.bbox_diagonal();
+        centre_ = bbox_centre();
+        F_ = std::move(mesh_.faces());
+        mesh_.faces().clear();
+
+        weld();
+        phase("weld");
+        remove_degenerate_and_duplicate();
+        count_isolated();
+        phase("degenerate and duplicate faces");
+        if (F_.empty()) fail<MeshError>(opt_.source, ": no faces left (all ", degenerate_removed_, " faces are degenerate)");
+
+        origin_.resize(nv0_);
+        std::iota(origin_.begin(), origin_.end(), Index{0});
+        nv_ = nv0_;
+
+        // Round 1: orient through manifold edges, pair faces around non-manifold edges,
+        // split vertices into fans.
+        EdgeGroups e = group_edges(F_);
+        orient_consistently(e);
+        phase("edges and orientation");
+        opp_.assign(F_.size() * 3, kInvalid);
+        link_manifold_edges(e);
+        const Index nonmanifold = count_nonmanifold(e);
+        if (nonmanifold) {
+            r_.nonmanifold_edges_cut = nonmanifold;
+            if (opt_.orient_outward) preorient_outward(e);
+            pair_nonmanifold_edges(e);
+        }
+        split_fans(true);
+        phase("non-manifold repair");
+        // Round 2 (only after non-manifold edges): faces around a cut edge whose end
+        // points stayed shared are detached.
+        if (nonmanifold) {
+            const EdgeGroups e2 = group_edges(F_);
+            if (detach_leftovers(e2)) split_fans(false);
+        }
+
+        select_components();
+        if (opt_.orient_outward) orient_outward();
+        phase("components");
+        compact();
+        phase("compaction");
+        report();
+        validate(mesh_);
+        phase("validation");
+        return r_;
+    }
+
+private:
+    // -- (1) input checks -------------------------------------------------------------
+    void check_input() {
+        for (const Attribute& a : mesh_.attributes())
+            if (a.data.size() != static_cast<std::size_t>(nv0_) * a.width)
+                fail<MeshError>(opt_.source, ": attribute '", a.name, "' holds ", a.data.size(), " values, expected ",
+                                static_cast<std::size_t>(nv0_) * a.width);
+        Index nonfinite = 0, bad = 0;
+        for (Index v = 0; v < nv0_; ++v)
+            if (!mesh_.position(v).allFinite()) ++nonfinite;
+        for (const Face& f : mesh_.faces())
+            if (f[0] >= nv0_ || f[1] >= nv0_ || f[2] >= nv0_) ++bad;
+        if (nonfinite || bad) {
+            std::string what;
+            if (nonfinite) what += detail::concat(nonfinite, " vertices with NaN or infinite positions");
+            if (bad) what += detail::concat(nonfinite ? "; " : "", bad, " faces with vertex indices out of range (",
+                                            nv0_, " vertices)");
+            fail<MeshError>(opt_.source, ": ", what);
+        }
+        if (mesh_.faces().empty()) fail<MeshError>(opt_.source, ": the mesh has no faces");
+        if (mesh_.faces().size() > (kInvalid - 3) / 3) fail<MeshError>(opt_.source, ": too many faces for 32-bit indices");
+    }
+
+    Vec3 bbox_centre() const {
+        if (nv0_ == 0) return Vec3::Zero();
+        Vec3 lo = Vec3::Constant(INFINITY), hi = Vec3::Constant(-INFINITY);
+        for (Index v = 0; v < nv0_; ++v) {
+            lo = lo.cwiseMin(mesh_.position(v));
+            hi = hi.cwiseMax(mesh_.position(v));
+        }
+        return 0.5 * (lo + hi);
+    }
+
+    Vec3 pos(Index v) const { return mesh_.position(origin_.empty() ? v : origin_[v]); }
+
+    // -- (2) welding ------------------------------------------------------------------
+    void weld() {
+        welded_away_.assign(nv0_, 0);
+        if (opt_.weld_tolerance < 0.0) return;
+        double tol = opt_.weld_tolerance * diag_;
+        // Below 1e-15 of the diagonal a tolerance cannot be told from rounding: exact mode.
+        if (!(tol > diag_ * 1e-15) || !std::isfinite(tol)) tol = 0.0;
+        Welder welder(mesh_.positions(), nv0_);
+        std::vector<Index> rep;
+        welder.exact(rep);
+        phase("weld: exact duplicates");
+        if (tol > 0.0) welder.near(rep, tol);
+        for (Index v = 0; v < nv0_; ++v)
+            if (rep[v] != v) {
+                welded_away_[v] = 1;
+                ++r_.welded_vertices;
+            }
+        if (r_.welded_vertices)
+            for (Face& f : F_)
+                for (Index& v : f) v = rep[v];
+    }
+
+    // -- (3) degenerate and duplicate faces -------------------------------------------
+    void remove_degenerate_and_duplicate() {
+        const double min_area2 = opt_.degenerate_area * diag_ * diag_ * 2.0;  // on |cross| = 2 area
+        std::vector<Face> kept;
+        kept.reserve(F_.size());
+        for (const Face& f : F_) {
+            bool bad = f[0] == f[1] || f[1] == f[2] || f[0] == f[2];
+            if (!bad) {
+                const Vec3 a = pos(f[0]), b = pos(f[1]), c = pos(f[2]);
+                const double cross = (b - a).cross(c - a).norm();
+                bad = !(cross > min_area2);
+            }
+            if (bad)
+                ++degenerate_removed_;
+            else
+                kept.push_back(f);
+        }
+        F_.swap(kept);
+
+        // Duplicates: same vertex set in any order; the first face is kept.
+        std::vector<KeyIdx> keys(F_.size());
+        auto sorted = [&](Index i) {
+            Face k = F_[i];
+            std::sort(k.begin(), k.end());
+            return k;
+        };
+        for (Index i = 0; i < F_.size(); ++i) {
+            const Face k = sorted(i);
+            keys[i] = {hash3(k[0], k[1], k[2]), i};
+        }
+        sort_by_key(keys);
+        std::vector<char> dup(F_.size(), 0);
+        std::vector<std::pair<Face, Index>> run;
+        for (std::size_t i = 0; i < keys.size();) {
+            std::size_t j = i + 1;
+            while (j < keys.size() && keys[j].key == keys[i].key) ++j;
+            if (j - i > 1) {
+                run.clear();
+                for (std::size_t k = i; k < j; ++k) run.emplace_back(sorted(keys[k].idx), keys[k].idx);
+                std::sort(run.begin(), run.end());
+                for (std::size_t k = 1; k < run.size(); ++k)
+                    if (run[k].first == run[k - 1].first) dup[run[k].second] = 1;
+            }
+            i = j;
+        }
+        kept.clear();
+        for (Index i = 0; i < F_.size(); ++i) {
+            if (dup[i])
+                ++r_.duplicate_faces_removed;
+            else
+                kept.push_back(F_[i]);
+        }
+        F_.swap(kept);
+        r_.degenerate_faces_removed = degenerate_removed_;
+    }
+
+    // -- (7, counted early) isolated vertices -----------------------------------------
+    void count_isolated() {
+        std::vector<char> used(nv0_, 0);
+        for (const Face& f : F_)
+            for (Index v : f) used[v] = 1;
+        for (Index v = 0; v < nv0_; ++v)
+            if (!used[v] && !welded_away_[v]) ++r_.isolated_vertices_removed;
+    }
+
+    // -- (5) consistent orientation through manifold edges -----------------------------
+    // Breadth-first over edges with exactly two faces. Within a component the orientation
+    // that needs fewer flips wins. Updates @p e for the flips.
+    void orient_consistently(EdgeGroups& e) {
+        const Index nf = static_cast<Index>(F_.size());
+        // Neighbour half-edge across each manifold edge.
+        std::vector<Index> other(static_cast<std::size_t>(nf) * 3, kInvalid);
+        for (Index g = 0; g < e.size(); ++g)
+            if (e.count(g) == 2) {
+                const Index h1 = e.he[e.start[g]].idx, h2 = e.he[e.start[g] + 1].idx;
+                other[h1] = h2;
+                other[h2] = h1;
+            }
+        auto forward = [&](Index h) { return from(F_, h) < to(F_, h); };
+        std::vector<signed char> flip(nf, -1);  // -1 unvisited, 0 keep, 1 flip
+        comp_of_face_.assign(nf, kInvalid);
+        std::vector<Index> queue;
+        queue.reserve(nf);
+        Index conflicts = 0;
+        Index comp = 0;
+        for (Index seed = 0; seed < nf; ++seed) {
+            if (flip[seed] != -1) continue;
+            const std::size_t begin = queue.size();
+            flip[seed] = 0;
+            comp_of_face_[seed] = comp;
+            queue.push_back(seed);
+            Index nflipped = 0;
+            for (std::size_t qi = begin; qi < queue.size(); ++qi) {
+                const Index f = queue[qi];
+                for (Index i = 0; i < 3; ++i) {
+                    const Index h = 3 * f + i, o = other[h];
+                    if (o == kInvalid) continue;
+                    const Index g = o / 3;
+                    // Consistent iff the two half-edges run in opposite directions.
+                    const signed char want =
+                        static_cast<signed char>(flip[f] ^ (forward(h) == forward(o) ? 1 : 0));
+                    if (flip[g] == -1) {
+                        flip[g] = want;
+                        comp_of_face_[g] = comp;
+                        nflipped += static_cast<Index>(want);
+                        queue.push_back(g);
+                    } else if (flip[g] != want && h < o) {
+                        ++conflicts;
+                    }
+                }
+            }
+            const std::size_t size = queue.size() - begin;
+            if (2 * static_cast<std::size_t>(nflipped) > size) {
+                for (std::size_t qi = begin; qi < queue.size(); ++qi)
+                    flip[queue[qi]] = static_cast<signed char>(1 - flip[queue[qi]]);
+                nflipped = static_cast<Index>(size) - nflipped;
+            }
+            r_.faces_flipped += nflipped;
+            ++comp;
+        }
+        num_manifold_comps_ = comp;
+        if (conflicts)
+            fail<MeshError>(opt_.source, ": cannot orient the surface consistently: ", conflicts,
+                            " edges with conflicting orientation (a non-orientable component, such as a Moebius strip)");
+        if (r_.faces_flipped) apply_flips(flip, e);
+    }
+
+    void apply_flips(const std::vector<signed char>& flip, EdgeGroups& e) {
+        for (Index f = 0; f < F_.size(); ++f)
+            if (flip[f] == 1) flip_face(F_[f]);
+        for (KeyIdx& x : e.he)
+            if (flip[x.idx / 3] == 1) x.idx = flipped_he(x.idx);
+    }
+
+    void link_manifold_edges(const EdgeGroups& e) {
+        for (Index g = 0; g < e.size(); ++g)
+            if (e.count(g) == 2) {
+                const Index h1 = e.he[e.start[g]].idx, h2 = e.he[e.start[g] + 1].idx;
+                opp_[h1] = h2;
+                opp_[h2] = h1;
+            }
+    }
+
+    Index count_nonmanifold(const EdgeGroups& e) const {
+        Index n = 0;
+        for (Index g = 0; g < e.size(); ++g) n += e.count(g) > 2;
+        return n;
+    }
+
+    // -- (4a) before pairing: components that are closed except along non-manifold edges
+    // are turned outward, so that the pairing below separates solids touching along an
+    // edge (rather than fusing them through it).
+    void preorient_outward(EdgeGroups& e) {
+        const Index nc = num_manifold_comps_;
+        std::vector<char> touches(nc, 0), open(nc, 0);
+        for (Index g = 0; g < e.size(); ++g) {
+            const Index c = e.count(g);
+            for (Index k = e.start[g]; k < e.start[g + 1]; ++k) {
+                const Index comp = comp_of_face_[e.he[k].idx / 3];
+                if (c > 2) touches[comp] = 1;
+                if (c == 1) open[comp] = 1;
+            }
+        }
+        std::vector<double> volume(nc, 0.0);
+        for (Index f = 0; f < F_.size(); ++f) {
+            const Index comp = comp_of_face_[f];
+            if (touches[comp] && !open[comp]) volume[comp] += signed_volume6(F_[f]);
+        }
+        std::vector<signed char> flip(F_.size(), 0);
+        bool any = false;
+        for (Index f = 0; f < F_.size(); ++f) {
+            const Index comp = comp_of_face_[f];
+            if (touches[comp] && !open[comp] && volume[comp] < 0.0) {
+                flip[f] = 1;
+                any = true;
+            }
+        }
+        if (!any) return;
+        for (Index c = 0; c < nc; ++c)
+            if (touches[c] && !open[c] && volume[c] < 0.0) ++r_.components_flipped;
+        apply_flips(flip, e);
+        // Manifold links stay valid under whole-component flips up to the half-edge renaming.
+        std::vector<Index> renamed(opp_.size(), kInvalid);
+        for (Index h = 0; h < opp_.size(); ++h) {
+            if (opp_[h] == kInvalid) continue;
+            const Index a = flip[h / 3] ? flipped_he(h) : h;
+            const Index b = flip[opp_[h] / 3] ? flipped_he(opp_[h]) : opp_[h];
+            renamed[a] = b;
+        }
+        opp_.swap(renamed);
+    }
+
+    double signed_volume6(const Face& f) const {
+        const Vec3 a = pos(f[0]) - centre_, b = pos(f[1]) - centre_, c = pos(f[2]) - centre_;
+        return a.dot(b.cross(c));
+    }
+
+    // -- (4b) pairing around non-manifold edges ---------------------------------------
+    // The faces around the edge (a, b) are sorted by angle about it. A face running b -> a
+    // has its back towards the next face counter-clockwise, a face running a -> b towards
+    // the previous one; a backward face followed (ccw) by a forward face thus bound a wedge
+    // of interior, and are paired (like matching brackets around the circle). Faces left
+    // over are cut off along the edge.
+    void pair_nonmanifold_edges(const EdgeGroups& e) {
+        struct Around {
+            double angle;
+            Index h;
+            bool fwd;
+        };
+        std::vector<Around> around;
+        std::vector<Index> stack;
+        for (Index g = 0; g < e.size(); ++g) {
+            if (e.count(g) <= 2) continue;
+            const Index a = static_cast<Index>(e.he[e.start[g]].key >> 32);
+            const Index b = static_cast<Index>(e.he[e.start[g]].key & 0xffffffffu);
+            const Vec3 pa = pos(a), d = (pos(b) - pa).normalized();
+            // An orthonormal frame (e1, e2 = d x e1) around the edge.
+            Vec3 e1 = d.unitOrthogonal();
+            const Vec3 e2 = d.cross(e1);
+            around.clear();
+            for (Index k = e.start[g]; k < e.start[g + 1]; ++k) {
+                const Index h = e.he[k].idx;
+                const Index c = F_[h / 3][(h % 3 + 2) % 3];  // the third corner
+                const Vec3 w = pos(c) - pa;
+                around.push_back({std::atan2(w.dot(e2), w.dot(e1)), h, from(F_, h) == a});
+            }
+            std::sort(around.begin(), around.end(),
+                      [](const Around& x, const Around& y) { return x.angle < y.angle || (x.angle == y.angle && x.h < y.h); });
+            const std::size_t n = around.size();
+            std::vector<char> paired(n, 0);
+            stack.clear();
+            for (std::size_t step = 0; step < 2 * n; ++step) {
+                const std::size_t i = step % n;
+                if (paired[i]) continue;
+                if (!around[i].fwd) {
+                    if (step < n) stack.push_back(static_cast<Index>(i));
+                } else if (!stack.empty()) {
+                    const Index j = stack.back();
+                    stack.pop_back();
+                    if (paired[j]) continue;
+                    paired[i] = paired[j] = 1;
+                    opp_[around[i].h] = around[j].h;
+                    opp_[around[j].h] = around[i].h;
+                }
+            }
+            for (std::size_t i = 0; i < n; ++i)
+                if (!paired[i]) opp_[around[i].h] = kInvalid;
+            for (Index v : {a, b}) nonmanifold_edge_vertex_.push_back(v);
+        }
+        std::sort(nonmanifold_edge_vertex_.begin(), nonmanifold_edge_vertex_.end());
+    }
+
+    // -- (6) split vertices into fans -------------------------------------------------
+    // Corners are joined across every linked edge; each class of corners at a vertex is a
+    // fan. The fan met first (in face order) keeps the vertex, the others get copies.
+    // Splits are counted as non-manifold vertices if @p count and the vertex is not an end
+    // point of a cut edge (those splits are part of cutting the edge).
+    void split_fans(bool count) {
+        const Index nc = static_cast<Index>(F_.size() * 3);
+        UnionFind uf(nc);
+        for (Index h = 0; h < nc; ++h) {
+            const Index o = opp_[h];
+            if (o == kInvalid || o < h) continue;
+            const Index x = from(F_, h), y = to(F_, h);
+            uf.unite(h, corner_at(F_, o / 3, x));
+            uf.unite(next_he(h), corner_at(F_, o / 3, y));
+        }
+        std::vector<Index> root_vertex(nc, kInvalid);
+        // Per vertex: bit 0 = its index is taken by a fan, bit 1 = it was split.
+        std::vector<std::uint8_t> state(nv_, 0);
+        const Index limit = kInvalid - 1 - nc;
+        if (nv_ > limit) fail<MeshError>(opt_.source, ": too many vertices for 32-bit indices");
+        for (Index c = 0; c < nc; ++c) {
+            const Index r = uf.find(c);
+            Index& v = F_[c / 3][c % 3];
+            if (root_vertex[r] == kInvalid) {
+                if (!(state[v] & 1u)) {
+                    state[v] |= 1u;
+                    root_vertex[r] = v;
+                } else {
+                    state[v] |= 2u;
+                    origin_.push_back(origin_[v]);
+                    root_vertex[r] = nv_++;
+                }
+            }
+            v = root_vertex[r];
+        }
+        if (!count) return;
+        for (Index v = 0; v < state.size(); ++v)
+            if ((state[v] & 2u) &&
+                !std::binary_search(nonmanifold_edge_vertex_.begin(), nonmanifold_edge_vertex_.end(), v))
+                ++r_.nonmanifold_vertices_split;
+    }
+
+    // -- (4c) leftovers: faces on an edge with more than two faces, or on a two-face edge
+    // that was not paired, are detached from the rest (they lose their links). Returns
+    // whether anything changed.
+    bool detach_leftovers(const EdgeGroups& e) {
+        Index detached_edges = 0;
+        for (Index g = 0; g < e.size(); ++g) {
+            const Index n = e.count(g);
+            if (n == 1) continue;
+            const Index h0 = e.he[e.start[g]].idx;
+            if (n == 2 && opp_[h0] == e.he[e.start[g] + 1].idx) continue;
+            // Keep one linked pair (or the first face), detach the others.
+            Index keep1 = h0, keep2 = kInvalid;
+            for (Index k = e.start[g]; k < e.start[g + 1]; ++k) {
+                const Index h = e.he[k].idx;
+                if (opp_[h] != kInvalid) {
+                    keep1 = h;
+                    keep2 = opp_[h];
+                    break;
+                }
+            }
+            for (Index k = e.start[g]; k < e.start[g + 1]; ++k) {
+                const Index h = e.he[k].idx;
+                if (h == keep1 || h == keep2) continue;
+                // Unlink every edge of the face: it is cut off along this edge, and its
+                // vertices on this edge are duplicated (the fan split then does the rest).
+                const Index f = h / 3;
+                for (Index i = 0; i < 3; ++i) {
+                    const Index hh = 3 * f + i;
+                    if (opp_[hh] != kInvalid) {
+                        opp_[opp_[hh]] = kInvalid;
+                        opp_[hh] = kInvalid;
+                    }
+                }
+            }
+            ++detached_edges;
+        }
+        if (detached_edges == 0) return false;
+        return true;
+    }
+
+    // -- (9) components ---------------------------------------------------------------
+    void select_components() {
+        UnionFind uf(nv_);
+        for (const Face& f : F_) {
+            uf.unite(f[0], f[1]);
+            uf.unite(f[1], f[2]);
+        }
+        std::vector<Index> label(nv_, kInvalid);
+        std::vector<Index> faces_in;
+        face_comp_.resize(F_.size());
+        for (Index i = 0; i < F_.size(); ++i) {
+            const Index r = uf.find(F_[i][0]);
+            if (label[r] == kInvalid) {
+                label[r] = static_cast<Index>(faces_in.size());
+                faces_in.push_back(0);
+            }
+            face_comp_[i] = label[r];
+            ++faces_in[label[r]];
+        }
+        num_comps_ = static_cast<Index>(faces_in.size());
+        r_.components = num_comps_;
+        if (!opt_.largest_component || num_comps_ <= 1) return;
+        const Index best = static_cast<Index>(std::max_element(faces_in.begin(), faces_in.end()) - faces_in.begin());
+        std::vector<Index> newface(F_.size(), kInvalid);
+        Index n = 0;
+        for (Index i = 0; i < F_.size(); ++i)
+            if (face_comp_[i] == best) {
+                newface[i] = n;
+                F_[n++] = F_[i];
+            }
+        dropped_faces_ = static_cast<Index>(F_.size()) - n;
+        F_.resize(n);
+        // Links of the kept faces, renamed (links never cross components).
+        std::vector<Index> opp(static_cast<std::size_t>(n) * 3, kInvalid);
+        for (Index h = 0; h < opp_.size(); ++h) {
+            const Index nf = newface[h / 3];
+            if (nf != kInvalid && opp_[h] != kInvalid) opp[3 * nf + h % 3] = 3 * newface[opp_[h] / 3] + opp_[h] % 3;
+        }
+        opp_.swap(opp);
+        r_.components_dropped = num_comps_ - 1;
+        face_comp_.assign(F_.size(), 0);
+        num_comps_ = 1;
+    }
+
+    // -- (8) closed components face outward --------------------------------------------
+    // A component is closed when none of its half-edges is left without a partner.
+    void orient_outward() {
+        std::vector<char> open(num_comps_, 0);
+        for (Index h = 0; h < opp_.size(); ++h)
+            if (opp_[h] == kInvalid) open[face_comp_[h / 3]] = 1;
+        std::vector<double> volume(num_comps_, 0.0);
+        for (Index f = 0; f < F_.size(); ++f)
+            if (!open[face_comp_[f]]) volume[face_comp_[f]] += signed_volume6(F_[f]);
+        bool any = false;
+        for (Index c = 0; c < num_comps_; ++c)
+            if (!open[c] && volume[c] < 0.0) {
+                ++r_.components_flipped;
+                any = true;
+            }
+        if (!any) return;
+        for (Index f = 0; f < F_.size(); ++f)
+            if (!open[face_comp_[f]] && volume[face_comp_[f]] < 0.0) flip_face(F_[f]);
+    }
+
+    // -- (7) compaction: referenced vertices in index order, attributes follow ----------
+    void compact() {
+        std::vector<Index> newid(nv_, kInvalid);
+        for (const Face& f : F_)
+            for (Index v : f) newid[v] = 0;
+        Index n = 0;
+        for (Index v = 0; v < nv_; ++v)
+            if (newid[v] == 0) newid[v] = n++;
+        for (Face& f : F_)
+            for (Index& v : f) v = newid[v];
+        // Identity mapping (nothing removed, nothing added): leave the arrays alone.
+        const bool identity = n == nv0_ && nv_ == nv0_;
+        if (!identity) {
+            std::vector<Index> src(n);
+            for (Index v = 0; v < nv_; ++v)
+                if (newid[v] != kInvalid) src[newid[v]] = origin_[v];
+            for (Attribute& a : mesh_.attributes()) {
+                const std::size_t w = static_cast<std::size_t>(a.width);
+                std::vector<double> data(static_cast<std::size_t>(n) * w);
+                for (Index v = 0; v < n; ++v)
+                    std::memcpy(data.data() + v * w, a.data.data() + static_cast<std::size_t>(src[v]) * w, w * sizeof(double));
+                a.data.swap(data);
+            }
+            mesh_.resize_vertices(n);
+        }
+        mesh_.faces() = std::move(F_);
+    }
+
+    // -- (10) warnings ----------------------------------------------------------------
+    void report() {
+        auto warn = [&](Index count, auto&&... what) {
+            if (count) log_message(opt_.log, LogLevel::Warning, detail::concat(opt_.source, ": ", what...));
+        };
+        const Index w = r_.welded_vertices, dg = r_.degenerate_faces_removed, du = r_.duplicate_faces_removed,
+                    ne = r_.nonmanifold_edges_cut, nvs = r_.nonmanifold_vertices_split, ff = r_.faces_flipped,
+                    cf = r_.components_flipped, iso = r_.isolated_vertices_removed, cd = r_.components_dropped;
+        warn(w, "welded ", w, " duplicate vertices");
+        warn(dg, "removed ", dg, " degenerate faces");
+        warn(du, "removed ", du, " duplicate faces");
+        warn(ne, "cut ", ne, " non-manifold edges");
+        warn(nvs, "split ", nvs, " non-manifold vertices");
+        warn(ff, "flipped ", ff, " faces to orient the surface consistently");
+        warn(cf, "flipped ", cf, " closed components to face outward");
+        warn(iso, "removed ", iso, " isolated vertices");
+        warn(cd, "kept the largest of ", r_.components, " components, dropped ", cd, " (", dropped_faces_, " faces)");
+        if (mesh_.num_faces() == 0) fail<MeshError>(opt_.source, ": no faces left after preparation");
+    }
+
+    // Logs the time since the previous phase (LogLevel::Debug).
+    void phase(const char* name) {
+        const auto now = std::chrono::steady_clock::now();
+        if (opt_.log)
+            log_message(opt_.log, LogLevel::Debug,
+                        detail::concat(opt_.source, ": prepare: ", name, " ",
+                                       std::chrono::duration<double>(now - last_).count(), " s"));
+        last_ = now;
+    }
+
+    Mesh& mesh_;
+    const PrepareOptions& opt_;
+    std::chrono::steady_clock::time_point last_ = std::chrono::steady_clock::now();
+    PrepareReport r_;
+    const Index nv0_;
+    Index nv_ = 0;
+    double diag_ = 0.0;
+    Vec3 centre_ = Vec3::Zero();
+    std::vector<Face> F_;
+    std::vector<char> welded_away_;
+    std::vector<Index> origin_;         // input vertex of every current vertex
+    std::vector<Index> opp_;            // linked half-edge across each edge
+    std::vector<Index> comp_of_face_;   // components through manifold edges (round 1)
+    Index num_manifold_comps_ = 0;
+    std::vector<Index> nonmanifold_edge_vertex_;
+    std::vector<Index> face_comp_;
+    Index num_comps_ = 0;
+    Index degenerate_removed_ = 0;
+    Index dropped_faces_ = 0;
+};
+
+}  // namespace
+
+PrepareReport prepare(Mesh& mesh, const PrepareOptions& options) {
+    if (std::isnan(options.weld_tolerance)) fail<InvalidArgument>(options.source, ": weld_tolerance is NaN");
+    if (!(options.degenerate_area >= 0.0)) fail<InvalidArgument>(options.source, ": degenerate_area must be >= 0");
+    return Preparer(mesh, options).run();
+}
+
+}  // namespace molmra

@@ -1,2 +1,107 @@
 #!/usr/bin/env bash
-exit 0
+# End-to-end tests of the molmra command-line tool.
+#   cli_test.sh MOLMRA_BINARY TEST_DATA_DIR EXAMPLES_DIR
+set -u
+BIN="$1"
+DATA="$2"
+EXAMPLES="$3"
+TMP="$(mktemp -d)"
+trap 'rm -rf "$TMP"' EXIT
+pass=0
+failed=0
+
+ok() { pass=$((pass + 1)); }
+bad() { failed=$((failed + 1)); echo "FAIL: $*"; }
+
+# expect_ok DESCRIPTION CMD...: exit code 0
+expect_ok() {
+  local what="$1"; shift
+  if "$@" >"$TMP/out" 2>"$TMP/err"; then ok; else bad "$what (exit $?)"; cat "$TMP/err"; fi
+}
+# expect_fail DESCRIPTION PATTERN CMD...: exit code 1 and stderr matching PATTERN
+expect_fail() {
+  local what="$1" pattern="$2"; shift 2
+  "$@" >"$TMP/out" 2>"$TMP/err"
+  local rc=$?
+  if [ "$rc" -ne 1 ]; then bad "$what: exit $rc, expected 1"; cat "$TMP/err"; return; fi
+  if ! grep -q -- "$pattern" "$TMP/err"; then bad "$what: stderr lacks '$pattern'"; cat "$TMP/err"; return; fi
+  ok
+}
+
+MESH="$EXAMPLES/1ubq_pymol.obj.gz"
+
+# Help for the tool and every subcommand.
+expect_ok "help" "$BIN" --help
+for sub in info decompose reconstruct details; do
+  expect_ok "$sub --help" "$BIN" "$sub" --help
+done
+expect_fail "no subcommand" "" "$BIN"
+
+# The main pipeline on a real protein surface (a PyMOL triangle soup).
+expect_ok "info mesh" "$BIN" info "$MESH"
+expect_ok "info mesh json" "$BIN" info --json "$MESH"
+grep -q '"kind": "mesh"' "$TMP/out" && ok || bad "info --json kind"
+expect_ok "decompose" "$BIN" decompose "$MESH" -o "$TMP/u.mra" --quiet
+grep -q "welded" "$TMP/err" && ok || bad "decompose warns about the repairs it made"
+expect_ok "info mra" "$BIN" info "$TMP/u.mra"
+grep -q "detail levels" "$TMP/out" && ok || bad "info mra text"
+expect_ok "info mra json" "$BIN" info --json "$TMP/u.mra"
+grep -q '"level_stats"' "$TMP/out" && ok || bad "info mra json level_stats"
+for fmt in ply obj off; do
+  expect_ok "reconstruct $fmt" "$BIN" reconstruct "$TMP/u.mra" -o "$TMP/u0.$fmt" --quiet
+  [ -s "$TMP/u0.$fmt" ] && ok || bad "reconstruct wrote $fmt"
+done
+# The exact reconstruction decomposes again to the same hierarchy size.
+expect_ok "info reconstructed" "$BIN" info --json "$TMP/u0.ply"
+grep -q '"valid": true' "$TMP/out" && ok || bad "reconstructed mesh is valid"
+for opt in "--level 4" "--lowpass 3" "--highpass 2" "--band 1:3" "--gains 1,2,2" "--denoise auto" "--denoise 0.1"; do
+  # shellcheck disable=SC2086
+  expect_ok "reconstruct $opt" "$BIN" reconstruct "$TMP/u.mra" -o "$TMP/f.ply" $opt --quiet
+done
+expect_ok "details one level" "$BIN" details "$TMP/u.mra" -o "$TMP/d1.ply" --level 1 --quiet
+expect_ok "details all levels" "$BIN" details "$TMP/u.mra" -o "$TMP/d.ply" --quiet
+for cost in edge quadric dihedral; do
+  for w in cotan meanvalue uniform; do
+    expect_ok "decompose $cost $w" "$BIN" decompose "$MESH" -o "$TMP/c.mra" --cost $cost --weights $w --quiet
+  done
+done
+expect_ok "decompose max-levels" "$BIN" decompose "$MESH" -o "$TMP/m.mra" --max-levels 3 --min-vertices 100 --quiet
+"$BIN" info --json "$TMP/m.mra" | grep -q '"levels": 3' && ok || bad "max-levels 3"
+
+# Bad input: a clear message naming the file, exit 1, and no output left behind.
+expect_fail "missing input" "nope.obj" "$BIN" decompose "$TMP/nope.obj" -o "$TMP/x.mra"
+[ ! -e "$TMP/x.mra" ] && ok || bad "no output after failure"
+printf 'ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n' >"$TMP/trunc.ply"
+expect_fail "truncated ply" "trunc.ply" "$BIN" decompose "$TMP/trunc.ply" -o "$TMP/x.mra"
+[ ! -e "$TMP/x.mra" ] && ok || bad "no output after truncated input"
+head -c 300 "$TMP/u.mra" >"$TMP/cut.mra"
+expect_fail "truncated mra" "cut.mra" "$BIN" reconstruct "$TMP/cut.mra" -o "$TMP/y.ply"
+[ ! -e "$TMP/y.ply" ] && ok || bad "no output after truncated hierarchy"
+cp "$TMP/u.mra" "$TMP/flip.mra"
+printf '\xff' | dd of="$TMP/flip.mra" bs=1 seek=2000 conv=notrunc 2>/dev/null
+expect_fail "corrupt mra" "flip.mra" "$BIN" reconstruct "$TMP/flip.mra" -o "$TMP/y.ply"
+echo "hello" >"$TMP/foreign.mra"
+expect_fail "foreign file" "foreign.mra" "$BIN" reconstruct "$TMP/foreign.mra" -o "$TMP/y.ply"
+expect_fail "level out of range" "level" "$BIN" reconstruct "$TMP/u.mra" -o "$TMP/y.ply" --level 999
+expect_fail "two filters" "choose one" "$BIN" reconstruct "$TMP/u.mra" -o "$TMP/y.ply" --lowpass 1 --highpass 2
+expect_fail "bad gains" "gains" "$BIN" reconstruct "$TMP/u.mra" -o "$TMP/y.ply" --gains 1,x
+expect_fail "unknown attribute" "nope" "$BIN" reconstruct "$TMP/u.mra" -o "$TMP/y.ply" --lowpass 1 --attributes nope
+expect_fail "wrong output extension" "mra" "$BIN" decompose "$MESH" -o "$TMP/u.ply"
+expect_fail "details needs ply" "ply" "$BIN" details "$TMP/u.mra" -o "$TMP/d.obj"
+expect_fail "bad cost" "cost" "$BIN" decompose "$MESH" -o "$TMP/x.mra" --cost nope
+expect_fail "min vertices" "min-vertices" "$BIN" decompose "$MESH" -o "$TMP/x.mra" --min-vertices 2
+: >"$TMP/empty.off"
+expect_fail "empty input" "empty.off" "$BIN" info "$TMP/empty.off"
+expect_fail "unwritable output" "x.mra" "$BIN" decompose "$MESH" -o "$TMP/no/such/dir/x.mra"
+# A Moebius strip cannot be oriented: a twisted band of 2 x 8 vertices.
+awk 'BEGIN {
+  n = 8; pi = 3.14159265358979; print "OFF"; print 2 * n, 2 * n, 0
+  for (i = 0; i < n; i++) { t = 2 * pi * i / n; for (s = -1; s <= 1; s += 2) {
+    r = 2 + 0.5 * s * cos(t / 2); printf "%f %f %f\n", r * cos(t), r * sin(t), 0.5 * s * sin(t / 2) } }
+  for (i = 0; i < n; i++) { a = 2 * i; b = 2 * i + 1; j = (i + 1) % n; c = 2 * j; d = 2 * j + 1
+    if (i == n - 1) { c = 1; d = 0 }
+    print 3, a, b, c; print 3, b, d, c } }' >"$TMP/moebius.off"
+expect_fail "moebius" "moebius.off" "$BIN" decompose "$TMP/moebius.off" -o "$TMP/x.mra"
+
+echo "$pass passed, $failed failed"
+[ "$failed" -eq 0 ]

@@ -1,1 +1,252 @@
-// placeholder
+#include <molmra/error.hpp>
+#include <molmra/mesh.hpp>
+#include <molmra/shapes.hpp>
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <string>
+
+using namespace molmra;
+
+namespace {
+
+// A closed tetrahedron, outward oriented.
+Mesh tetrahedron() {
+    Mesh m;
+    m.add_vertex({0, 0, 0});
+    m.add_vertex({1, 0, 0});
+    m.add_vertex({0, 1, 0});
+    m.add_vertex({0, 0, 1});
+    m.add_face(0, 2, 1);
+    m.add_face(0, 1, 3);
+    m.add_face(0, 3, 2);
+    m.add_face(1, 2, 3);
+    return m;
+}
+
+std::string validate_message(const Mesh& m, const ValidateOptions& o = {}) {
+    try {
+        validate(m, o);
+    } catch (const MeshError& e) {
+        return e.what();
+    }
+    return "";
+}
+
+bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
+
+}  // namespace
+
+TEST(Mesh, EmptyHasPositions) {
+    const Mesh m;
+    EXPECT_EQ(m.num_vertices(), 0u);
+    EXPECT_EQ(m.num_faces(), 0u);
+    ASSERT_EQ(m.attributes().size(), 1u);
+    EXPECT_EQ(m.attributes()[0].name, "position");
+    EXPECT_EQ(m.attributes()[0].width, 3);
+    EXPECT_TRUE(m.has_attribute("position"));
+    EXPECT_EQ(m.num_components(), 3);
+    EXPECT_EQ(m.bbox_diagonal(), 0.0);
+    EXPECT_NO_THROW(validate(m));
+}
+
+TEST(Mesh, VerticesAndAttributes) {
+    Mesh m;
+    EXPECT_EQ(m.add_vertex({1, 2, 3}), 0u);
+    Attribute& q = m.add_attribute("charge");
+    q.data[0] = -1.5;
+    Attribute& c = m.add_attribute("color", 3, ScalarType::UInt8);
+    EXPECT_EQ(c.data.size(), 3u);
+    EXPECT_EQ(m.add_vertex({4, 5, 6}), 1u);
+    // New vertices get zeros in every attribute.
+    EXPECT_EQ(m.attribute("charge").data.size(), 2u);
+    EXPECT_EQ(m.attribute("charge").data[0], -1.5);
+    EXPECT_EQ(m.attribute("charge").data[1], 0.0);
+    EXPECT_EQ(m.attribute("color").data.size(), 6u);
+    EXPECT_EQ(m.attribute("color").type, ScalarType::UInt8);
+    EXPECT_EQ(m.num_components(), 7);
+    EXPECT_EQ(m.position(1), Vec3(4, 5, 6));
+    m.set_position(1, {7, 8, 9});
+    EXPECT_EQ(m.positions()[3], 7.0);
+    EXPECT_EQ(m.attribute("color").at(1), m.attribute("color").data.data() + 3);
+
+    m.resize_vertices(5);
+    EXPECT_EQ(m.num_vertices(), 5u);
+    EXPECT_EQ(m.positions().size(), 15u);
+    EXPECT_EQ(m.attribute("color").data.size(), 15u);
+    m.resize_vertices(1);
+    EXPECT_EQ(m.attribute("charge").data.size(), 1u);
+    EXPECT_EQ(m.position(0), Vec3(1, 2, 3));
+
+    EXPECT_THROW(m.add_attribute("charge"), InvalidArgument);
+    EXPECT_THROW(m.add_attribute(""), InvalidArgument);
+    EXPECT_THROW(m.add_attribute("w0", 0), InvalidArgument);
+    EXPECT_THROW(m.add_attribute("w65", 65), InvalidArgument);
+    EXPECT_NO_THROW(m.add_attribute("w64", 64));
+    EXPECT_THROW(m.attribute("nope"), InvalidArgument);
+    EXPECT_THROW(static_cast<const Mesh&>(m).attribute("nope"), InvalidArgument);
+    EXPECT_THROW(m.remove_attribute("position"), InvalidArgument);
+    EXPECT_THROW(m.remove_attribute("nope"), InvalidArgument);
+    m.remove_attribute("charge");
+    EXPECT_FALSE(m.has_attribute("charge"));
+    EXPECT_TRUE(m.has_attribute("color"));
+}
+
+TEST(Mesh, BoundingBoxDiagonal) {
+    Mesh m;
+    m.add_vertex({0, 0, 0});
+    m.add_vertex({3, 4, 12});
+    EXPECT_DOUBLE_EQ(m.bbox_diagonal(), 13.0);
+    m.add_vertex({NAN, 0, 0});  // ignored
+    EXPECT_DOUBLE_EQ(m.bbox_diagonal(), 13.0);
+}
+
+TEST(Mesh, PlyTypeNames) {
+    EXPECT_EQ(ply_type_name(ScalarType::Int8), "char");
+    EXPECT_EQ(ply_type_name(ScalarType::UInt8), "uchar");
+    EXPECT_EQ(ply_type_name(ScalarType::Int16), "short");
+    EXPECT_EQ(ply_type_name(ScalarType::UInt16), "ushort");
+    EXPECT_EQ(ply_type_name(ScalarType::Int32), "int");
+    EXPECT_EQ(ply_type_name(ScalarType::UInt32), "uint");
+    EXPECT_EQ(ply_type_name(ScalarType::Float32), "float");
+    EXPECT_EQ(ply_type_name(ScalarType::Float64), "double");
+}
+
+TEST(Mesh, AnalyzeClosedSurfaces) {
+    const TopologyReport t = analyze(tetrahedron());
+    EXPECT_EQ(t.vertices, 4u);
+    EXPECT_EQ(t.faces, 4u);
+    EXPECT_EQ(t.edges, 6u);
+    EXPECT_EQ(t.border_edges, 0u);
+    EXPECT_EQ(t.components, 1u);
+    EXPECT_EQ(t.euler(), 2);
+    const TopologyReport s = analyze(make_icosphere(4));
+    EXPECT_EQ(s.edges, 3u * s.faces / 2u);
+    EXPECT_EQ(s.euler(), 2);
+    EXPECT_EQ(s.nonmanifold_vertices + s.nonmanifold_edges + s.inconsistent_edges + s.degenerate_faces + s.duplicate_faces, 0u);
+    const TopologyReport p = analyze(make_patch(4));
+    EXPECT_EQ(p.border_edges, 16u);
+    EXPECT_EQ(p.euler(), 1);
+}
+
+TEST(Mesh, AnalyzeCountsProblems) {
+    Mesh m = tetrahedron();
+    m.add_vertex({5, 5, 5});                 // isolated
+    m.add_face(0, 1, 3);                     // duplicate (also makes 3 non-manifold edges)
+    m.add_face(0, 0, 1);                     // repeated index
+    const Index c = m.add_vertex({2, 0, 0});  // collinear with 0 and 1
+    m.add_face(0, 1, c);                     // zero area
+    m.add_face(0, 1, 99);                    // bad index
+    m.add_vertex({NAN, 0, 0});
+    const TopologyReport t = analyze(m);
+    EXPECT_EQ(t.bad_indices, 1u);
+    EXPECT_EQ(t.faces, 7u);  // the face with a bad index is not counted
+    EXPECT_EQ(t.duplicate_faces, 1u);
+    EXPECT_EQ(t.degenerate_faces, 2u);
+    EXPECT_EQ(t.isolated_vertices, 2u);
+    EXPECT_EQ(t.nonfinite_vertices, 1u);
+    EXPECT_GE(t.nonmanifold_edges, 1u);
+}
+
+TEST(Mesh, AnalyzeOrientationAndManifoldness) {
+    Mesh m = tetrahedron();
+    std::swap(m.faces()[0][1], m.faces()[0][2]);
+    EXPECT_EQ(analyze(m).inconsistent_edges, 3u);
+
+    // Two tetrahedra sharing a vertex: one non-manifold vertex, one component.
+    Mesh bow = tetrahedron();
+    bow.add_vertex({-1, 0, 0});
+    bow.add_vertex({0, -1, 0});
+    bow.add_vertex({0, 0, -1});
+    bow.add_face(0, 4, 5);
+    bow.add_face(0, 6, 4);
+    bow.add_face(0, 5, 6);
+    bow.add_face(4, 6, 5);
+    TopologyReport t = analyze(bow);
+    EXPECT_EQ(t.nonmanifold_vertices, 1u);
+    EXPECT_EQ(t.nonmanifold_edges, 0u);
+    EXPECT_EQ(t.components, 1u);
+
+    // Three faces on one edge.
+    Mesh book;
+    for (const Vec3& p : {Vec3(0, 0, 0), Vec3(0, 0, 1), Vec3(1, 0, 0), Vec3(-1, 1, 0), Vec3(-1, -1, 0)}) book.add_vertex(p);
+    book.add_face(0, 1, 2);
+    book.add_face(1, 0, 3);
+    book.add_face(1, 0, 4);
+    t = analyze(book);
+    EXPECT_EQ(t.nonmanifold_edges, 1u);
+    EXPECT_EQ(t.border_edges, 6u);
+    EXPECT_EQ(t.components, 1u);
+
+    // Two separate tetrahedra.
+    Mesh two = merge_meshes(tetrahedron(), tetrahedron());
+    for (Index v = 4; v < 8; ++v) two.set_position(v, two.position(v) + Vec3(3, 0, 0));
+    t = analyze(two);
+    EXPECT_EQ(t.components, 2u);
+    EXPECT_EQ(t.euler(), 4);
+}
+
+TEST(Validate, AcceptsValidMeshes) {
+    EXPECT_NO_THROW(validate(tetrahedron(), {.require_closed = true}));
+    EXPECT_NO_THROW(validate(make_torus(8, 5), {.require_closed = true}));
+    EXPECT_NO_THROW(validate(make_patch(3)));
+    Mesh iso = tetrahedron();
+    iso.add_vertex({9, 9, 9});
+    EXPECT_THROW(validate(iso), MeshError);
+    EXPECT_NO_THROW(validate(iso, {.require_no_isolated = false}));
+}
+
+TEST(Validate, NamesEveryViolation) {
+    Mesh m = tetrahedron();
+    std::swap(m.faces()[0][1], m.faces()[0][2]);
+    m.add_face(1, 2, 3);
+    m.add_vertex({7, 7, 7});
+    const std::string msg = validate_message(m);
+    EXPECT_TRUE(contains(msg, "invalid mesh")) << msg;
+    EXPECT_TRUE(contains(msg, "1 duplicate faces")) << msg;
+    EXPECT_TRUE(contains(msg, "non-manifold edges")) << msg;
+    EXPECT_TRUE(contains(msg, "inconsistent orientation")) << msg;
+    EXPECT_TRUE(contains(msg, "1 isolated vertices")) << msg;
+
+    EXPECT_TRUE(contains(validate_message(make_patch(2), {.require_closed = true}), "8 border edges"));
+
+    Mesh bad = tetrahedron();
+    bad.add_face(0, 1, 17);
+    EXPECT_TRUE(contains(validate_message(bad), "1 faces with indices out of range"));
+    EXPECT_TRUE(contains(validate_message(bad, {.check_topology = false}), "1 faces with indices out of range"));
+
+    Mesh nan = tetrahedron();
+    nan.set_position(2, {0, INFINITY, 0});
+    EXPECT_TRUE(contains(validate_message(nan), "1 vertices with NaN or infinite positions"));
+    EXPECT_TRUE(contains(validate_message(nan, {.check_topology = false}), "1 vertices with NaN"));
+
+    Mesh degenerate = tetrahedron();
+    degenerate.add_face(0, 0, 1);
+    EXPECT_TRUE(contains(validate_message(degenerate), "1 degenerate faces"));
+
+    Mesh sizes = tetrahedron();
+    sizes.add_attribute("q").data.push_back(1.0);
+    const std::string smsg = validate_message(sizes, {.check_topology = false});
+    EXPECT_TRUE(contains(smsg, "attribute 'q' holds 5 values, expected 4")) << smsg;
+}
+
+TEST(Validate, NonManifoldVertex) {
+    Mesh bow = tetrahedron();
+    bow.add_vertex({-1, 0, 0});
+    bow.add_vertex({0, -1, 0});
+    bow.add_vertex({0, 0, -1});
+    bow.add_face(0, 4, 5);
+    bow.add_face(0, 6, 4);
+    bow.add_face(0, 5, 6);
+    bow.add_face(4, 6, 5);
+    EXPECT_TRUE(contains(validate_message(bow), "1 non-manifold vertices"));
+}
+
+TEST(Validate, LargeMesh) {
+    const Mesh m = make_icosphere(6);  // 40962 vertices
+    const TopologyReport t = analyze(m);
+    EXPECT_EQ(t.euler(), 2);
+    EXPECT_EQ(t.edges, 3u * m.num_faces() / 2u);
+    EXPECT_NO_THROW(validate(m, {.require_closed = true}));
+}

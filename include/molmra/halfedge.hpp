@@ -58,8 +58,8 @@ public:
     /// vertex), false for a border vertex (the ring then runs from the first to the last
     /// border neighbour).
     bool ring(Index v, std::vector<Index>& ring) const;
-    /// Valence (number of 1-ring neighbours).
-    Index valence(Index v) const;
+    /// Valence (number of 1-ring neighbours), maintained by collapse() and split(): O(1).
+    Index valence(Index v) const { return val_[v]; }
 
     /// Outgoing half-edge v -> p, or kInvalid if they are not adjacent.
     Index find_halfedge(Index v, Index p) const;
@@ -91,6 +91,7 @@ private:
     std::vector<Face> faces_;
     std::vector<Index> opp_;
     std::vector<Index> out_;
+    std::vector<Index> val_;
     std::vector<Index> free_faces_;
 };
 

@@ -14,6 +14,10 @@ struct PrepareOptions {
     /// Vertices closer than `weld_tolerance * bbox diagonal` are merged (attributes of the
     /// first one kept). 0 merges exactly coincident positions only. Negative disables welding.
     double weld_tolerance = 1e-7;
+    /// Faces whose area is at most `degenerate_area * diag^2` (diag: bounding box diagonal)
+    /// are removed, as are faces with a repeated vertex. The default only catches faces that
+    /// are flat to rounding error; 0 removes exactly zero-area faces only.
+    double degenerate_area = 1e-14;
     /// Keep only the largest connected component (by face count).
     bool largest_component = false;
     /// Orient each closed component outward (positive enclosed volume).
