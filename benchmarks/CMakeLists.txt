@@ -14,3 +14,7 @@ if(OpenMesh_FOUND)
 else()
   message(STATUS "OpenMesh not found: the peer benchmark is not built")
 endif()
+
+# Quality of the collapse costs (docs/algorithms.md).
+add_executable(molmra_cost_quality cost_quality.cpp)
+target_link_libraries(molmra_cost_quality PRIVATE molmra::molmra OpenMP::OpenMP_CXX molmra_build_flags)

@@ -9,7 +9,6 @@
 #include <cmath>
 #include <chrono>
 #include <cstdio>
-#include <cstdlib>
 #include <memory>
 #include <numeric>
 #include <string>
@@ -21,6 +20,8 @@ namespace molmra {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
+// Loops shorter than this run on one thread: spawning threads costs more than it saves.
+constexpr std::ptrdiff_t kParallelMin = 16384;
 
 // Symmetric 4x4 quadric (a11 a12 a13 a14 a22 a23 a24 a33 a34 a44).
 struct Quadric {
@@ -118,16 +119,15 @@ public:
             find_candidates(live, cands);
             auto t1 = std::chrono::steady_clock::now();
             if (cands.empty()) break;
-            Level& L = scratch_level_;
-            L.parent.clear();
-            L.left.clear();
-            L.right.clear();
+            Level L;
             build_rows(live, L);
             auto t2 = std::chrono::steady_clock::now();
             const std::vector<Index> removed = collapse_set(cands, L);
             auto t3 = std::chrono::steady_clock::now();
             if (removed.empty()) break;
-            h.levels.push_back(finish_level(live, removed, L));
+            L.removed = removed;
+            remove_from_live(live, removed);
+            h.levels.push_back(std::move(L));
             auto t4 = std::chrono::steady_clock::now();
             tm_[0] += std::chrono::duration<double>(t1 - t0).count();
             tm_[1] += std::chrono::duration<double>(t2 - t1).count();
@@ -139,7 +139,12 @@ public:
             if (opt_.progress && !opt_.progress(1.0 - static_cast<double>(live.size()) / n_, "decompose"))
                 fail<Cancelled>("decompose: cancelled");
         }
-        if (std::getenv("MOLMRA_TIMING")) std::fprintf(stderr, "cand %.3f rows %.3f collapse %.3f finish %.3f\n", tm_[0], tm_[1], tm_[2], tm_[3]);
+        if (opt_.log) {
+            char buf[160];
+            std::snprintf(buf, sizeof buf, "decompose phases (s): candidates %.3f, weights and details %.3f, collapses %.3f, bookkeeping %.3f",
+                          tm_[0], tm_[1], tm_[2], tm_[3]);
+            opt_.log(LogLevel::Debug, buf);
+        }
         h.base_vertices = live;
         h.base_faces = C_.live_faces();
         h.base_values.resize(live.size() * ncomp_);
@@ -311,7 +316,7 @@ private:
     void find_candidates(const std::vector<Index>& live, std::vector<Candidate>& out) {
         const std::ptrdiff_t m = static_cast<std::ptrdiff_t>(live.size());
         out.resize(live.size());
-#pragma omp parallel num_threads(threads_)
+#pragma omp parallel num_threads(threads_) if (m > kParallelMin)
         {
             std::vector<Candidate> local;
 #pragma omp for schedule(dynamic, 4096)
@@ -352,7 +357,7 @@ private:
         L.scheme.resize(m);
         L.details.resize(m * ncomp_);
         const std::ptrdiff_t sm = static_cast<std::ptrdiff_t>(m);
-#pragma omp parallel num_threads(threads_)
+#pragma omp parallel num_threads(threads_) if (sm > kParallelMin)
         {
             std::vector<Index> nb;
             std::vector<Vec3> pos;
@@ -409,62 +414,11 @@ private:
         return removed;
     }
 
-    // Reorders rows: removed first (collapse order), then survivors ascending; updates live.
-    Level finish_level(std::vector<Index>& live, const std::vector<Index>& removed, Level& L) {
-        const std::size_t m = live.size();
-        // position of each vertex in the live-ordered rows
-        if (pos_.size() < n_) pos_.assign(n_, kInvalid);
-        for (std::size_t i = 0; i < m; ++i) pos_[live[i]] = static_cast<Index>(i);
-        std::vector<Index> order;
-        order.reserve(m);
-        for (Index v : removed) {
-            order.push_back(pos_[v]);
-            pos_[v] = kInvalid;  // mark removed
-        }
-        std::vector<Index> survivors;
-        survivors.reserve(m - removed.size());
-        for (std::size_t i = 0; i < m; ++i)
-            if (pos_[live[i]] != kInvalid) {
-                order.push_back(static_cast<Index>(i));
-                survivors.push_back(live[i]);
-            }
-        Level R;
-        R.num_removed = static_cast<Index>(removed.size());
-        R.parent = L.parent;
-        R.left = L.left;
-        R.right = L.right;
-        R.rows.resize(m);
-        R.closed.resize(m);
-        R.scheme.resize(m);
-        R.offsets.resize(m + 1);
-        R.offsets[0] = 0;
-        for (std::size_t r = 0; r < m; ++r) {
-            const Index i = order[r];
-            R.offsets[r + 1] = R.offsets[r] + (L.offsets[i + 1] - L.offsets[i]);
-        }
-        R.ring.resize(L.ring.size());
-        R.weights.resize(L.weights.size());
-        R.details.resize(L.details.size());
-        const std::ptrdiff_t sm = static_cast<std::ptrdiff_t>(m);
-        const int nc = ncomp_;
-#pragma omp parallel for schedule(static) num_threads(threads_)
-        for (std::ptrdiff_t r = 0; r < sm; ++r) {
-            const Index i = order[r];
-            R.rows[r] = L.rows[i];
-            R.closed[r] = L.closed[i];
-            R.scheme[r] = L.scheme[i];
-            const std::uint32_t b = L.offsets[i], e = L.offsets[i + 1], o = R.offsets[r];
-            for (std::uint32_t j = 0; j < e - b; ++j) {
-                R.ring[o + j] = L.ring[b + j];
-                R.weights[o + j] = L.weights[b + j];
-            }
-            const double* src = L.details.data() + static_cast<std::size_t>(i) * nc;
-            double* dst = R.details.data() + static_cast<std::size_t>(r) * nc;
-            for (int c = 0; c < nc; ++c) dst[c] = src[c];
-        }
-        for (std::size_t i = 0; i < m; ++i) pos_[live[i]] = kInvalid;
-        live = std::move(survivors);
-        return R;
+    // Removes the level's removed vertices from the live list (which stays increasing).
+    void remove_from_live(std::vector<Index>& live, const std::vector<Index>& removed) {
+        for (Index v : removed) locked_[v] = 2;
+        live.erase(std::remove_if(live.begin(), live.end(), [&](Index v) { return locked_[v] == 2; }), live.end());
+        for (Index v : removed) locked_[v] = 0;
     }
 
     const DecomposeOptions& opt_;
@@ -480,7 +434,6 @@ private:
     std::vector<std::uint8_t> border_;
     std::vector<Index> touched_;
     std::vector<Candidate> scratch_;
-    Level scratch_level_;
     double tm_[4] = {0, 0, 0, 0};
     std::vector<Index> comp_;
     std::vector<Index> comp_count_, comp_min_;

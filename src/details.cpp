@@ -43,7 +43,7 @@ std::vector<LevelStats> level_stats(const Hierarchy& h) {
         LevelStats s;
         s.level = k;
         s.vertices = static_cast<Index>(L.rows.size());
-        s.removed = L.num_removed;
+        s.removed = static_cast<Index>(L.removed.size());
         for (std::size_t i = 0; i < L.rows.size(); ++i)
             if (L.scheme[i] != static_cast<std::uint8_t>(h.weights)) ++s.fallback_rows;
         int off = 0;

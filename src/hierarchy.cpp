@@ -93,7 +93,7 @@ int Hierarchy::component_offset(std::string_view name) const {
 std::size_t Hierarchy::memory_bytes() const {
     std::size_t n = array_bytes(base_vertices) + array_bytes(base_faces) + array_bytes(base_values);
     for (const Level& l : levels) {
-        n += array_bytes(l.rows) + array_bytes(l.parent) + array_bytes(l.left) + array_bytes(l.right) +
+        n += array_bytes(l.rows) + array_bytes(l.removed) + array_bytes(l.parent) + array_bytes(l.left) + array_bytes(l.right) +
              array_bytes(l.closed) + array_bytes(l.offsets) + array_bytes(l.ring) + array_bytes(l.weights) +
              array_bytes(l.scheme) + array_bytes(l.details);
     }
@@ -150,30 +150,37 @@ void validate(const Hierarchy& h, const std::string& source) {
         const Level& l = h.levels[k];
         auto lbad = [&](auto&&... parts) { bad("level ", k, ": ", parts...); };
         const std::size_t nrows = l.rows.size();
-        const std::size_t nrem = l.num_removed;
+        const std::size_t nrem = l.removed.size();
         if (nrem > nrows) lbad("removes ", nrem, " vertices but has only ", nrows, " rows");
         if (l.parent.size() != nrem || l.left.size() != nrem || l.right.size() != nrem)
             lbad("split records have ", l.parent.size(), "/", l.left.size(), "/", l.right.size(),
-                 " parent/left/right entries, expected ", nrem);
+                 " parent/left/right entries, expected ", nrem, " (one per removed vertex)");
         if (l.closed.size() != nrows) lbad(l.closed.size(), " closed flags for ", nrows, " rows");
         if (l.scheme.size() != nrows) lbad(l.scheme.size(), " weight schemes for ", nrows, " rows");
         if (l.offsets.size() != nrows + 1) lbad(l.offsets.size(), " ring offsets for ", nrows, " rows (expected rows + 1)");
         if (l.details.size() != nrows * nc)
             lbad(l.details.size(), " detail values, expected ", nrows * nc, " (", nrows, " rows x ", nc, " components)");
 
-        // Rows: in range, unique; the survivors strictly increasing.
+        // Rows: in range and strictly increasing (hence unique); all marked survivors first.
         for (std::size_t i = 0; i < nrows; ++i) {
             const Index v = l.rows[i];
             if (v >= n) lbad("row ", i, " is vertex ", v, ", out of range (", n, " vertices)");
-            if (mark[v] != kAbsent) lbad("vertex ", v, " appears twice in the rows");
-            mark[v] = i < nrem ? kRemoved : kSurvivor;
-            if (i > nrem && l.rows[i - 1] >= v)
-                lbad("survivors are not strictly increasing (row ", i - 1, " is ", l.rows[i - 1], ", row ", i, " is ", v, ")");
+            if (i > 0 && l.rows[i - 1] >= v)
+                lbad("rows are not strictly increasing (row ", i - 1, " is ", l.rows[i - 1], ", row ", i, " is ", v, ")");
+            mark[v] = kSurvivor;
+        }
+        // Removed vertices: rows of the level, each at most once.
+        for (std::size_t i = 0; i < nrem; ++i) {
+            const Index v = l.removed[i];
+            if (v >= n || mark[v] == kAbsent)
+                lbad("removed entry ", i, " is vertex ", v, ", which is not a row (vertex of M^", k, ")");
+            if (mark[v] == kRemoved) lbad("vertex ", v, " is removed twice");
+            mark[v] = kRemoved;
         }
 
         // Vertex-split records.
         for (std::size_t i = 0; i < nrem; ++i) {
-            const Index v = l.rows[i], p = l.parent[i], a = l.left[i], b = l.right[i];
+            const Index v = l.removed[i], p = l.parent[i], a = l.left[i], b = l.right[i];
             if (p >= n || mark[p] != kSurvivor)
                 lbad("removed vertex ", v, " has parent ", p, ", which is not a surviving vertex");
             if (a >= n || mark[a] != kSurvivor)
@@ -216,21 +223,28 @@ void validate(const Hierarchy& h, const std::string& source) {
             if (!std::isfinite(l.details[j]))
                 lbad("detail of vertex ", l.rows[j / nc], " component ", j % nc, " is not finite (", l.details[j], ")");
 
-        // The survivors are exactly the vertices of M^{k+1}.
+        // The survivors (rows minus removed, in row order, hence increasing) are exactly the
+        // vertices of M^{k+1} in order: the next level's rows, or the base vertices.
         const std::size_t nsurv = nrows - nrem;
-        if (k + 1 < h.levels.size()) {
-            const std::vector<Index>& next = h.levels[k + 1].rows;
-            if (next.size() != nsurv)
-                lbad(nsurv, " survivors but level ", k + 1, " has ", next.size(), " rows");
-            // Same size, next's rows unique (checked at level k+1) and all survivors: equal sets.
-            for (const Index w : next)
+        const bool last = k + 1 == h.levels.size();
+        const std::vector<Index>& next = last ? h.base_vertices : h.levels[k + 1].rows;
+        if (next.size() != nsurv) {
+            if (last) lbad(nsurv, " survivors but the base has ", next.size(), " vertices");
+            lbad(nsurv, " survivors but level ", k + 1, " has ", next.size(), " rows");
+        }
+        for (std::size_t i = 0, j = 0; i < nrows; ++i) {
+            const Index v = l.rows[i];
+            if (mark[v] == kRemoved) continue;
+            const Index w = next[j];
+            if (w != v) {
+                if (last) lbad("the survivors of the last level are not the base vertices (survivor ", j, " is ", v,
+                               ", base vertex ", j, " is ", w, ")");
                 if (w >= n || mark[w] != kSurvivor)
                     lbad("level ", k + 1, " has vertex ", w, ", which is not a survivor of level ", k);
-        } else {
-            if (h.base_vertices.size() != nsurv)
-                lbad(nsurv, " survivors but the base has ", h.base_vertices.size(), " vertices");
-            if (!std::equal(h.base_vertices.begin(), h.base_vertices.end(), l.rows.begin() + static_cast<std::ptrdiff_t>(nrem)))
-                lbad("the survivors of the last level are not the base vertices");
+                lbad("survivor ", j, " is vertex ", v, " but row ", j, " of level ", k + 1, " is ", w,
+                     " (the survivors must equal the next level's rows, in order)");
+            }
+            ++j;
         }
         for (const Index v : l.rows) mark[v] = kAbsent;
     }

@@ -221,7 +221,7 @@ std::string serialize_valid(const Hierarchy& h) {
         size += 8 + h.base_values.size() * 8 + h.base_vertices.size() * 4 + h.base_faces.size() * 12;
         size += h.levels.size() * 12;
         for (const Level& l : h.levels)
-            size += l.rows.size() * 4 + l.num_removed * 12 + l.rows.size() * 2 + l.offsets.size() * 4 + l.ring.size() * 12 +
+            size += l.rows.size() * 4 + l.removed.size() * 16 + l.rows.size() * 2 + l.offsets.size() * 4 + l.ring.size() * 12 +
                     l.details.size() * 8;
         out.reserve(size);
     }
@@ -262,7 +262,7 @@ std::string serialize_valid(const Hierarchy& h) {
             case kLevl:
                 for (const Level& l : h.levels) {
                     w.put<std::uint32_t>(static_cast<std::uint32_t>(l.rows.size()));
-                    w.put<std::uint32_t>(l.num_removed);
+                    w.put<std::uint32_t>(static_cast<std::uint32_t>(l.removed.size()));
                     w.put<std::uint32_t>(static_cast<std::uint32_t>(l.ring.size()));
                 }
                 break;
@@ -271,7 +271,8 @@ std::string serialize_valid(const Hierarchy& h) {
                 break;
             case kSplt:
                 for (const Level& l : h.levels)
-                    for (std::size_t i = 0; i < l.num_removed; ++i) {
+                    for (std::size_t i = 0; i < l.removed.size(); ++i) {
+                        w.put<std::uint32_t>(l.removed[i]);
                         w.put<std::uint32_t>(l.parent[i]);
                         w.put<std::uint32_t>(l.left[i]);
                         w.put<std::uint32_t>(l.right[i]);
@@ -459,7 +460,7 @@ Hierarchy parse_hierarchy(const std::string& bytes, const std::string& source) {
     {
         const SizeCalc c{source, "LEVL"};
         expect_size(source, kRows, sec[kRows].size(), c.mul(total_rows, 4));
-        expect_size(source, kSplt, sec[kSplt].size(), c.mul(total_removed, 12));
+        expect_size(source, kSplt, sec[kSplt].size(), c.mul(total_removed, 16));
         expect_size(source, kFlag, sec[kFlag].size(), c.mul(total_rows, 2));
         expect_size(source, kOffs, sec[kOffs].size(), c.mul(c.add(total_rows, nlevels), 4));
         expect_size(source, kRing, sec[kRing].size(), c.mul(total_nnz, 4));
@@ -493,17 +494,18 @@ Hierarchy parse_hierarchy(const std::string& bytes, const std::string& source) {
     for (std::size_t k = 0; k < nlevels; ++k) {
         Level& l = h.levels[k];
         const Counts& cnt = counts[k];
-        l.num_removed = cnt.removed;
         rows.get_array(l.rows, cnt.rows);
         std::vector<std::uint32_t> records;
-        splt.get_array(records, std::size_t{cnt.removed} * 3);
+        splt.get_array(records, std::size_t{cnt.removed} * 4);
+        l.removed.resize(cnt.removed);
         l.parent.resize(cnt.removed);
         l.left.resize(cnt.removed);
         l.right.resize(cnt.removed);
         for (std::size_t i = 0; i < cnt.removed; ++i) {
-            l.parent[i] = records[3 * i];
-            l.left[i] = records[3 * i + 1];
-            l.right[i] = records[3 * i + 2];
+            l.removed[i] = records[4 * i];
+            l.parent[i] = records[4 * i + 1];
+            l.left[i] = records[4 * i + 2];
+            l.right[i] = records[4 * i + 3];
         }
         std::vector<std::uint8_t> fl;
         flag.get_array(fl, std::size_t{cnt.rows} * 2);

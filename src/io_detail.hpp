@@ -8,6 +8,7 @@
 #include <molmra/mesh.hpp>
 #include <molmra/mesh_io.hpp>
 
+#include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <cstddef>
@@ -158,25 +159,45 @@ inline NumStatus parse_int(std::string_view tok, long long& out) {
 
 // ---- Number formatting ----------------------------------------------------------------
 
-/// Appends @p v like printf("%.17g") (exact round trip of every double).
-inline void append_double(std::string& out, double v) {
-    char buf[40];
-    auto r = std::to_chars(buf, buf + sizeof buf, v, std::chars_format::general, 17);
-    out.append(buf, r.ptr);
-}
+/// Appends text to a std::string through a raw pointer: callers reserve room for a record
+/// with room(), then write its pieces without further checks. finish() trims the string.
+class TextWriter {
+public:
+    /// Largest text a double, float or 64-bit integer can take.
+    static constexpr std::size_t kMaxNumber = 32;
 
-/// Appends the shortest decimal form that reads back as the same float.
-inline void append_float(std::string& out, float v) {
-    char buf[40];
-    auto r = std::to_chars(buf, buf + sizeof buf, v);
-    out.append(buf, r.ptr);
-}
+    TextWriter(std::string& out, std::size_t expected) : out_(out) {
+        const std::size_t used = out_.size();
+        out_.resize(used + expected + 1024);
+        p_ = out_.data() + used;
+        end_ = out_.data() + out_.size();
+    }
+    void room(std::size_t n) {
+        if (static_cast<std::size_t>(end_ - p_) >= n) return;
+        const auto used = static_cast<std::size_t>(p_ - out_.data());
+        out_.resize(std::max(out_.size() * 2, used + n + 1024));
+        p_ = out_.data() + used;
+        end_ = out_.data() + out_.size();
+    }
+    void put(char c) { *p_++ = c; }
+    void put(std::string_view s) {
+        std::memcpy(p_, s.data(), s.size());
+        p_ += s.size();
+    }
+    /// Like printf("%.17g"): exact round trip of every double.
+    void put_double(double v) { p_ = std::to_chars(p_, end_, v, std::chars_format::general, 17).ptr; }
+    /// The shortest decimal form that reads back as the same float.
+    void put_float(float v) { p_ = std::to_chars(p_, end_, v).ptr; }
+    template <class Int>
+    void put_int(Int v) {
+        p_ = std::to_chars(p_, end_, v).ptr;
+    }
+    void finish() { out_.resize(static_cast<std::size_t>(p_ - out_.data())); }
 
-template <class Int>
-inline void append_int(std::string& out, Int v) {
-    char buf[24];
-    auto r = std::to_chars(buf, buf + sizeof buf, v);
-    out.append(buf, r.ptr);
-}
+private:
+    std::string& out_;
+    char* p_ = nullptr;
+    char* end_ = nullptr;
+};
 
 }  // namespace molmra::io_detail

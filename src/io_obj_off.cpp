@@ -44,15 +44,33 @@ Mesh assemble(std::vector<double>&& positions, std::vector<Face>&& faces) {
     return m;
 }
 
-void append_positions_line(std::string& out, const char* prefix, const Mesh& mesh, Index v) {
-    const double* p = mesh.attributes()[0].at(v);
-    out += prefix;
-    append_double(out, p[0]);
-    out += ' ';
-    append_double(out, p[1]);
-    out += ' ';
-    append_double(out, p[2]);
-    out += '\n';
+/// Writes "<prefix>x y z\n" lines for all vertices, then "<face_prefix>a b c\n" lines with
+/// indices shifted by @p base (1 for OBJ).
+void write_lines(std::string& out, const Mesh& mesh, std::string_view prefix, std::string_view face_prefix, std::uint64_t base) {
+    const Index nv = mesh.num_vertices();
+    TextWriter w(out, static_cast<std::size_t>(nv) * 60 + mesh.faces().size() * 24);
+    const double* p = mesh.positions().data();
+    for (Index v = 0; v < nv; ++v, p += 3) {
+        w.room(prefix.size() + 3 * (TextWriter::kMaxNumber + 1));
+        w.put(prefix);
+        w.put_double(p[0]);
+        w.put(' ');
+        w.put_double(p[1]);
+        w.put(' ');
+        w.put_double(p[2]);
+        w.put('\n');
+    }
+    for (const Face& f : mesh.faces()) {
+        w.room(face_prefix.size() + 3 * (TextWriter::kMaxNumber + 1));
+        w.put(face_prefix);
+        w.put_int(f[0] + base);
+        w.put(' ');
+        w.put_int(f[1] + base);
+        w.put(' ');
+        w.put_int(f[2] + base);
+        w.put('\n');
+    }
+    w.finish();
 }
 
 }  // namespace
@@ -156,17 +174,7 @@ Mesh read_obj(const std::string& path, std::string_view data, const Logger& log)
 std::string write_obj(const std::string& path, const Mesh& mesh) {
     check_writable(path, mesh);
     std::string out;
-    out.reserve(static_cast<std::size_t>(mesh.num_vertices()) * 64 + mesh.faces().size() * 32);
-    for (Index v = 0; v < mesh.num_vertices(); ++v) append_positions_line(out, "v ", mesh, v);
-    for (const Face& f : mesh.faces()) {
-        out += "f ";
-        append_int(out, std::uint64_t{f[0]} + 1);
-        out += ' ';
-        append_int(out, std::uint64_t{f[1]} + 1);
-        out += ' ';
-        append_int(out, std::uint64_t{f[2]} + 1);
-        out += '\n';
-    }
+    write_lines(out, mesh, "v ", "f ", 1);
     return out;
 }
 
@@ -325,22 +333,8 @@ Mesh read_off(const std::string& path, std::string_view data, const Logger& log)
 
 std::string write_off(const std::string& path, const Mesh& mesh) {
     check_writable(path, mesh);
-    std::string out = "OFF\n";
-    out.reserve(static_cast<std::size_t>(mesh.num_vertices()) * 64 + mesh.faces().size() * 32);
-    append_int(out, mesh.num_vertices());
-    out += ' ';
-    append_int(out, mesh.faces().size());
-    out += " 0\n";
-    for (Index v = 0; v < mesh.num_vertices(); ++v) append_positions_line(out, "", mesh, v);
-    for (const Face& f : mesh.faces()) {
-        out += "3 ";
-        append_int(out, f[0]);
-        out += ' ';
-        append_int(out, f[1]);
-        out += ' ';
-        append_int(out, f[2]);
-        out += '\n';
-    }
+    std::string out = "OFF\n" + std::to_string(mesh.num_vertices()) + " " + std::to_string(mesh.faces().size()) + " 0\n";
+    write_lines(out, mesh, "", "3 ", 0);
     return out;
 }
 

@@ -780,16 +780,16 @@ void store_value(unsigned char*& q, ScalarType t, double v, bool swap) {
     }
 }
 
-void append_value(std::string& out, ScalarType t, double v) {
+void put_value(TextWriter& w, ScalarType t, double v) {
     switch (t) {
-        case ScalarType::Int8: append_int(out, static_cast<int>(to_integer<std::int8_t>(v))); break;
-        case ScalarType::UInt8: append_int(out, static_cast<unsigned>(to_integer<std::uint8_t>(v))); break;
-        case ScalarType::Int16: append_int(out, static_cast<int>(to_integer<std::int16_t>(v))); break;
-        case ScalarType::UInt16: append_int(out, static_cast<unsigned>(to_integer<std::uint16_t>(v))); break;
-        case ScalarType::Int32: append_int(out, to_integer<std::int32_t>(v)); break;
-        case ScalarType::UInt32: append_int(out, to_integer<std::uint32_t>(v)); break;
-        case ScalarType::Float32: append_float(out, to_float(v)); break;
-        case ScalarType::Float64: append_double(out, v); break;
+        case ScalarType::Int8: w.put_int(static_cast<int>(to_integer<std::int8_t>(v))); break;
+        case ScalarType::UInt8: w.put_int(static_cast<unsigned>(to_integer<std::uint8_t>(v))); break;
+        case ScalarType::Int16: w.put_int(static_cast<int>(to_integer<std::int16_t>(v))); break;
+        case ScalarType::UInt16: w.put_int(static_cast<unsigned>(to_integer<std::uint16_t>(v))); break;
+        case ScalarType::Int32: w.put_int(to_integer<std::int32_t>(v)); break;
+        case ScalarType::UInt32: w.put_int(to_integer<std::uint32_t>(v)); break;
+        case ScalarType::Float32: w.put_float(to_float(v)); break;
+        case ScalarType::Float64: w.put_double(v); break;
     }
 }
 
@@ -860,25 +860,29 @@ std::string write_ply(const std::string& path, const Mesh& mesh, const WriteMesh
     out += "end_header\n";
 
     if (enc == PlyEncoding::Ascii) {
-        out.reserve(out.size() + nv * props.size() * 20 + faces.size() * 32);
+        TextWriter w(out, nv * props.size() * 12 + faces.size() * 24);
+        const std::size_t record_room = props.size() * (TextWriter::kMaxNumber + 1) + 1;
         for (std::size_t v = 0; v < nv; ++v) {
+            w.room(record_room);
             for (std::size_t i = 0; i < props.size(); ++i) {
-                if (i) out += ' ';
+                if (i) w.put(' ');
                 const OutProp& p = props[i];
                 const Attribute& at = attrs[p.attr];
-                append_value(out, p.type, at.data[v * static_cast<std::size_t>(at.width) + static_cast<std::size_t>(p.comp)]);
+                put_value(w, p.type, at.data[v * static_cast<std::size_t>(at.width) + static_cast<std::size_t>(p.comp)]);
             }
-            out += '\n';
+            w.put('\n');
         }
         for (const Face& f : faces) {
-            out += "3 ";
-            append_int(out, f[0]);
-            out += ' ';
-            append_int(out, f[1]);
-            out += ' ';
-            append_int(out, f[2]);
-            out += '\n';
+            w.room(48);
+            w.put("3 ");
+            w.put_int(f[0]);
+            w.put(' ');
+            w.put_int(f[1]);
+            w.put(' ');
+            w.put_int(f[2]);
+            w.put('\n');
         }
+        w.finish();
         return out;
     }
 

@@ -13,6 +13,7 @@
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
+#include <memory>
 #include <new>
 #include <string>
 #include <string_view>
@@ -105,7 +106,56 @@ private:
     int fd_;
 };
 
-std::string gunzip(const std::string& path, const std::string& in) {
+/// A growable byte buffer that does not zero its storage (reading a large file into a
+/// zero-filled std::string touches every page twice).
+class ByteBuffer {
+public:
+    char* data() { return p_.get(); }
+    std::size_t size() const { return size_; }
+    std::size_t capacity() const { return cap_; }
+    /// Grows the storage to at least @p n bytes, keeping the first size() bytes.
+    void reserve(std::size_t n) {
+        if (n <= cap_) return;
+        std::unique_ptr<char[]> q(new char[n]);
+        if (size_ > 0) std::memcpy(q.get(), p_.get(), size_);
+        p_ = std::move(q);
+        cap_ = n;
+    }
+    void set_size(std::size_t n) { size_ = n; }
+    std::string_view view() const { return {p_.get(), size_}; }
+
+private:
+    std::unique_ptr<char[]> p_;
+    std::size_t size_ = 0, cap_ = 0;
+};
+
+/// The same interface over a std::string (for read_file_bytes).
+class StringBuffer {
+public:
+    char* data() { return s_.data(); }
+    std::size_t size() const { return size_; }
+    std::size_t capacity() const { return s_.size(); }
+    void reserve(std::size_t n) {
+        if (n > s_.size()) s_.resize(n);
+    }
+    void set_size(std::size_t n) { size_ = n; }
+    std::string_view view() const { return {s_.data(), size_}; }
+    std::string take() {
+        s_.resize(size_);
+        return std::move(s_);
+    }
+
+private:
+    std::string s_;
+    std::size_t size_ = 0;
+};
+
+bool is_gzip(std::string_view d) {
+    return d.size() >= 2 && static_cast<unsigned char>(d[0]) == 0x1f && static_cast<unsigned char>(d[1]) == 0x8b;
+}
+
+template <class Buffer>
+void gunzip(const std::string& path, std::string_view in, Buffer& out) {
     z_stream zs{};
     if (inflateInit2(&zs, 15 + 16) != Z_OK) fail<IoError>(path, ": cannot initialize zlib");
     struct InflateEnd {
@@ -120,16 +170,18 @@ std::string gunzip(const std::string& path, const std::string& in) {
         const std::size_t isize = std::size_t{t[0]} | std::size_t{t[1]} << 8 | std::size_t{t[2]} << 16 | std::size_t{t[3]} << 24;
         initial = std::max(initial, std::min(isize + 1, in.size() * 16 + (std::size_t{1} << 20)));
     }
-    std::string out(initial, '\0');
+    out.set_size(0);
+    out.reserve(initial);
     std::size_t in_pos = 0, out_len = 0;
     for (;;) {
-        if (out_len == out.size()) {
-            if (out.size() > kMaxDecompressed)
+        if (out_len == out.capacity()) {
+            if (out_len > kMaxDecompressed)
                 fail<IoError>(path, ": decompressed data exceeds ", kMaxDecompressed >> 30, " GiB");
-            out.resize(static_cast<std::size_t>(std::min<std::uint64_t>(out.size() * std::uint64_t{2}, kMaxDecompressed + 1)));
+            out.set_size(out_len);
+            out.reserve(static_cast<std::size_t>(std::min<std::uint64_t>(out_len * std::uint64_t{2}, kMaxDecompressed + 1)));
         }
         const std::size_t in_avail = std::min(in.size() - in_pos, kZlibChunk);
-        const std::size_t out_avail = std::min(out.size() - out_len, kZlibChunk);
+        const std::size_t out_avail = std::min(out.capacity() - out_len, kZlibChunk);
         zs.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(in.data() + in_pos));
         zs.avail_in = static_cast<uInt>(in_avail);
         zs.next_out = reinterpret_cast<Bytef*>(out.data() + out_len);
@@ -141,8 +193,7 @@ std::string gunzip(const std::string& path, const std::string& in) {
         if (rc == Z_STREAM_END) {
             // Concatenated gzip members continue; anything else after a member is ignored
             // (as gzip and gzread do).
-            if (in.size() - in_pos >= 2 && static_cast<unsigned char>(in[in_pos]) == 0x1f &&
-                static_cast<unsigned char>(in[in_pos + 1]) == 0x8b) {
+            if (is_gzip(in.substr(in_pos))) {
                 if (inflateReset(&zs) != Z_OK) fail<IoError>(path, ": corrupt gzip data");
                 continue;
             }
@@ -150,15 +201,57 @@ std::string gunzip(const std::string& path, const std::string& in) {
         }
         if (rc == Z_OK) continue;
         if (rc == Z_BUF_ERROR) {
-            if (out_len == out.size()) continue;  // output full: grow and retry
+            if (out_len == out.capacity()) continue;  // output full: grow and retry
             fail<IoError>(path, ": corrupt gzip data: unexpected end of compressed data");
         }
         if (rc == Z_MEM_ERROR) fail<IoError>(path, ": out of memory while decompressing");
         fail<IoError>(path, ": corrupt gzip data", zs.msg ? ": " : "", zs.msg ? zs.msg : "");
     }
-    out.resize(out_len);
-    out.shrink_to_fit();
-    return out;
+    out.set_size(out_len);
+}
+
+/// Reads the whole file into @p buf (not decompressed).
+template <class Buffer>
+void read_raw(const std::string& path, Buffer& buf) {
+    const int raw = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+    if (raw < 0) fail<IoError>(path, ": cannot open: ", errno_text(errno));
+    FileDescriptor fd(raw);
+    struct stat st {};
+    if (::fstat(fd.get(), &st) != 0) fail<IoError>(path, ": cannot stat: ", errno_text(errno));
+    if (S_ISDIR(st.st_mode)) fail<IoError>(path, ": is a directory");
+    // One byte more than the size so that the final read sees the end without growing.
+    buf.set_size(0);
+    buf.reserve(S_ISREG(st.st_mode) && st.st_size > 0 ? static_cast<std::size_t>(st.st_size) + 1 : std::size_t{1} << 16);
+    std::size_t len = 0;
+    for (;;) {
+        if (len == buf.capacity()) {
+            buf.set_size(len);
+            buf.reserve(len * 2);
+        }
+        const ssize_t n = ::read(fd.get(), buf.data() + len, std::min(buf.capacity() - len, kZlibChunk));
+        if (n < 0) {
+            if (errno == EINTR) continue;
+            fail<IoError>(path, ": read error: ", errno_text(errno));
+        }
+        if (n == 0) break;
+        len += static_cast<std::size_t>(n);
+    }
+    buf.set_size(len);
+}
+
+/// Reads and, if it is gzip data, decompresses a whole file.
+template <class Buffer>
+Buffer load_file(const std::string& path) {
+    try {
+        Buffer raw;
+        read_raw(path, raw);
+        if (!is_gzip(raw.view())) return raw;
+        Buffer out;
+        gunzip(path, raw.view(), out);
+        return out;
+    } catch (const std::bad_alloc&) {
+        fail<IoError>(path, ": out of memory while reading");
+    }
 }
 
 std::string gzip_compress(const std::string& path, const std::string& in) {
@@ -211,41 +304,7 @@ mode_t new_file_mode(const std::string& path) {
 
 }  // namespace
 
-std::string read_file_bytes(const std::string& path) {
-    const int raw = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-    if (raw < 0) fail<IoError>(path, ": cannot open: ", errno_text(errno));
-    FileDescriptor fd(raw);
-    struct stat st {};
-    if (::fstat(fd.get(), &st) != 0) fail<IoError>(path, ": cannot stat: ", errno_text(errno));
-    if (S_ISDIR(st.st_mode)) fail<IoError>(path, ": is a directory");
-
-    std::string bytes;
-    try {
-        bytes.resize(S_ISREG(st.st_mode) && st.st_size > 0 ? static_cast<std::size_t>(st.st_size) + 1 : std::size_t{1} << 16);
-        std::size_t len = 0;
-        for (;;) {
-            if (len == bytes.size()) bytes.resize(bytes.size() * 2);
-            const ssize_t n = ::read(fd.get(), bytes.data() + len, std::min(bytes.size() - len, kZlibChunk));
-            if (n < 0) {
-                if (errno == EINTR) continue;
-                fail<IoError>(path, ": read error: ", errno_text(errno));
-            }
-            if (n == 0) break;
-            len += static_cast<std::size_t>(n);
-        }
-        bytes.resize(len);
-    } catch (const std::bad_alloc&) {
-        fail<IoError>(path, ": out of memory while reading");
-    }
-    if (bytes.size() >= 2 && static_cast<unsigned char>(bytes[0]) == 0x1f && static_cast<unsigned char>(bytes[1]) == 0x8b) {
-        try {
-            return gunzip(path, bytes);
-        } catch (const std::bad_alloc&) {
-            fail<IoError>(path, ": out of memory while decompressing");
-        }
-    }
-    return bytes;
-}
+std::string read_file_bytes(const std::string& path) { return load_file<StringBuffer>(path).take(); }
 
 void write_file_atomic(const std::string& path, const std::string& bytes) {
     if (path.empty()) fail<IoError>("write: empty file name");
@@ -282,7 +341,8 @@ void write_file_atomic(const std::string& path, const std::string& bytes) {
 }
 
 Mesh read_mesh(const std::string& path, const ReadMeshOptions& options) {
-    const std::string bytes = read_file_bytes(path);
+    const ByteBuffer buffer = load_file<ByteBuffer>(path);
+    const std::string_view bytes = buffer.view();
     if (bytes.empty()) fail<IoError>(path, ": empty file");
     MeshFormat format = options.format;
     if (format == MeshFormat::Auto) format = format_from_extension(path);

@@ -43,6 +43,9 @@ std::uint64_t hash3(std::uint64_t a, std::uint64_t b, std::uint64_t c) {
     return mix64(a + mix64(b + mix64(c + 0x9e3779b97f4a7c15ULL)));
 }
 
+// Hint that *p will be read soon (for gathers through index arrays).
+inline void prefetch(const void* p) { __builtin_prefetch(p); }
+
 struct KeyIdx {
     std::uint64_t key;
     Index idx;
@@ -138,6 +141,7 @@ public:
         sort_by_key(keys);
         std::vector<Index> run;
         for (std::size_t i = 0; i < keys.size();) {
+            if (i + 16 < keys.size()) prefetch(&pos_[static_cast<std::size_t>(keys[i + 16].idx) * 3]);
             std::size_t j = i + 1;
             while (j < keys.size() && keys[j].key == keys[i].key) ++j;
             const Index first = keys[i].idx;  // smallest index of the run (stable sort)
@@ -167,11 +171,12 @@ public:
 
     // Greedy clustering of the remaining distinct positions within tol, in index order: a
     // vertex joins the nearest earlier cluster representative within tol, or starts a
-    // cluster. Hash grid of cell size 4 tol: a point only probes a neighbouring cell along
-    // an axis when it lies within tol of that side of its own cell (about 3.4 cells on
-    // average instead of 27).
+    // cluster. Hash grid of cell size 16 tol: a point only probes a neighbouring cell along
+    // an axis when it lies within tol of that side of its own cell (about 1.5 cells on
+    // average instead of 27). Tolerances are tiny against the vertex spacing, so cells
+    // hold very few points.
     void near(std::vector<Index>& rep, double tol) const {
-        const double cell = 4.0 * tol;
+        const double cell = 16.0 * tol;
         Vec3 lo = Vec3::Constant(INFINITY);
         for (Index v = 0; v < nv_; ++v) lo = lo.cwiseMin(p(v));
         using Cell = std::array<std::int64_t, 3>;
@@ -206,8 +211,8 @@ public:
                 const double fl = std::floor(g[k]);
                 c[k] = static_cast<std::int64_t>(fl);
                 const double frac = g[k] - fl;
-                lo_n[k] = frac < 0.3 ? -1 : 0;  // within tol (0.25 cell) of the lower side, with margin
-                hi_n[k] = frac > 0.7 ? 1 : 0;
+                lo_n[k] = frac < 0.07 ? -1 : 0;  // within tol (1/16 cell) of the lower side, with margin
+                hi_n[k] = frac > 0.93 ? 1 : 0;
             }
             Index best = kInvalid;
             double best_d2 = tol2;

@@ -33,6 +33,9 @@ std::vector<double> band_gains(int num_levels, int A, int B) {
 
 namespace detail {
 
+// Loops shorter than this run on one thread: spawning threads costs more than it saves.
+constexpr std::ptrdiff_t kParallelMin = 16384;
+
 std::vector<char> filter_mask(const Hierarchy& h, const std::vector<std::string>& names) {
     std::vector<char> mask(h.num_components(), 0);
     std::vector<std::string> use = names;
@@ -111,19 +114,25 @@ void synthesize(const Hierarchy& h, const SynthesisOptions& opt, std::vector<dou
                     values.begin() + static_cast<std::ptrdiff_t>(h.base_vertices[i]) * nc);
     std::vector<double> tmp;
     std::vector<double> gain(nc, 1.0);
+    std::vector<std::uint8_t> mark(h.num_vertices, 0);
+    std::vector<Index> new_rows, old_rows;
     for (int k = K - 1; k >= opt.level; --k) {
         const Level& L = h.levels[k];
         const double* details = opt.details ? (*opt.details)[k].data() : L.details.data();
         const double gk = k < static_cast<int>(opt.gains.size()) ? opt.gains[k] : 1.0;
         for (int c = 0; c < nc; ++c) gain[c] = opt.mask.empty() || opt.mask[c] ? gk : 1.0;
-        const std::ptrdiff_t nr = static_cast<std::ptrdiff_t>(L.num_removed);
         const std::ptrdiff_t nrows = static_cast<std::ptrdiff_t>(L.rows.size());
+        // Rows of the removed vertices (phase 1) and of the survivors (phase 2).
+        for (Index v : L.removed) mark[v] = 1;
+        new_rows.clear();
+        old_rows.clear();
+        for (std::ptrdiff_t i = 0; i < nrows; ++i) (mark[L.rows[i]] ? new_rows : old_rows).push_back(static_cast<Index>(i));
+        for (Index v : L.removed) mark[v] = 0;
+        const std::ptrdiff_t nnew = static_cast<std::ptrdiff_t>(new_rows.size());
+        const std::ptrdiff_t nold = static_cast<std::ptrdiff_t>(old_rows.size());
         double* val = values.data();
         const double* g = gain.data();
-        // New vertices first: their rings hold survivors only.
-#pragma omp parallel for schedule(static) num_threads(threads)
-        for (std::ptrdiff_t i = 0; i < nr; ++i) {
-            double* f = val + static_cast<std::size_t>(L.rows[i]) * nc;
+        auto relax = [&](std::ptrdiff_t i, double* f) {
             const double* d = details + static_cast<std::size_t>(i) * nc;
             for (int c = 0; c < nc; ++c) f[c] = g[c] * d[c];
             for (std::uint32_t j = L.offsets[i]; j < L.offsets[i + 1]; ++j) {
@@ -131,24 +140,21 @@ void synthesize(const Hierarchy& h, const SynthesisOptions& opt, std::vector<dou
                 const double* fj = val + static_cast<std::size_t>(L.ring[j]) * nc;
                 for (int c = 0; c < nc; ++c) f[c] += w * fj[c];
             }
+        };
+        // New vertices first: their rings hold survivors only.
+#pragma omp parallel for schedule(static) num_threads(threads) if (nrows > kParallelMin)
+        for (std::ptrdiff_t t = 0; t < nnew; ++t) {
+            const Index i = new_rows[t];
+            relax(i, val + static_cast<std::size_t>(L.rows[i]) * nc);
         }
         // Then the survivors, from their rings (now including the new vertices).
-        tmp.resize(static_cast<std::size_t>(nrows - nr) * nc);
-        double* t = tmp.data();
-#pragma omp parallel for schedule(static) num_threads(threads)
-        for (std::ptrdiff_t i = nr; i < nrows; ++i) {
-            double* f = t + static_cast<std::size_t>(i - nr) * nc;
-            const double* d = details + static_cast<std::size_t>(i) * nc;
-            for (int c = 0; c < nc; ++c) f[c] = g[c] * d[c];
-            for (std::uint32_t j = L.offsets[i]; j < L.offsets[i + 1]; ++j) {
-                const double w = L.weights[j];
-                const double* fj = val + static_cast<std::size_t>(L.ring[j]) * nc;
-                for (int c = 0; c < nc; ++c) f[c] += w * fj[c];
-            }
-        }
-#pragma omp parallel for schedule(static) num_threads(threads)
-        for (std::ptrdiff_t i = nr; i < nrows; ++i)
-            std::copy_n(t + static_cast<std::size_t>(i - nr) * nc, nc, val + static_cast<std::size_t>(L.rows[i]) * nc);
+        tmp.resize(static_cast<std::size_t>(nold) * nc);
+        double* tp = tmp.data();
+#pragma omp parallel for schedule(static) num_threads(threads) if (nrows > kParallelMin)
+        for (std::ptrdiff_t t = 0; t < nold; ++t) relax(old_rows[t], tp + static_cast<std::size_t>(t) * nc);
+#pragma omp parallel for schedule(static) num_threads(threads) if (nrows > kParallelMin)
+        for (std::ptrdiff_t t = 0; t < nold; ++t)
+            std::copy_n(tp + static_cast<std::size_t>(t) * nc, nc, val + static_cast<std::size_t>(L.rows[old_rows[t]]) * nc);
         if (opt.progress && !opt.progress(static_cast<double>(K - k) / std::max(1, K - opt.level), "reconstruct"))
             fail<Cancelled>("reconstruct: cancelled");
     }

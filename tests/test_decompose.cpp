@@ -63,10 +63,13 @@ void check_hierarchy(const Mesh& input, const Hierarchy& h, const std::string& w
     }
     // The removed vertices of each level form an independent set.
     for (const Level& L : h.levels) {
-        std::set<Index> removed(L.rows.begin(), L.rows.begin() + L.num_removed);
-        for (Index i = 0; i < L.num_removed; ++i)
-            for (std::uint32_t j = L.offsets[i]; j < L.offsets[i + 1]; ++j)
-                EXPECT_EQ(removed.count(L.ring[j]), 0u);
+        std::set<Index> removed(L.removed.begin(), L.removed.end());
+        EXPECT_EQ(removed.size(), L.removed.size());
+        EXPECT_TRUE(std::is_sorted(L.rows.begin(), L.rows.end()));
+        for (std::size_t i = 0; i < L.rows.size(); ++i) {
+            if (!removed.count(L.rows[i])) continue;
+            for (std::uint32_t j = L.offsets[i]; j < L.offsets[i + 1]; ++j) EXPECT_EQ(removed.count(L.ring[j]), 0u);
+        }
     }
 }
 
@@ -104,10 +107,10 @@ TEST(Decompose, LevelsShrinkGeometrically) {
     ASSERT_GE(h.num_levels(), 8);
     // Every level removes a substantial fraction (maximal independent set).
     const Level& L0 = h.levels[0];
-    const double frac = static_cast<double>(L0.num_removed) / static_cast<double>(L0.rows.size());
+    const double frac = static_cast<double>(L0.removed.size()) / static_cast<double>(L0.rows.size());
     EXPECT_GT(frac, 0.15);
     EXPECT_LT(frac, 0.40);
-    for (int k = 0; k < h.num_levels(); ++k) EXPECT_GT(h.levels[k].num_removed, 0u);
+    for (int k = 0; k < h.num_levels(); ++k) EXPECT_GT(h.levels[k].removed.size(), 0u);
     EXPECT_LE(h.base_vertices.size(), 10u + 5u);
 }
 
@@ -135,9 +138,11 @@ TEST(Decompose, VertexSplitsReplayTheConnectivity) {
         std::vector<Index> ring;
         for (int k = h.num_levels() - 1; k >= 0; --k) {
             const Level& L = h.levels[k];
-            for (Index i = L.num_removed; i-- > 0;) {
+            for (std::size_t r = L.removed.size(); r-- > 0;) {
+                const Index v = L.removed[r];
+                const std::size_t i = static_cast<std::size_t>(std::lower_bound(L.rows.begin(), L.rows.end(), v) - L.rows.begin());
                 ring.assign(L.ring.begin() + L.offsets[i], L.ring.begin() + L.offsets[i + 1]);
-                C.split({L.rows[i], L.parent[i], L.left[i], L.right[i]}, ring, L.closed[i] != 0);
+                C.split({v, L.parent[r], L.left[r], L.right[r]}, ring, L.closed[i] != 0);
             }
             // Compare with the faces of M^k (compact numbering -> M^0 indices).
             ReconstructOptions o;
@@ -193,5 +198,33 @@ TEST(Decompose, ThreadsGiveIdenticalHierarchies) {
         EXPECT_EQ(ha.levels[k].rows, hb.levels[k].rows);
         EXPECT_EQ(ha.levels[k].weights, hb.levels[k].weights);
         EXPECT_EQ(ha.levels[k].details, hb.levels[k].details);
+    }
+}
+
+#include <molmra/mesh_io.hpp>
+#include <molmra/prepare.hpp>
+
+// Real protein surfaces exported by PyMOL (examples/README.md): triangle soups with a
+// non-manifold vertex, three components (1a0q has two cavities), repaired by prepare().
+TEST(Decompose, ExactOnRealProteinSurfaces) {
+    for (const char* name : {"1ubq_pymol.obj.gz", "1a0q_pymol_q0.obj.gz", "1ubq_pymol_q1.obj.gz"}) {
+        SCOPED_TRACE(name);
+        Mesh m = read_mesh(std::string(MOLMRA_EXAMPLES) + "/" + name);
+        std::vector<std::string> warnings;
+        PrepareOptions po;
+        po.log = [&](LogLevel l, std::string_view s) {
+            if (l == LogLevel::Warning) warnings.emplace_back(s);
+        };
+        prepare(m, po);
+        EXPECT_FALSE(warnings.empty());  // at least the welding of the soup is reported
+        validate(m);
+        test::add_test_attributes(m);
+        for (CollapseCost c : {CollapseCost::Edge, CollapseCost::Quadric, CollapseCost::Dihedral}) {
+            DecomposeOptions o;
+            o.cost = c;
+            const Hierarchy h = decompose(m, o);
+            check_hierarchy(m, h, std::string(name) + "/" + std::string(to_string(c)));
+            EXPECT_GE(h.num_levels(), 10);
+        }
     }
 }

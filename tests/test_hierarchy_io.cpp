@@ -28,12 +28,13 @@ using namespace molmra;
 // A hand-built, consistent hierarchy: M^0 is an octahedron (0:+x 1:-x 2:+y 3:-y 4:+z 5:-z),
 // level 0 collapses 5 into 0, level 1 collapses 4 into 2, and the base M^2 is the
 // tetrahedron {0,1,2,3}. Attributes: position (3), charge (1), color (3): 7 components.
+// Rows are strictly increasing; `removed` lists the collapsed vertices in collapse order.
 
-Level make_level(std::vector<Index> rows, Index removed, std::vector<Index> parent, std::vector<Index> left,
+Level make_level(std::vector<Index> rows, std::vector<Index> removed, std::vector<Index> parent, std::vector<Index> left,
                  std::vector<Index> right, const std::vector<std::vector<Index>>& rings, int nc, double seed) {
     Level l;
     l.rows = std::move(rows);
-    l.num_removed = removed;
+    l.removed = std::move(removed);
     l.parent = std::move(parent);
     l.left = std::move(left);
     l.right = std::move(right);
@@ -61,17 +62,28 @@ Hierarchy make_hierarchy() {
     h.weights = WeightScheme::MeanValue;
     const int nc = h.num_components();
     // Level 0 (M^0 = octahedron): rings in counter-clockwise order.
-    h.levels.push_back(make_level({5, 0, 1, 2, 3, 4}, 1, {0}, {3}, {2},
-                                  {{0, 3, 1, 2}, {2, 4, 3, 5}, {4, 2, 5, 3}, {4, 0, 5, 1}, {4, 1, 5, 0}, {0, 2, 1, 3}}, nc, 1.0));
+    h.levels.push_back(make_level({0, 1, 2, 3, 4, 5}, {5}, {0}, {3}, {2},
+                                  {{2, 4, 3, 5}, {4, 2, 5, 3}, {4, 0, 5, 1}, {4, 1, 5, 0}, {0, 2, 1, 3}, {0, 3, 1, 2}}, nc, 1.0));
     // Level 1 (M^1 = square pyramid with apex 4).
-    h.levels.push_back(make_level({4, 0, 1, 2, 3}, 1, {2}, {1}, {0}, {{0, 2, 1, 3}, {2, 4, 3, 1}, {4, 2, 0, 3}, {4, 0, 1}, {4, 1, 0}},
+    h.levels.push_back(make_level({0, 1, 2, 3, 4}, {4}, {2}, {1}, {0}, {{2, 4, 3, 1}, {4, 2, 0, 3}, {4, 0, 1}, {4, 1, 0}, {0, 2, 1, 3}},
                                   nc, -3.0));
-    h.levels[1].closed[3] = 0;  // some open rows too
+    h.levels[1].closed[2] = 0;  // some open rows too
     h.base_vertices = {0, 1, 2, 3};
     h.base_faces = {{1, 3, 2}, {3, 0, 2}, {1, 2, 0}, {3, 1, 0}};
     const double special[] = {0.0, -0.0, std::numeric_limits<double>::denorm_min(), 1e300, -1e-300, std::numbers::pi, 1.0 / 3.0};
     for (std::size_t i = 0; i < h.base_vertices.size() * static_cast<std::size_t>(nc); ++i)
         h.base_values.push_back(special[i % 7] + static_cast<double>(i / 7));
+    return h;
+}
+
+// The same octahedron decomposed in one level that removes both poles, 5 then 4: the
+// collapse order is not the row order.
+Hierarchy make_one_level_hierarchy() {
+    Hierarchy h = make_hierarchy();
+    const int nc = h.num_components();
+    h.levels.pop_back();
+    h.levels[0] = make_level({0, 1, 2, 3, 4, 5}, {5, 4}, {0, 2}, {3, 1}, {2, kInvalid},
+                             {{2, 4, 3, 5}, {4, 2, 5, 3}, {4, 0, 5, 1}, {4, 1, 5, 0}, {0, 2, 1, 3}, {0, 3, 1, 2}}, nc, 2.0);
     return h;
 }
 
@@ -100,7 +112,7 @@ void expect_equal(const Hierarchy& a, const Hierarchy& b) {
     for (std::size_t k = 0; k < a.levels.size(); ++k) {
         const Level &x = a.levels[k], &y = b.levels[k];
         EXPECT_EQ(x.rows, y.rows) << "level " << k;
-        EXPECT_EQ(x.num_removed, y.num_removed) << "level " << k;
+        EXPECT_EQ(x.removed, y.removed) << "level " << k;
         EXPECT_EQ(x.parent, y.parent) << "level " << k;
         EXPECT_EQ(x.left, y.left) << "level " << k;
         EXPECT_EQ(x.right, y.right) << "level " << k;
@@ -230,7 +242,7 @@ TEST(HierarchyAccessors, CountsOffsetsAndMemory) {
 
     // Level 0: 6 rows, 1 removed, 24 ring entries; level 1: 5 rows, 1 removed, 18 entries.
     auto level_bytes = [](std::size_t rows, std::size_t removed, std::size_t nnz) {
-        return rows * 4 + removed * 12 + rows * 2 + (rows + 1) * 4 + nnz * (4 + 8) + rows * 7 * 8;
+        return rows * 4 + removed * 16 + rows * 2 + (rows + 1) * 4 + nnz * (4 + 8) + rows * 7 * 8;
     };
     const std::size_t expected = 4 * 4 + 4 * 12 + 4 * 7 * 8 + level_bytes(6, 1, 24) + level_bytes(5, 1, 18);
     EXPECT_EQ(h.memory_bytes(), expected);
@@ -245,6 +257,8 @@ TEST(HierarchyValidate, AcceptsConsistent) {
     Hierarchy h = make_hierarchy();
     h.levels[0].right[0] = kInvalid;  // a border edge
     EXPECT_NO_THROW(validate(h));
+    // Several removed vertices per level, collapse order different from row order.
+    EXPECT_NO_THROW(validate(make_one_level_hierarchy()));
     // Base only: no levels.
     Hierarchy b;
     b.attributes = {{"position", 3, ScalarType::Float64}};
@@ -273,14 +287,38 @@ TEST(HierarchyValidate, CatchesEachStructuralProblem) {
         {"width 65", [](Hierarchy& h) { h.attributes[1].width = 65; }, "width 65"},
         {"components changed", [](Hierarchy& h) { h.attributes[1].width = 2; }, "detail values"},
         {"num_vertices", [](Hierarchy& h) { h.num_vertices = 7; }, "rows but the hierarchy has"},
-        {"removed > rows", [](Hierarchy& h) { h.levels[1].num_removed = 9; }, "removes 9"},
+        {"removed > rows", [](Hierarchy& h) { h.levels[1].removed.assign(9, 4); }, "removes 9"},
         {"split sizes", [](Hierarchy& h) { h.levels[0].left.push_back(1); }, "split records"},
+        {"split sizes vs removed", [](Hierarchy& h) { h.levels[0].removed.push_back(4); }, "expected 2"},
+        {"removed not a row", [](Hierarchy& h) { h.levels[1].removed[0] = 5; }, "removed entry 0 is vertex 5, which is not a row"},
+        {"removed out of range", [](Hierarchy& h) { h.levels[0].removed[0] = 6; }, "removed entry 0 is vertex 6"},
+        {"removed twice",
+         [](Hierarchy& h) {
+             Level& l = h.levels[0];
+             l.removed = {5, 5};
+             l.parent = {0, 0};
+             l.left = {3, 3};
+             l.right = {2, 2};
+         },
+         "vertex 5 is removed twice"},
+        {"parent is another removed vertex",
+         [](Hierarchy& h) {
+             Level& l = h.levels[0];
+             l.removed = {5, 4};
+             l.parent = {0, 5};
+             l.left = {3, 1};
+             l.right = {2, 0};
+         },
+         "removed vertex 4 has parent 5, which is not a surviving vertex"},
+        {"left is removed", [](Hierarchy& h) { h.levels[0].left[0] = 5; }, "left vertex 5, which is not a surviving"},
         {"parent not survivor", [](Hierarchy& h) { h.levels[0].parent[0] = 5; }, "parent 5"},
         {"parent out of range", [](Hierarchy& h) { h.levels[0].parent[0] = 100; }, "parent 100"},
         {"left out of range", [](Hierarchy& h) { h.levels[1].left[0] = 6; }, "left vertex 6"},
         {"left is parent", [](Hierarchy& h) { h.levels[1].left[0] = 2; }, "equal to its parent"},
         {"right out of range", [](Hierarchy& h) { h.levels[1].right[0] = 1000; }, "right vertex 1000"},
         {"right is left", [](Hierarchy& h) { h.levels[1].right[0] = 1; }, "right vertex 1"},
+        {"right is itself", [](Hierarchy& h) { h.levels[1].right[0] = 4; }, "right vertex 4 equal to itself"},
+        {"right not in M^k", [](Hierarchy& h) { h.levels[1].right[0] = 5; }, "right vertex 5, which is not a vertex of M^1"},
         {"closed sizes", [](Hierarchy& h) { h.levels[0].closed.pop_back(); }, "closed flags"},
         {"closed value", [](Hierarchy& h) { h.levels[0].closed[1] = 2; }, "closed flag 2"},
         {"scheme sizes", [](Hierarchy& h) { h.levels[1].scheme.push_back(0); }, "weight schemes"},
@@ -292,18 +330,39 @@ TEST(HierarchyValidate, CatchesEachStructuralProblem) {
         {"weights size", [](Hierarchy& h) { h.levels[1].weights.pop_back(); }, "weights for"},
         {"ring entry out of range", [](Hierarchy& h) { h.levels[0].ring[3] = 6; }, "out of range"},
         {"ring entry not in M^k", [](Hierarchy& h) { h.levels[1].ring[0] = 5; }, "not a vertex of M^1"},
-        {"ring entry self", [](Hierarchy& h) { h.levels[1].ring[0] = 4; }, "the vertex itself"},
+        {"ring entry self", [](Hierarchy& h) { h.levels[1].ring[0] = 0; }, "the vertex itself"},
         {"NaN weight", [nan](Hierarchy& h) { h.levels[0].weights[7] = nan; }, "weight 7"},
         {"Inf detail", [inf](Hierarchy& h) { h.levels[1].details[10] = -inf; }, "not finite"},
-        {"NaN detail", [nan](Hierarchy& h) { h.levels[0].details[0] = nan; }, "detail of vertex 5"},
+        {"NaN detail", [nan](Hierarchy& h) { h.levels[0].details[5 * 7 + 2] = nan; }, "detail of vertex 5 component 2"},
         {"details size", [](Hierarchy& h) { h.levels[0].details.pop_back(); }, "detail values"},
-        {"row out of range", [](Hierarchy& h) { h.levels[1].rows[0] = 6; }, "vertex 6"},
-        {"level 0 row out of range", [](Hierarchy& h) { h.levels[0].rows[0] = 60; }, "row 0 is vertex 60, out of range"},
-        {"duplicate row", [](Hierarchy& h) { h.levels[0].rows[0] = 4; }, "twice"},
-        {"survivors not increasing", [](Hierarchy& h) { std::swap(h.levels[0].rows[2], h.levels[0].rows[3]); }, "strictly increasing"},
-        {"survivors mismatch", [](Hierarchy& h) { h.levels[1].rows[0] = 5; }, "level 1 has vertex 5, which is not a survivor of level 0"},
+        {"row out of range", [](Hierarchy& h) { h.levels[1].rows[4] = 6; }, "vertex 6"},
+        {"level 0 row out of range", [](Hierarchy& h) { h.levels[0].rows[5] = 60; }, "row 5 is vertex 60, out of range"},
+        {"duplicate row", [](Hierarchy& h) { h.levels[0].rows[1] = 0; }, "rows are not strictly increasing (row 0 is 0, row 1 is 0)"},
+        {"rows not increasing", [](Hierarchy& h) { std::swap(h.levels[0].rows[2], h.levels[0].rows[3]); }, "strictly increasing"},
+        {"removed row at the end not increasing",
+         [](Hierarchy& h) { std::swap(h.levels[0].rows[4], h.levels[0].rows[5]); }, "row 4 is 5, row 5 is 4"},
+        {"survivors mismatch",
+         [](Hierarchy& h) {
+             h.levels[1].rows[4] = 5;
+             h.levels[1].removed[0] = 5;
+         },
+         "level 1 has vertex 5, which is not a survivor of level 0"},
+        {"survivors count", [](Hierarchy& h) { h.levels[1].rows.pop_back(); }, "5 survivors but level 1 has 4 rows"},
+        {"removed set differs from the rows dropped",
+         [](Hierarchy& h) {
+             // Level 0 removes 4 (a row, parent/left/right valid) but level 1 still has 4 and lacks 5.
+             h.levels[0].removed[0] = 4;
+             h.levels[0].right[0] = 5;
+         },
+         "level 1 has vertex 4, which is not a survivor of level 0"},
         {"base mismatch", [](Hierarchy& h) { h.base_vertices = {0, 1, 2, 4}; h.base_faces = {{0, 1, 2}}; }, "not the base vertices"},
         {"base size", [](Hierarchy& h) { h.base_vertices.pop_back(); }, "base has 3"},
+        {"last level removes a base vertex",
+         [](Hierarchy& h) {
+             h.levels[1].removed[0] = 3;
+             h.levels[1].right[0] = 4;
+         },
+         "not the base vertices"},
         {"base values size", [](Hierarchy& h) { h.base_values.pop_back(); }, "base values"},
         {"NaN base value", [nan](Hierarchy& h) { h.base_values[5] = nan; }, "base value of vertex 0 component 5"},
         {"base face not base vertex", [](Hierarchy& h) { h.base_faces[1][2] = 4; }, "base face 1"},
@@ -349,9 +408,22 @@ TEST(HierarchyIo, RoundTripIsBitExact) {
     std::size_t meta = 24 + (12 + 8) + (12 + 6) + (12 + 5);
     std::size_t basesec = 8 + 4 * (7 * 8 + 4) + 4 * 12;
     auto level = [](std::size_t rows, std::size_t removed, std::size_t nnz) {
-        return 12 + rows * (4 + 2 + 4 + 7 * 8) + 4 + removed * 12 + nnz * 12;
+        return 12 + rows * (4 + 2 + 4 + 7 * 8) + 4 + removed * 16 + nnz * 12;
     };
     EXPECT_EQ(bytes.size(), 304 + meta + basesec + level(6, 1, 24) + level(5, 1, 18));
+
+    // SPLT holds one 16-byte record per removed vertex: vertex, parent, left, right.
+    auto secs = split_file(bytes);
+    const std::string& splt = section(secs, "SPLT").data;
+    ASSERT_EQ(splt.size(), 32u);
+    const std::uint32_t expected[8] = {5, 0, 3, 0xffffffffu, 4, 2, 1, 0};
+    for (std::size_t i = 0; i < 8; ++i) EXPECT_EQ(get_le<std::uint32_t>(splt, 4 * i), expected[i]) << i;
+
+    // Several removed vertices in one level, in an order that is not the row order.
+    const Hierarchy one = make_one_level_hierarchy();
+    const Hierarchy back = parse_hierarchy(serialize_hierarchy(one), "one");
+    expect_equal(one, back);
+    EXPECT_EQ(back.levels[0].removed, (std::vector<Index>{5, 4}));
 }
 
 TEST(HierarchyIo, RoundTripSmallCases) {
@@ -551,8 +623,20 @@ TEST(HierarchyIo, StructuralErrorsWithValidChecksums) {
     expect_parse_error(join_file(secs), "not finite");
 
     secs = split_file(good);
-    set_le<std::uint32_t>(section(secs, "ROWS").data, 4 * 6, 5);  // level 1 row 0: 4 -> 5
-    expect_parse_error(join_file(secs), "not a survivor");
+    set_le<std::uint32_t>(section(secs, "ROWS").data, 4 * 1, 0);  // level 0 row 1: 1 -> 0
+    expect_parse_error(join_file(secs), "crafted.mra: level 0: rows are not strictly increasing");
+
+    secs = split_file(good);
+    set_le<std::uint32_t>(section(secs, "ROWS").data, 4 * 10, 5);  // level 1 row 4: 4 -> 5
+    expect_parse_error(join_file(secs), "level 1 has vertex 5, which is not a survivor of level 0");
+
+    secs = split_file(good);
+    set_le<std::uint32_t>(section(secs, "SPLT").data, 0, 9);  // level 0 removed vertex: 5 -> 9
+    expect_parse_error(join_file(secs), "crafted.mra: level 0: removed entry 0 is vertex 9, which is not a row");
+
+    secs = split_file(good);
+    set_le<std::uint32_t>(section(secs, "SPLT").data, 16 + 4, 4);  // level 1 parent: 2 -> 4 (itself)
+    expect_parse_error(join_file(secs), "has parent 4, which is not a surviving vertex");
 }
 
 TEST(HierarchyIo, FileRoundTrip) {

@@ -48,12 +48,13 @@ struct AttributeInfo {
 
 /// One detail level k: everything needed to go from M^{k+1} to M^k.
 struct Level {
-    /// Vertices of M^k: first the `num_removed` vertices removed by this level, in collapse
-    /// order, then the survivors (which are the vertices of M^{k+1}) in increasing order.
+    /// Vertices of M^k, strictly increasing. Every per-row array below follows this order.
     std::vector<Index> rows;
-    Index num_removed = 0;
-    /// Per removed vertex (same order as the first rows): the vertex-split record, i.e.
-    /// the parent p it was collapsed into and the left and right vertices of the collapsed
+    /// The vertices removed by this level (a subset of rows, no two adjacent in M^k), in
+    /// collapse order; the other rows are the vertices of M^{k+1}.
+    std::vector<Index> removed;
+    /// Per removed vertex (same order as `removed`): the vertex-split record, i.e. the
+    /// parent p it was collapsed into and the left and right vertices of the collapsed
     /// edge (faces (v, p, left) and (p, v, right) of M^k); right is kInvalid for a border edge.
     std::vector<Index> parent, left, right;
     /// Per row: 1 if the row's ring is closed (interior vertex), 0 if open (border vertex).

@@ -13,6 +13,9 @@ namespace molmra {
 struct PrepareOptions {
     /// Vertices closer than `weld_tolerance * bbox diagonal` are merged (attributes of the
     /// first one kept). 0 merges exactly coincident positions only. Negative disables welding.
+    /// Exactly coincident vertices always merge together; the others are clustered greedily
+    /// in index order (a vertex joins the nearest earlier kept vertex within the tolerance),
+    /// so chains of close vertices do not collapse into one.
     double weld_tolerance = 1e-7;
     /// Faces whose area is at most `degenerate_area * diag^2` (diag: bounding box diagonal)
     /// are removed, as are faces with a repeated vertex. The default only catches faces that
@@ -48,6 +51,14 @@ struct PrepareReport {
 /// removes unreferenced vertices, optionally keeps the largest component. On return
 /// validate(mesh) holds. Throws MeshError (naming `options.source` and counting what is
 /// wrong) when a repair is impossible, e.g. a non-orientable component or an empty result.
+///
+/// Details: faces around an edge with more than two faces are sorted by angle about it and
+/// paired so that each pair bounds a wedge of interior (two solids touching along an edge
+/// become two closed solids); faces that cannot be paired are cut off along the edge (in
+/// rare configurations, such as a fin standing on a surface, a face is detached entirely).
+/// Orientation: within each component the orientation of the majority of faces is kept;
+/// faces_flipped counts the others. Vertex order is kept (split copies are appended), so a
+/// valid mesh comes back unchanged. Debug-level log messages give the time of each phase.
 PrepareReport prepare(Mesh& mesh, const PrepareOptions& options = {});
 
 }  // namespace molmra
