@@ -13,6 +13,7 @@
 #include <numeric>
 #include <string>
 
+#include "huge_pages.hpp"
 #include "weights.hpp"
 
 namespace molmra {
@@ -66,9 +67,9 @@ public:
         threads_ = opt.threads > 0 ? opt.threads : omp_get_max_threads();
         const double s = std::sin(opt.min_angle_degrees * kPi / 180.0);
         min_sin2_ = s * s;
-        P_.resize(n_);
+        detail::resize_huge(P_, n_);
         for (Index v = 0; v < n_; ++v) P_[v] = mesh.position(v);
-        values_.resize(static_cast<std::size_t>(n_) * ncomp_);
+        detail::resize_huge(values_, static_cast<std::size_t>(n_) * ncomp_);
         int off = 0;
         for (const auto& a : mesh.attributes()) {
             for (Index v = 0; v < n_; ++v)
@@ -272,7 +273,7 @@ private:
 
     double cost(Index v, Index p) const {
         switch (opt_.cost) {
-            case CollapseCost::Edge: return (P_[v] - P_[p]).norm();
+            case CollapseCost::Edge: return (P_[v] - P_[p]).squaredNorm();  // monotone in |v - p|
             case CollapseCost::Quadric: {
                 Quadric q = Q_[v];
                 q += Q_[p];
@@ -297,17 +298,23 @@ private:
         return 0;
     }
 
-    // The parents of v ordered by (penalty, cost), into out.
-    void parents(Index v, std::vector<Candidate>& out) const {
+    // The parents of v ordered by (penalty, cost), into out; with sorted == false only
+    // out.front() is meaningful (the cheapest).
+    void parents(Index v, std::vector<Candidate>& out, bool sorted = true) const {
         out.clear();
         const bool border = border_[v] != 0;
         C_.for_each_outgoing(v, [&](Index h) {
             if (border && C_.opposite(h) != kInvalid) return;
             out.push_back({cost(v, C_.to(h)), v, h, penalty(v, h)});
         });
-        std::sort(out.begin(), out.end(), [](const Candidate& a, const Candidate& b) {
+        auto less = [](const Candidate& a, const Candidate& b) {
             return a.penalty < b.penalty || (a.penalty == b.penalty && a.cost < b.cost);
-        });
+        };
+        if (sorted) {
+            std::sort(out.begin(), out.end(), less);
+        } else if (!out.empty()) {
+            std::iter_swap(out.begin(), std::min_element(out.begin(), out.end(), less));
+        }
     }
 
     // Every live vertex with its cheapest collapse, ordered by (penalty, cost, index).
@@ -324,7 +331,7 @@ private:
                 const Index v = live[i];
                 out[i] = {0.0, v, kInvalid, 0};
                 if (comp_count_[comp_[v]] <= comp_min_[comp_[v]]) continue;
-                parents(v, local);
+                parents(v, local, false);
                 if (!local.empty()) out[i] = local.front();
             }
         }
@@ -347,16 +354,20 @@ private:
     // Relaxation weights and details of every live vertex (rows in live order).
     void build_rows(const std::vector<Index>& live, Level& L) {
         const std::size_t m = live.size();
-        L.rows = live;
-        L.offsets.assign(m + 1, 0);
+        detail::resize_huge(L.rows, m);
+        std::copy(live.begin(), live.end(), L.rows.begin());
+        detail::resize_huge(L.offsets, m + 1);
+        L.offsets[0] = 0;
         for (std::size_t i = 0; i < m; ++i) L.offsets[i + 1] = L.offsets[i] + C_.valence(live[i]);
         const std::size_t nnz = L.offsets[m];
-        L.ring.resize(nnz);
-        L.weights.resize(nnz);
-        L.closed.resize(m);
-        L.scheme.resize(m);
-        L.details.resize(m * ncomp_);
+        detail::resize_huge(L.ring, nnz);
+        detail::resize_huge(L.weights, nnz);
+        detail::resize_huge(L.closed, m);
+        detail::resize_huge(L.scheme, m);
+        detail::resize_huge(L.details, m * ncomp_);
         const std::ptrdiff_t sm = static_cast<std::ptrdiff_t>(m);
+        const bool cot = opt_.weights == WeightScheme::Cotangent;
+        if (cot) face_cotangents();
 #pragma omp parallel num_threads(threads_) if (sm > kParallelMin)
         {
             std::vector<Index> nb;
@@ -366,12 +377,24 @@ private:
                 const Index v = live[i];
                 const bool closed = C_.ring(v, nb);
                 const std::size_t k = nb.size();
-                pos.resize(k);
-                for (std::size_t j = 0; j < k; ++j) pos[j] = P_[nb[j]];
                 const std::size_t o = L.offsets[i];
                 std::copy(nb.begin(), nb.end(), L.ring.begin() + static_cast<std::ptrdiff_t>(o));
                 double* w = L.weights.data() + o;
-                L.scheme[i] = static_cast<std::uint8_t>(detail::relaxation_weights(P_[v], pos.data(), k, closed, opt_.weights, w));
+                bool done = false;
+                if (cot && closed) {
+                    // Per-face cotangents: the angles opposite edge (v, r_j) are those of the
+                    // half-edge v -> r_j and of its opposite (same ccw order as the ring).
+                    std::size_t j = 0;
+                    C_.for_each_outgoing(v, [&](Index h) { w[j++] = cot_[h] + cot_[C_.opposite(h)]; });
+                    done = detail::normalize_weights(k, w);
+                    if (done) L.scheme[i] = static_cast<std::uint8_t>(WeightScheme::Cotangent);
+                }
+                if (!done) {
+                    pos.resize(k);
+                    for (std::size_t jj = 0; jj < k; ++jj) pos[jj] = P_[nb[jj]];
+                    const WeightScheme asked = cot && closed ? WeightScheme::MeanValue : opt_.weights;
+                    L.scheme[i] = static_cast<std::uint8_t>(detail::relaxation_weights(P_[v], pos.data(), k, closed, asked, w));
+                }
                 L.closed[i] = closed ? 1 : 0;
                 double* d = L.details.data() + static_cast<std::size_t>(i) * ncomp_;
                 const double* fv = values_.data() + static_cast<std::size_t>(v) * ncomp_;
@@ -382,6 +405,24 @@ private:
                     for (int c = 0; c < ncomp_; ++c) d[c] -= wj * fj[c];
                 }
             }
+        }
+    }
+
+    // Cotangent of the angle opposite every half-edge of the live faces (NaN if degenerate).
+    void face_cotangents() {
+        const std::ptrdiff_t nf = static_cast<std::ptrdiff_t>(C_.num_face_slots());
+        detail::resize_huge(cot_, static_cast<std::size_t>(nf) * 3);
+#pragma omp parallel for schedule(static) num_threads(threads_) if (nf > kParallelMin)
+        for (std::ptrdiff_t f = 0; f < nf; ++f) {
+            const Index fi = static_cast<Index>(f);
+            if (!C_.face_alive(fi)) continue;
+            const Face& F = C_.face(fi);
+            double c[3];
+            detail::face_cotangents(P_[F[0]], P_[F[1]], P_[F[2]], c);
+            // half-edge i runs from corner i to corner i+1; its opposite angle is at corner i+2
+            cot_[3 * f + 0] = c[2];
+            cot_[3 * f + 1] = c[0];
+            cot_[3 * f + 2] = c[1];
         }
     }
 
@@ -434,6 +475,7 @@ private:
     std::vector<std::uint8_t> border_;
     std::vector<Index> touched_;
     std::vector<Candidate> scratch_;
+    std::vector<double> cot_;
     double tm_[4] = {0, 0, 0, 0};
     std::vector<Index> comp_;
     std::vector<Index> comp_count_, comp_min_;

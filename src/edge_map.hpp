@@ -41,6 +41,67 @@ void radix_sort_by_key(std::vector<T>& a, Key&& key) {
     }
 }
 
+/// Half-edges grouped by undirected edge, see sort_half_edges().
+struct HalfEdgeOrder {
+    std::vector<Index> he;     ///< half-edge ids, grouped by edge
+    std::vector<Index> start;  ///< group g is he[start[g] .. start[g + 1])
+    Index num_groups() const { return static_cast<Index>(start.size() - 1); }
+    Index count(Index g) const { return start[g + 1] - start[g]; }
+};
+
+/// The half-edges h = 3 f + i (from corner i of face f to corner (i + 1) % 3) of @p faces,
+/// except those with equal end points, ordered by undirected edge (lower end point, then
+/// higher end point) and, within an edge, by h. A counting sort on the lower end point
+/// followed by tiny per-vertex sorts: two passes over the data instead of a full sort.
+/// Precondition: every index is below @p num_vertices.
+inline HalfEdgeOrder sort_half_edges(const std::vector<Face>& faces, Index num_vertices) {
+    std::vector<Index> start(static_cast<std::size_t>(num_vertices) + 1, 0);
+    for (const Face& f : faces)
+        for (int i = 0; i < 3; ++i) {
+            const Index a = f[i], b = f[(i + 1) % 3];
+            if (a != b) ++start[std::min(a, b) + 1];
+        }
+    for (Index v = 0; v < num_vertices; ++v) start[v + 1] += start[v];
+    struct Entry {
+        Index other, h;
+    };
+    std::vector<Entry> bucket(start[num_vertices]);
+    for (Index f = 0; f < faces.size(); ++f)
+        for (Index i = 0; i < 3; ++i) {
+            const Index a = faces[f][i], b = faces[f][(i + 1) % 3];
+            if (a == b) continue;
+            // start[lower] is used as the fill pointer here and restored below.
+            bucket[start[std::min(a, b)]++] = {std::max(a, b), 3 * f + i};
+        }
+    for (Index v = num_vertices; v > 0; --v) start[v] = start[v - 1];
+    start[0] = 0;
+    HalfEdgeOrder out;
+    out.he.reserve(bucket.size());
+    out.start.reserve(bucket.size() / 2 + 2);
+    // Within a vertex's bucket (a handful of entries), stable insertion sort by the other
+    // end point; h order is kept for equal end points.
+    for (Index v = 0; v < num_vertices; ++v) {
+        Entry* first = bucket.data() + start[v];
+        Entry* last = bucket.data() + start[v + 1];
+        if (last - first > 32) {
+            std::stable_sort(first, last, [](const Entry& x, const Entry& y) { return x.other < y.other; });
+        } else {
+            for (Entry* i = first + 1; i < last; ++i) {
+                const Entry e = *i;
+                Entry* j = i;
+                for (; j > first && (j - 1)->other > e.other; --j) *j = *(j - 1);
+                *j = e;
+            }
+        }
+        for (Entry* i = first; i < last; ++i) {
+            if (i == first || i->other != (i - 1)->other) out.start.push_back(static_cast<Index>(out.he.size()));
+            out.he.push_back(i->h);
+        }
+    }
+    out.start.push_back(static_cast<Index>(out.he.size()));
+    return out;
+}
+
 /// Sorted table of the directed half-edges of a face list, grouped by undirected edge.
 class EdgeTable {
 public:
@@ -51,22 +112,17 @@ public:
     };
 
     explicit EdgeTable(const std::vector<Face>& faces) {
-        hes_.reserve(faces.size() * 3);
-        for (Index f = 0; f < faces.size(); ++f)
-            for (int i = 0; i < 3; ++i) {
-                const Index a = faces[f][i], b = faces[f][(i + 1) % 3];
-                if (a == b) continue;
-                hes_.push_back({make_key(a, b), f, a < b});
-            }
-        // Stable: inside a group, half-edges stay in face order.
-        radix_sort_by_key(hes_, [](const HalfEdge& h) { return h.key; });
-        groups_.reserve(hes_.size() / 2 + 1);
-        for (std::size_t i = 0; i < hes_.size();) {
-            std::size_t j = i;
-            while (j < hes_.size() && hes_[j].key == hes_[i].key) ++j;
-            groups_.push_back({static_cast<std::uint32_t>(i), static_cast<std::uint32_t>(j - i)});
-            i = j;
+        Index nv = 0;
+        for (const Face& f : faces) nv = std::max({nv, f[0] + 1, f[1] + 1, f[2] + 1});
+        const HalfEdgeOrder order = sort_half_edges(faces, nv);
+        hes_.reserve(order.he.size());
+        for (const Index h : order.he) {
+            const Index f = h / 3, i = h % 3;
+            const Index a = faces[f][i], b = faces[f][(i + 1) % 3];
+            hes_.push_back({make_key(a, b), f, a < b});
         }
+        groups_.reserve(order.num_groups());
+        for (Index g = 0; g < order.num_groups(); ++g) groups_.push_back({order.start[g], order.count(g)});
     }
 
     static std::uint64_t make_key(Index a, Index b) {

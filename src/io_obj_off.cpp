@@ -48,7 +48,7 @@ Mesh assemble(std::vector<double>&& positions, std::vector<Face>&& faces) {
 /// indices shifted by @p base (1 for OBJ).
 void write_lines(std::string& out, const Mesh& mesh, std::string_view prefix, std::string_view face_prefix, std::uint64_t base) {
     const Index nv = mesh.num_vertices();
-    TextWriter w(out, static_cast<std::size_t>(nv) * 60 + mesh.faces().size() * 24);
+    TextWriter w(out, static_cast<std::size_t>(nv) * (prefix.size() + 72) + mesh.faces().size() * (face_prefix.size() + 24));
     const double* p = mesh.positions().data();
     for (Index v = 0; v < nv; ++v, p += 3) {
         w.room(prefix.size() + 3 * (TextWriter::kMaxNumber + 1));
@@ -241,11 +241,14 @@ Mesh read_off(const std::string& path, std::string_view data, const Logger& log)
     if (nf64 >= kInvalid) fail_line("face count ", nf64, " overflows 32-bit indices");
     const auto nv = static_cast<std::size_t>(nv64);
     const auto nf = static_cast<std::size_t>(nf64);
-    const std::size_t bound = (data.size() - lc.pos) / 2 + 1;
+    // Reservations are capped by what the remaining bytes can hold: a vertex line takes at
+    // least 6 bytes ("0 0 0\n"), a face line at least 8 ("3 0 1 2\n").
+    const std::size_t left = data.size() - lc.pos;
+    const std::size_t vertex_bound = std::min(nv, left / 6 + 1), face_bound = std::min(nf, left / 8 + 1);
 
     std::vector<double> pos, normals, colors;
-    pos.reserve(3 * std::min(nv, bound));
-    if (has_normal) normals.reserve(3 * std::min(nv, bound));
+    pos.reserve(3 * vertex_bound);
+    if (has_normal) normals.reserve(3 * vertex_bound);
     int color_width = -1;  // decided by the first vertex
     bool integral_colors = true;
     for (std::size_t v = 0; v < nv; ++v) {
@@ -272,7 +275,7 @@ Mesh read_off(const std::string& path, std::string_view data, const Logger& log)
         const std::size_t ncolor = has_texture ? (ne >= 2 ? ne - 2 : 0) : ne;
         if (color_width < 0) {
             color_width = ncolor >= 4 ? 4 : ncolor == 3 ? 3 : 0;
-            if (color_width > 0) colors.reserve(static_cast<std::size_t>(color_width) * std::min(nv, bound));
+            if (color_width > 0) colors.reserve(static_cast<std::size_t>(color_width) * vertex_bound);
         }
         if (color_width == 0) continue;
         if (ncolor < static_cast<std::size_t>(color_width))
@@ -287,7 +290,7 @@ Mesh read_off(const std::string& path, std::string_view data, const Logger& log)
     }
 
     std::vector<Face> faces;
-    faces.reserve(std::min(nf, bound));
+    faces.reserve(face_bound);
     std::size_t polygons = 0;
     for (std::size_t f = 0; f < nf; ++f) {
         if (!content(line)) fail_line("unexpected end of file in face data (face ", f, " of ", nf, ")");

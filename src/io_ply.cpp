@@ -18,6 +18,8 @@
 #include <limits>
 #include <string>
 #include <string_view>
+#include <unordered_map>
+#include <unordered_set>
 #include <vector>
 
 #include "io_detail.hpp"
@@ -143,9 +145,13 @@ Header parse_header(const std::string& path, std::string_view data) {
     };
     LineCursor lc{data};
     std::string_view line;
-    if (!lc.next(line) || line != "ply") fail<IoError>(path, ": not a PLY file (the first line is not 'ply')");
+    if (!lc.next(line)) fail<IoError>(path, ": not a PLY file (the first line is not 'ply')");
+    while (!line.empty() && (line.back() == ' ' || line.back() == '\t')) line.remove_suffix(1);
+    if (line != "ply") fail<IoError>(path, ": not a PLY file (the first line is not 'ply')");
     Header h;
     bool have_format = false, ended = false;
+    // Names seen (views into @p data), so that duplicates are found in linear time.
+    std::unordered_set<std::string_view> element_names, property_names;
     while (lc.next(line)) {
         std::string_view rest = line;
         const std::string_view kw = next_token(rest);
@@ -168,8 +174,8 @@ Header parse_header(const std::string& path, std::string_view data) {
             const auto [end, ec] = std::from_chars(count.data(), count.data() + count.size(), n);
             if (ec != std::errc() || end != count.data() + count.size())
                 fail_line(lc.line, "bad count ", quote(count), " of element ", quote(name));
-            for (const Element& e : h.elements)
-                if (e.name == name) fail_line(lc.line, "duplicate element ", quote(name));
+            if (!element_names.insert(name).second) fail_line(lc.line, "duplicate element ", quote(name));
+            property_names.clear();
             Element e;
             e.name = std::string(name);
             e.count = n;
@@ -192,8 +198,8 @@ Header parse_header(const std::string& path, std::string_view data) {
             if (name.empty()) fail_line(lc.line, "property without a name");
             if (!next_token(rest).empty()) fail_line(lc.line, "unexpected text after property ", quote(name));
             Element& e = h.elements.back();
-            for (const Property& q : e.props)
-                if (q.name == name) fail_line(lc.line, "duplicate property ", quote(name), " in element ", quote(e.name));
+            if (!property_names.insert(name).second)
+                fail_line(lc.line, "duplicate property ", quote(name), " in element ", quote(e.name));
             p.name = std::string(name);
             e.props.push_back(std::move(p));
         } else if (kw == "end_header") {
@@ -241,15 +247,29 @@ struct VertexMapping {
     std::vector<int> prop_comp;   ///< per property: component
 };
 
+/// "'a', 'b', 'c' and 5 more" for messages about many names.
+std::string name_list(const std::vector<std::string_view>& names) {
+    std::string r;
+    const std::size_t shown = std::min<std::size_t>(names.size(), 8);
+    for (std::size_t i = 0; i < shown; ++i) r += (i ? ", '" : "'") + std::string(names[i]) + "'";
+    if (names.size() > shown) r += detail::concat(" and ", names.size() - shown, " more");
+    return r;
+}
+
 VertexMapping map_vertex_properties(const std::string& path, const Element& el, const Logger& log) {
     const auto& P = el.props;
+    std::unordered_map<std::string_view, int> scalar_index;  // scalar properties by name
+    std::vector<std::string_view> lists;
+    for (std::size_t i = 0; i < P.size(); ++i) {
+        if (P[i].is_list) lists.push_back(P[i].name);
+        else scalar_index.emplace(P[i].name, static_cast<int>(i));
+    }
     auto find = [&](std::string_view n) -> int {
-        for (std::size_t i = 0; i < P.size(); ++i)
-            if (!P[i].is_list && P[i].name == n) return static_cast<int>(i);
-        return -1;
+        const auto it = scalar_index.find(n);
+        return it == scalar_index.end() ? -1 : it->second;
     };
-    for (const Property& p : P)
-        if (p.is_list) log_message(log, LogLevel::Warning, detail::concat(path, ": skipped list property '", p.name, "' of element 'vertex'"));
+    if (!lists.empty())
+        log_message(log, LogLevel::Warning, detail::concat(path, ": skipped list properties ", name_list(lists), " of element 'vertex'"));
 
     const int ix = find("x"), iy = find("y"), iz = find("z");
     if (ix < 0 || iy < 0 || iz < 0) {
@@ -260,10 +280,10 @@ VertexMapping map_vertex_properties(const std::string& path, const Element& el, 
     }
     std::vector<bool> used(P.size(), false);
     std::vector<AttrSpec> specs;
-    std::vector<std::string> taken;
+    std::unordered_set<std::string> taken;
     auto add = [&](std::string name, std::vector<int> props) {
         for (int i : props) used[static_cast<std::size_t>(i)] = true;
-        taken.push_back(name);
+        taken.insert(name);
         specs.push_back(AttrSpec{std::move(name), std::move(props), ScalarType::Float64});
     };
     add("position", {ix, iy, iz});
@@ -281,27 +301,27 @@ VertexMapping map_vertex_properties(const std::string& path, const Element& el, 
         bool valid = false, emitted = false;
     };
     std::vector<Group> groups;
+    std::unordered_map<std::string, std::size_t> group_index;
     std::vector<int> group_of(P.size(), -1);
     for (std::size_t i = 0; i < P.size(); ++i) {
         if (used[i] || P[i].is_list) continue;
         std::string base;
         int k = 0;
         if (!split_component(P[i].name, base, k)) continue;
-        auto it = std::find_if(groups.begin(), groups.end(), [&](const Group& g) { return g.base == base; });
-        if (it == groups.end()) {
+        auto [it, inserted] = group_index.emplace(base, groups.size());
+        if (inserted) {
             groups.push_back(Group{});
             groups.back().base = base;
-            it = groups.end() - 1;
         }
-        it->members[static_cast<std::size_t>(k)] = static_cast<int>(i);
-        ++it->count;
-        it->max_k = std::max(it->max_k, k);
-        group_of[i] = static_cast<int>(it - groups.begin());
+        Group& g = groups[it->second];
+        g.members[static_cast<std::size_t>(k)] = static_cast<int>(i);
+        ++g.count;
+        g.max_k = std::max(g.max_k, k);
+        group_of[i] = static_cast<int>(it->second);
     }
-    for (Group& g : groups)
-        g.valid = g.count >= 2 && g.max_k == g.count - 1 && find(g.base) < 0 &&
-                  std::find(taken.begin(), taken.end(), g.base) == taken.end();
+    for (Group& g : groups) g.valid = g.count >= 2 && g.max_k == g.count - 1 && find(g.base) < 0 && !taken.contains(g.base);
 
+    std::vector<std::string_view> renamed_from;
     for (std::size_t i = 0; i < P.size(); ++i) {
         if (used[i] || P[i].is_list) continue;
         if (group_of[i] >= 0 && groups[static_cast<std::size_t>(group_of[i])].valid) {
@@ -312,11 +332,11 @@ VertexMapping map_vertex_properties(const std::string& path, const Element& el, 
             continue;
         }
         std::string name = P[i].name;
-        if (std::find(taken.begin(), taken.end(), name) != taken.end()) {
+        if (taken.contains(name)) {  // only "position", "normal" or "color" can clash
             std::string renamed;
             for (int k = 1;; ++k) {
                 renamed = name + "_" + std::to_string(k);
-                if (std::find(taken.begin(), taken.end(), renamed) == taken.end() && find(renamed) < 0) break;
+                if (!taken.contains(renamed) && find(renamed) < 0 && !group_index.contains(renamed)) break;
             }
             log_message(log, LogLevel::Warning,
                         detail::concat(path, ": vertex property '", name, "' clashes with an attribute name; read as '", renamed, "'"));
@@ -386,21 +406,37 @@ public:
     std::string where() const { return detail::concat("byte ", mark_); }
     std::string_view token() const { return {}; }
 
+    bool swapped() const { return swap_; }
+
+    /// Decodes a value of type @p t at @p q (precondition: type_size(t) bytes readable).
+    static double decode(ScalarType t, const unsigned char* q, bool swap) {
+        switch (t) {
+            case ScalarType::Int8: return load<std::int8_t>(q, swap);
+            case ScalarType::UInt8: return load<std::uint8_t>(q, swap);
+            case ScalarType::Int16: return load<std::int16_t>(q, swap);
+            case ScalarType::UInt16: return load<std::uint16_t>(q, swap);
+            case ScalarType::Int32: return load<std::int32_t>(q, swap);
+            case ScalarType::UInt32: return load<std::uint32_t>(q, swap);
+            case ScalarType::Float32: return static_cast<double>(load<float>(q, swap));
+            case ScalarType::Float64: return load<double>(q, swap);
+        }
+        return 0.0;
+    }
+
+    /// Returns a pointer to the next @p n bytes and skips them (precondition: remaining() >= n).
+    const unsigned char* take(std::size_t n) {
+        const unsigned char* q = p_ + pos_;
+        pos_ += n;
+        return q;
+    }
+    /// The next bytes, not consumed (check remaining() first).
+    const unsigned char* peek() const { return p_ + pos_; }
+
     Rd scalar(ScalarType t, double& out) {
         const std::size_t sz = type_size(t);
         if (n_ - pos_ < sz) return Rd::End;
-        const unsigned char* q = p_ + pos_;
+        out = decode(t, p_ + pos_, swap_);
         pos_ += sz;
-        switch (t) {
-            case ScalarType::Int8: out = load<std::int8_t>(q, swap_); break;
-            case ScalarType::UInt8: out = load<std::uint8_t>(q, swap_); break;
-            case ScalarType::Int16: out = load<std::int16_t>(q, swap_); break;
-            case ScalarType::UInt16: out = load<std::uint16_t>(q, swap_); break;
-            case ScalarType::Int32: out = load<std::int32_t>(q, swap_); break;
-            case ScalarType::UInt32: out = load<std::uint32_t>(q, swap_); break;
-            case ScalarType::Float32: out = static_cast<double>(load<float>(q, swap_)); break;
-            case ScalarType::Float64: out = load<double>(q, swap_); break;
-        }
         return Rd::Ok;
     }
 
@@ -530,7 +566,7 @@ std::size_t record_bound(const Src& src, const Element& el) {
     const std::size_t rem = src.remaining();
     std::size_t bound = 0;
     if constexpr (Src::binary) bound = rem / std::max<std::size_t>(1, el.min_record_bytes());
-    else bound = rem / 2 + 1;
+    else bound = rem / (2 * std::max<std::size_t>(1, el.props.size())) + 2;  // a token and a separator per property
     return static_cast<std::size_t>(std::min<std::uint64_t>(el.count, bound));
 }
 
@@ -600,6 +636,29 @@ VertexData read_vertices(Src& src, const Context& cx, const VertexMapping& map) 
     };
     grow(std::max<std::size_t>(1, record_bound(src, el)));
 
+    if constexpr (Src::binary) {
+        // Fixed-size records: one bounds check per record.
+        if (el.fixed_size()) {
+            const std::size_t rs = el.min_record_bytes();
+            std::vector<std::size_t> offset(np);
+            for (std::size_t i = 0, o = 0; i < np; o += type_size(el.props[i].type), ++i) offset[i] = o;
+            const bool swap = src.swapped();
+            for (std::size_t v = 0; v < n; ++v) {
+                if (v >= cap) grow(v + 1);
+                src.begin_record();
+                if (src.remaining() < rs) fail_value(src, cx, Rd::End, v, nullptr, ScalarType::UInt8);
+                const unsigned char* q = src.take(rs);
+                for (std::size_t i = 0; i < np; ++i)
+                    if (dst[i]) dst[i][v * stride[i]] = BinarySource::decode(el.props[i].type, q + offset[i], swap);
+                const double* c = vd.data[0].data() + 3 * v;
+                if (!std::isfinite(c[0]) || !std::isfinite(c[1]) || !std::isfinite(c[2]))
+                    fail<IoError>(cx.path, ": ", src.where(), ": vertex ", v, " has a non-finite coordinate (", c[0], " ", c[1], " ", c[2], ")");
+            }
+            for (std::size_t s = 0; s < vd.data.size(); ++s) vd.data[s].resize(n * static_cast<std::size_t>(width[s]));
+            return vd;
+        }
+    }
+
     for (std::size_t v = 0; v < n; ++v) {
         if (v >= cap) grow(v + 1);
         src.begin_record();
@@ -622,10 +681,9 @@ VertexData read_vertices(Src& src, const Context& cx, const VertexMapping& map) 
 }
 
 template <class Src>
-std::vector<Face> read_faces(Src& src, const Context& cx, std::size_t list_prop, Index nv, std::size_t& polygons) {
+std::vector<Face> read_faces_general(Src& src, const Context& cx, std::size_t list_prop, Index nv, std::size_t& polygons,
+                                     std::uint64_t first, std::vector<Face> faces) {
     const Element& el = cx.el;
-    std::vector<Face> faces;
-    faces.reserve(record_bound(src, el));
     const Property& lp = el.props[list_prop];
     auto index = [&](std::uint64_t f) -> Index {
         long long i = 0;
@@ -635,7 +693,7 @@ std::vector<Face> read_faces(Src& src, const Context& cx, std::size_t list_prop,
             fail<IoError>(cx.path, ": ", src.where(), ": face ", f, " has vertex index ", i, " out of range (", nv, " vertices)");
         return static_cast<Index>(i);
     };
-    for (std::uint64_t f = 0; f < el.count; ++f) {
+    for (std::uint64_t f = first; f < el.count; ++f) {
         src.begin_record();
         for (std::size_t k = 0; k < el.props.size(); ++k) {
             if (k != list_prop) {
@@ -658,6 +716,34 @@ std::vector<Face> read_faces(Src& src, const Context& cx, std::size_t list_prop,
         }
     }
     return faces;
+}
+
+template <class Src>
+std::vector<Face> read_faces(Src& src, const Context& cx, std::size_t list_prop, Index nv, std::size_t& polygons) {
+    const Element& el = cx.el;
+    std::vector<Face> faces;
+    faces.reserve(record_bound(src, el));
+    const Property& lp = el.props[list_prop];
+    std::uint64_t first = 0;
+    if constexpr (Src::binary) {
+        // The usual layout (only "list uchar int|uint vertex_indices") with triangles is read
+        // directly; the first record that is anything else goes to the general code.
+        if (el.props.size() == 1 && lp.count_type == ScalarType::UInt8 && (lp.type == ScalarType::Int32 || lp.type == ScalarType::UInt32)) {
+            const bool swap = src.swapped();
+            const std::uint32_t sign = lp.type == ScalarType::Int32 ? 0x80000000u : 0u;
+            for (; first < el.count; ++first) {
+                if (src.remaining() < 13) break;
+                const unsigned char* q = src.peek();
+                if (q[0] != 3) break;
+                const std::uint32_t a = load<std::uint32_t>(q + 1, swap), b = load<std::uint32_t>(q + 5, swap),
+                                    c = load<std::uint32_t>(q + 9, swap);
+                if (((a | b | c) & sign) != 0 || a >= nv || b >= nv || c >= nv) break;
+                (void)src.take(13);
+                faces.push_back({a, b, c});
+            }
+        }
+    }
+    return read_faces_general(src, cx, list_prop, nv, polygons, first, std::move(faces));
 }
 
 template <class Src>
@@ -685,16 +771,17 @@ Mesh read_body(Src& src, const std::string& path, const Header& h, const Logger&
     if (!is_integer_type(fel->props[list_prop].type))
         fail<IoError>(path, ": line ", fel->line, ": face indices have the non-integer type ", ply_type_name(fel->props[list_prop].type));
     {
-        std::string others;
+        std::vector<std::string_view> others;
         for (std::size_t k = 0; k < fel->props.size(); ++k)
-            if (k != list_prop) others += (others.empty() ? "'" : ", '") + fel->props[k].name + "'";
-        if (!others.empty()) log_message(log, LogLevel::Warning, detail::concat(path, ": skipped face properties ", others));
+            if (k != list_prop) others.push_back(fel->props[k].name);
+        if (!others.empty()) log_message(log, LogLevel::Warning, detail::concat(path, ": skipped face properties ", name_list(others)));
     }
 
     const Index nv = static_cast<Index>(vel->count);
     VertexData vd;
     std::vector<Face> faces;
     std::size_t polygons = 0;
+    std::vector<std::string_view> skipped;
     for (const Element& e : h.elements) {
         const Context cx{path, log, e};
         if (&e == vel) {
@@ -702,10 +789,14 @@ Mesh read_body(Src& src, const std::string& path, const Header& h, const Logger&
         } else if (&e == fel) {
             faces = read_faces(src, cx, list_prop, nv, polygons);
         } else {
-            log_message(log, LogLevel::Warning, detail::concat(path, ": skipped element '", e.name, "' (", e.count, " records)"));
+            skipped.push_back(e.name);
             skip_element(src, cx);
         }
     }
+    if (skipped.size() == 1)
+        log_message(log, LogLevel::Warning, detail::concat(path, ": skipped element '", skipped[0], "'"));
+    else if (!skipped.empty())
+        log_message(log, LogLevel::Warning, detail::concat(path, ": skipped elements ", name_list(skipped)));
     if (polygons > 0)
         log_message(log, LogLevel::Warning, detail::concat(path, ": triangulated ", polygons, " polygons with more than 3 corners as fans"));
     if constexpr (Src::binary) {
@@ -720,10 +811,11 @@ Mesh read_body(Src& src, const std::string& path, const Header& h, const Logger&
     Mesh m;
     m.attributes()[0].type = map.specs[0].type;
     m.attributes()[0].data = std::move(vd.data[0]);
-    for (std::size_t s = 1; s < map.specs.size(); ++s) {
-        m.add_attribute(map.specs[s].name, static_cast<int>(map.specs[s].props.size()), map.specs[s].type);
-        m.attributes().back().data = std::move(vd.data[s]);
-    }
+    // Names are unique and widths within 1..64 by construction; appending directly avoids
+    // add_attribute's name search (quadratic for files with very many properties).
+    for (std::size_t s = 1; s < map.specs.size(); ++s)
+        m.attributes().push_back(Attribute{map.specs[s].name, static_cast<int>(map.specs[s].props.size()), map.specs[s].type,
+                                           std::move(vd.data[s])});
     m.resize_vertices(nv);
     m.faces() = std::move(faces);
     return m;
@@ -860,7 +952,9 @@ std::string write_ply(const std::string& path, const Mesh& mesh, const WriteMesh
     out += "end_header\n";
 
     if (enc == PlyEncoding::Ascii) {
-        TextWriter w(out, nv * props.size() * 12 + faces.size() * 24);
+        std::size_t expected = 1;  // typical text of a vertex record
+        for (const OutProp& p : props) expected += p.type == ScalarType::Float64 ? 24 : p.type == ScalarType::Float32 ? 13 : 6;
+        TextWriter w(out, nv * expected + faces.size() * 26);
         const std::size_t record_room = props.size() * (TextWriter::kMaxNumber + 1) + 1;
         for (std::size_t v = 0; v < nv; ++v) {
             w.room(record_room);

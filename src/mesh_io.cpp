@@ -346,12 +346,14 @@ Mesh read_mesh(const std::string& path, const ReadMeshOptions& options) {
     if (bytes.empty()) fail<IoError>(path, ": empty file");
     MeshFormat format = options.format;
     if (format == MeshFormat::Auto) format = format_from_extension(path);
-    if (format == MeshFormat::Auto) format = sniff_format(bytes);
+    // A UTF-8 byte order mark (some Windows tools write one) is skipped in text formats.
+    const std::string_view text = bytes.starts_with("\xEF\xBB\xBF") ? bytes.substr(3) : bytes;
+    if (format == MeshFormat::Auto) format = sniff_format(text);
     try {
         switch (format) {
             case MeshFormat::Ply: return io_detail::read_ply(path, bytes, options.log);
-            case MeshFormat::Obj: return io_detail::read_obj(path, bytes, options.log);
-            case MeshFormat::Off: return io_detail::read_off(path, bytes, options.log);
+            case MeshFormat::Obj: return io_detail::read_obj(path, text, options.log);
+            case MeshFormat::Off: return io_detail::read_off(path, text, options.log);
             case MeshFormat::Auto: break;
         }
     } catch (const IoError&) {

@@ -79,33 +79,11 @@ struct UnionFind {
 Index from(const std::vector<Face>& F, Index h) { return F[h / 3][h % 3]; }
 Index to(const std::vector<Face>& F, Index h) { return F[h / 3][(h % 3 + 1) % 3]; }
 Index next_he(Index h) { return h - h % 3 + (h % 3 + 1) % 3; }
-std::uint64_t edge_key(Index a, Index b) {
-    if (a > b) std::swap(a, b);
-    return (static_cast<std::uint64_t>(a) << 32) | b;
-}
 
-// Half-edges grouped by undirected edge (groups in key order; inside a group, by face).
-struct EdgeGroups {
-    std::vector<KeyIdx> he;     // (edge key, half-edge)
-    std::vector<Index> start;   // group g is he[start[g] .. start[g + 1])
-    Index size() const { return static_cast<Index>(start.size() - 1); }
-    Index count(Index g) const { return start[g + 1] - start[g]; }
-};
+// Half-edges grouped by undirected edge (groups in edge order; inside a group, by id).
+using EdgeGroups = detail::HalfEdgeOrder;
 
-EdgeGroups group_edges(const std::vector<Face>& F) {
-    EdgeGroups e;
-    e.he.resize(F.size() * 3);
-    for (std::size_t h = 0; h < e.he.size(); ++h) {
-        const Index hi = static_cast<Index>(h);
-        e.he[h] = {edge_key(from(F, hi), to(F, hi)), hi};
-    }
-    sort_by_key(e.he);
-    e.start.reserve(e.he.size() / 2 + 2);
-    for (std::size_t i = 0; i < e.he.size(); ++i)
-        if (i == 0 || e.he[i].key != e.he[i - 1].key) e.start.push_back(static_cast<Index>(i));
-    e.start.push_back(static_cast<Index>(e.he.size()));
-    return e;
-}
+EdgeGroups group_edges(const std::vector<Face>& F, Index num_vertices) { return detail::sort_half_edges(F, num_vertices); }
 
 // Flips face (a, b, c) -> (a, c, b). Its half-edges 0 and 2 swap edges (flipped_he()
 // renames half-edge ids of tables built before the flip).
@@ -136,7 +114,8 @@ public:
         std::vector<KeyIdx> keys(nv_);
         for (Index v = 0; v < nv_; ++v) {
             const Vec3 q = p(v);
-            keys[v] = {hash3(bits(q.x()), bits(q.y()), bits(q.z())), v};
+            // 32 bits of hash: 4 radix passes; the rare collisions are resolved below.
+            keys[v] = {hash3(bits(q.x()), bits(q.y()), bits(q.z())) >> 32, v};
         }
         sort_by_key(keys);
         std::vector<Index> run;
@@ -184,8 +163,12 @@ public:
             Cell c;
             Index head;
         };
+        Index nreps = 0;
+        for (Index v = 0; v < nv_; ++v) nreps += rep[v] == v;
         std::vector<CellRec> cells;
-        std::vector<Index> table(1024, kInvalid);  // open addressing, cell record ids
+        cells.reserve(nreps);
+        // Open addressing over cell record ids; at most nreps cells, so no regrowth.
+        std::vector<Index> table(std::bit_ceil(std::max<std::size_t>(1024, 2 * static_cast<std::size_t>(nreps))), kInvalid);
         std::vector<Index> chain(nv_, kInvalid);   // next representative in the same cell
         auto hash = [](const Cell& c) {
             return hash3(static_cast<std::uint64_t>(c[0]), static_cast<std::uint64_t>(c[1]), static_cast<std::uint64_t>(c[2]));
@@ -200,6 +183,7 @@ public:
             return s;
         };
         std::vector<Index> final_rep(nv_, kInvalid);
+        bool merged = false;
         const double tol2 = tol * tol;
         for (Index v = 0; v < nv_; ++v) {
             if (rep[v] != v) continue;
@@ -221,7 +205,8 @@ public:
                 if (table[s] == kInvalid) return;
                 for (Index r = cells[table[s]].head; r != kInvalid; r = chain[r]) {
                     const double d2 = (p(r) - q).squaredNorm();
-                    if (d2 < best_d2 || (d2 == best_d2 && (best == kInvalid || r < best))) {
+                    // Strictly closer than tol; ties go to the lower index.
+                    if (d2 < best_d2 || (d2 == best_d2 && best != kInvalid && r < best)) {
                         best_d2 = d2;
                         best = r;
                     }
@@ -232,24 +217,20 @@ public:
                     for (int dz = lo_n[2]; dz <= hi_n[2]; ++dz) probe({c[0] + dx, c[1] + dy, c[2] + dz});
             if (best != kInvalid) {
                 final_rep[v] = best;
+                merged = true;
                 continue;
             }
             final_rep[v] = v;
-            std::size_t s = find_slot(c);
+            const std::size_t s = find_slot(c);
             if (table[s] == kInvalid) {
-                if ((cells.size() + 1) * 2 > table.size()) {
-                    std::vector<Index> bigger(table.size() * 2, kInvalid);
-                    table.swap(bigger);
-                    for (Index id = 0; id < cells.size(); ++id) table[find_slot(cells[id].c)] = id;
-                    s = find_slot(c);
-                }
                 table[s] = static_cast<Index>(cells.size());
                 cells.push_back({c, kInvalid});
             }
             chain[v] = cells[table[s]].head;
             cells[table[s]].head = v;
         }
-        for (Index v = 0; v < nv_; ++v) rep[v] = final_rep[rep[v]];
+        if (merged)
+            for (Index v = 0; v < nv_; ++v) rep[v] = final_rep[rep[v]];
     }
 
 private:
@@ -292,11 +273,9 @@ public:
 
         // Round 1: orient through manifold edges, pair faces around non-manifold edges,
         // split vertices into fans.
-        EdgeGroups e = group_edges(F_);
+        EdgeGroups e = group_edges(F_, nv_);
         orient_consistently(e);
         phase("edges and orientation");
-        opp_.assign(F_.size() * 3, kInvalid);
-        link_manifold_edges(e);
         const Index nonmanifold = count_nonmanifold(e);
         if (nonmanifold) {
             r_.nonmanifold_edges_cut = nonmanifold;
@@ -308,7 +287,7 @@ public:
         // Round 2 (only after non-manifold edges): faces around a cut edge whose end
         // points stayed shared are detached.
         if (nonmanifold) {
-            const EdgeGroups e2 = group_edges(F_);
+            const EdgeGroups e2 = group_edges(F_, nv_);
             if (detach_leftovers(e2)) split_fans(false);
         }
 
@@ -408,7 +387,7 @@ private:
         };
         for (Index i = 0; i < F_.size(); ++i) {
             const Face k = sorted(i);
-            keys[i] = {hash3(k[0], k[1], k[2]), i};
+            keys[i] = {hash3(k[0], k[1], k[2]) >> 32, i};  // collisions are resolved below
         }
         sort_by_key(keys);
         std::vector<char> dup(F_.size(), 0);
@@ -450,14 +429,15 @@ private:
     // that needs fewer flips wins. Updates @p e for the flips.
     void orient_consistently(EdgeGroups& e) {
         const Index nf = static_cast<Index>(F_.size());
-        // Neighbour half-edge across each manifold edge.
-        std::vector<Index> other(static_cast<std::size_t>(nf) * 3, kInvalid);
-        for (Index g = 0; g < e.size(); ++g)
+        // Links across manifold edges (edges with exactly two faces).
+        opp_.assign(static_cast<std::size_t>(nf) * 3, kInvalid);
+        for (Index g = 0; g < e.num_groups(); ++g)
             if (e.count(g) == 2) {
-                const Index h1 = e.he[e.start[g]].idx, h2 = e.he[e.start[g] + 1].idx;
-                other[h1] = h2;
-                other[h2] = h1;
+                const Index h1 = e.he[e.start[g]], h2 = e.he[e.start[g] + 1];
+                opp_[h1] = h2;
+                opp_[h2] = h1;
             }
+        const std::vector<Index>& other = opp_;
         auto forward = [&](Index h) { return from(F_, h) < to(F_, h); };
         std::vector<signed char> flip(nf, -1);  // -1 unvisited, 0 keep, 1 flip
         comp_of_face_.assign(nf, kInvalid);
@@ -507,25 +487,24 @@ private:
         if (r_.faces_flipped) apply_flips(flip, e);
     }
 
+    // Flips the faces marked in @p flip, renaming their half-edges in @p e and opp_.
     void apply_flips(const std::vector<signed char>& flip, EdgeGroups& e) {
         for (Index f = 0; f < F_.size(); ++f)
             if (flip[f] == 1) flip_face(F_[f]);
-        for (KeyIdx& x : e.he)
-            if (flip[x.idx / 3] == 1) x.idx = flipped_he(x.idx);
-    }
-
-    void link_manifold_edges(const EdgeGroups& e) {
-        for (Index g = 0; g < e.size(); ++g)
-            if (e.count(g) == 2) {
-                const Index h1 = e.he[e.start[g]].idx, h2 = e.he[e.start[g] + 1].idx;
-                opp_[h1] = h2;
-                opp_[h2] = h1;
-            }
+        for (Index& h : e.he)
+            if (flip[h / 3] == 1) h = flipped_he(h);
+        std::vector<Index> renamed(opp_.size(), kInvalid);
+        for (Index h = 0; h < opp_.size(); ++h) {
+            const Index o = opp_[h];
+            if (o == kInvalid) continue;
+            renamed[flip[h / 3] == 1 ? flipped_he(h) : h] = flip[o / 3] == 1 ? flipped_he(o) : o;
+        }
+        opp_.swap(renamed);
     }
 
     Index count_nonmanifold(const EdgeGroups& e) const {
         Index n = 0;
-        for (Index g = 0; g < e.size(); ++g) n += e.count(g) > 2;
+        for (Index g = 0; g < e.num_groups(); ++g) n += e.count(g) > 2;
         return n;
     }
 
@@ -535,10 +514,10 @@ private:
     void preorient_outward(EdgeGroups& e) {
         const Index nc = num_manifold_comps_;
         std::vector<char> touches(nc, 0), open(nc, 0);
-        for (Index g = 0; g < e.size(); ++g) {
+        for (Index g = 0; g < e.num_groups(); ++g) {
             const Index c = e.count(g);
             for (Index k = e.start[g]; k < e.start[g + 1]; ++k) {
-                const Index comp = comp_of_face_[e.he[k].idx / 3];
+                const Index comp = comp_of_face_[e.he[k] / 3];
                 if (c > 2) touches[comp] = 1;
                 if (c == 1) open[comp] = 1;
             }
@@ -561,15 +540,6 @@ private:
         for (Index c = 0; c < nc; ++c)
             if (touches[c] && !open[c] && volume[c] < 0.0) ++r_.components_flipped;
         apply_flips(flip, e);
-        // Manifold links stay valid under whole-component flips up to the half-edge renaming.
-        std::vector<Index> renamed(opp_.size(), kInvalid);
-        for (Index h = 0; h < opp_.size(); ++h) {
-            if (opp_[h] == kInvalid) continue;
-            const Index a = flip[h / 3] ? flipped_he(h) : h;
-            const Index b = flip[opp_[h] / 3] ? flipped_he(opp_[h]) : opp_[h];
-            renamed[a] = b;
-        }
-        opp_.swap(renamed);
     }
 
     double signed_volume6(const Face& f) const {
@@ -591,17 +561,17 @@ private:
         };
         std::vector<Around> around;
         std::vector<Index> stack;
-        for (Index g = 0; g < e.size(); ++g) {
+        for (Index g = 0; g < e.num_groups(); ++g) {
             if (e.count(g) <= 2) continue;
-            const Index a = static_cast<Index>(e.he[e.start[g]].key >> 32);
-            const Index b = static_cast<Index>(e.he[e.start[g]].key & 0xffffffffu);
+            const Index h0 = e.he[e.start[g]];
+            const Index a = std::min(from(F_, h0), to(F_, h0)), b = std::max(from(F_, h0), to(F_, h0));
             const Vec3 pa = pos(a), d = (pos(b) - pa).normalized();
             // An orthonormal frame (e1, e2 = d x e1) around the edge.
             Vec3 e1 = d.unitOrthogonal();
             const Vec3 e2 = d.cross(e1);
             around.clear();
             for (Index k = e.start[g]; k < e.start[g + 1]; ++k) {
-                const Index h = e.he[k].idx;
+                const Index h = e.he[k];
                 const Index c = F_[h / 3][(h % 3 + 2) % 3];  // the third corner
                 const Vec3 w = pos(c) - pa;
                 around.push_back({std::atan2(w.dot(e2), w.dot(e1)), h, from(F_, h) == a});
@@ -679,15 +649,15 @@ private:
     // whether anything changed.
     bool detach_leftovers(const EdgeGroups& e) {
         Index detached_edges = 0;
-        for (Index g = 0; g < e.size(); ++g) {
+        for (Index g = 0; g < e.num_groups(); ++g) {
             const Index n = e.count(g);
             if (n == 1) continue;
-            const Index h0 = e.he[e.start[g]].idx;
-            if (n == 2 && opp_[h0] == e.he[e.start[g] + 1].idx) continue;
+            const Index h0 = e.he[e.start[g]];
+            if (n == 2 && opp_[h0] == e.he[e.start[g] + 1]) continue;
             // Keep one linked pair (or the first face), detach the others.
             Index keep1 = h0, keep2 = kInvalid;
             for (Index k = e.start[g]; k < e.start[g + 1]; ++k) {
-                const Index h = e.he[k].idx;
+                const Index h = e.he[k];
                 if (opp_[h] != kInvalid) {
                     keep1 = h;
                     keep2 = opp_[h];
@@ -695,7 +665,7 @@ private:
                 }
             }
             for (Index k = e.start[g]; k < e.start[g + 1]; ++k) {
-                const Index h = e.he[k].idx;
+                const Index h = e.he[k];
                 if (h == keep1 || h == keep2) continue;
                 // Unlink every edge of the face: it is cut off along this edge, and its
                 // vertices on this edge are duplicated (the fan split then does the rest).
@@ -831,8 +801,8 @@ private:
         const auto now = std::chrono::steady_clock::now();
         if (opt_.log)
             log_message(opt_.log, LogLevel::Debug,
-                        detail::concat(opt_.source, ": prepare: ", name, " ",
-                                       std::chrono::duration<double>(now - last_).count(), " s"));
+                        detail::concat(opt_.source, ": prepare: ", name, " took ",
+                                       std::chrono::duration_cast<std::chrono::milliseconds>(now - last_).count(), " ms"));
         last_ = now;
     }
 

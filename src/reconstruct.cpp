@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "huge_pages.hpp"
 #include "synthesis.hpp"
 
 namespace molmra {
@@ -108,7 +109,8 @@ void synthesize(const Hierarchy& h, const SynthesisOptions& opt, std::vector<dou
     const int K = h.num_levels();
     if (opt.level < 0 || opt.level > K) fail<InvalidArgument>("level ", opt.level, " is outside 0..", K);
     const int threads = opt.threads > 0 ? opt.threads : omp_get_max_threads();
-    values.assign(static_cast<std::size_t>(h.num_vertices) * nc, 0.0);
+    detail::resize_huge(values, static_cast<std::size_t>(h.num_vertices) * nc);
+    std::fill(values.begin(), values.end(), 0.0);
     for (std::size_t i = 0; i < h.base_vertices.size(); ++i)
         std::copy_n(h.base_values.begin() + static_cast<std::ptrdiff_t>(i * nc), nc,
                     values.begin() + static_cast<std::ptrdiff_t>(h.base_vertices[i]) * nc);

@@ -1,17 +1,11 @@
 #include "weights.hpp"
 
 #include <cmath>
+#include <limits>
 
 namespace molmra::detail {
 
-namespace {
-
-bool uniform(std::size_t n, double* w) {
-    for (std::size_t j = 0; j < n; ++j) w[j] = 1.0 / static_cast<double>(n);
-    return true;
-}
-
-bool normalize(std::size_t n, double* w) {
+bool normalize_weights(std::size_t n, double* w) {
     double sum = 0.0, abs_sum = 0.0;
     for (std::size_t j = 0; j < n; ++j) {
         if (!std::isfinite(w[j])) return false;
@@ -24,23 +18,39 @@ bool normalize(std::size_t n, double* w) {
     return true;
 }
 
+void face_cotangents(const Vec3& p0, const Vec3& p1, const Vec3& p2, double* cot) {
+    const Vec3 e01 = p1 - p0, e02 = p2 - p0, e12 = p2 - p1;
+    const double area2 = e01.cross(e02).squaredNorm();  // |cross|^2, the same at every corner
+    const double l01 = e01.squaredNorm(), l02 = e02.squaredNorm(), l12 = e12.squaredNorm();
+    // degenerate when the sine of a corner angle is below 1e-10
+    if (!(area2 > 1e-20 * l01 * l02) || !(area2 > 1e-20 * l01 * l12) || !(area2 > 1e-20 * l02 * l12)) {
+        cot[0] = cot[1] = cot[2] = std::numeric_limits<double>::quiet_NaN();
+        return;
+    }
+    const double inv = 1.0 / std::sqrt(area2);
+    cot[0] = e01.dot(e02) * inv;
+    cot[1] = -e01.dot(e12) * inv;
+    cot[2] = e02.dot(e12) * inv;
+}
+
+namespace {
+
+bool uniform(std::size_t n, double* w) {
+    for (std::size_t j = 0; j < n; ++j) w[j] = 1.0 / static_cast<double>(n);
+    return true;
+}
+
 bool cotangent(const Vec3& x, const Vec3* r, std::size_t n, double* w) {
     for (std::size_t j = 0; j < n; ++j) w[j] = 0.0;
     // Triangle (x, r_j, r_{j+1}): the angle at r_{j+1} is opposite edge (x, r_j), the angle
     // at r_j is opposite edge (x, r_{j+1}).
+    double c[3];
     for (std::size_t j = 0; j < n; ++j) {
-        const Vec3& a = r[j];
-        const Vec3& b = r[(j + 1) % n];
-        // corner at b: vectors b->x and b->a
-        const Vec3 u1 = x - b, v1 = a - b;
-        const Vec3 u2 = x - a, v2 = b - a;
-        const double c1 = u1.cross(v1).norm(), c2 = u2.cross(v2).norm();
-        const double s1 = u1.norm() * v1.norm(), s2 = u2.norm() * v2.norm();
-        if (!(c1 > 1e-10 * s1) || !(c2 > 1e-10 * s2)) return false;
-        w[j] += u1.dot(v1) / c1;
-        w[(j + 1) % n] += u2.dot(v2) / c2;
+        face_cotangents(x, r[j], r[(j + 1) % n], c);
+        w[j] += c[2];
+        w[(j + 1) % n] += c[1];
     }
-    return normalize(n, w);
+    return normalize_weights(n, w);
 }
 
 bool mean_value(const Vec3& x, const Vec3* r, std::size_t n, double* w) {
@@ -55,7 +65,7 @@ bool mean_value(const Vec3& x, const Vec3* r, std::size_t n, double* w) {
         w[j] += t / lu;
         w[(j + 1) % n] += t / lv;
     }
-    return normalize(n, w);
+    return normalize_weights(n, w);
 }
 
 }  // namespace

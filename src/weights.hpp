@@ -17,6 +17,14 @@ namespace molmra::detail {
 ///   the sum is not clearly positive, or sum |w| > 3 sum w: then MeanValue;
 /// - MeanValue: w_j ~ (tan(t_{j-1}/2) + tan(t_j/2)) / |x_j - x|; unusable when an angle
 ///   t is within 1e-6 of pi or an edge has zero length: then Uniform.
+/// Normalizes @p w to sum 1; false (weights unusable) if a value is not finite, the sum is not
+/// clearly positive (<= 1e-8 sum|w|) or sum|w| > 3 sum w.
+bool normalize_weights(std::size_t n, double* w);
+
+/// Cotangents of the corner angles of triangle (p0, p1, p2) into cot[0..3); NaN for all three
+/// when a corner's sine is below 1e-10 (degenerate triangle).
+void face_cotangents(const Vec3& p0, const Vec3& p1, const Vec3& p2, double* cot);
+
 WeightScheme relaxation_weights(const Vec3& x, const Vec3* ring, std::size_t n, bool closed,
                                 WeightScheme requested, double* w);
 

@@ -625,7 +625,7 @@ TEST(MeshIoPly, TypeAliasesAndAttributeMapping) {
     EXPECT_EQ(m.attribute("mixed").at(0)[0], 4.5);
     EXPECT_EQ(m.attribute("mixed").at(0)[1], 250.0);
     EXPECT_EQ(m.position(3), Vec3(0.5, 0.5, 1.0));
-    EXPECT_TRUE(w.contains("skipped list property 'neighbours'"));
+    EXPECT_TRUE(w.contains("skipped list properties 'neighbours'"));
     EXPECT_TRUE(w.contains("skipped element 'edge'"));
     EXPECT_TRUE(w.contains("skipped face properties 'flags'"));
     EXPECT_TRUE(w.contains("triangulated 1 polygons"));
@@ -816,6 +816,35 @@ TEST(MeshIoPly, BadInputs) {
     expect_bad(dir, "nul.ply", std::string("ply\nformat ascii 1.0\0\n", 22), "");
 }
 
+TEST(MeshIoPly, ManyHeaderEntriesTakeLinearTime) {
+    TempDir dir;
+    std::string h = "ply\nformat ascii 1.0\n";
+    for (int i = 0; i < 100000; ++i) h += "element e" + std::to_string(i) + " 0\n";
+    h += "element vertex 3\n" + std::string(kXyz);
+    const int extra = 30000;
+    for (int i = 0; i < extra; ++i) h += "property uchar p" + std::to_string(i) + (i % 3 == 0 ? "_0\n" : "\n");
+    for (int i = 0; i < 1000; ++i) h += "property list uchar int l" + std::to_string(i) + "\n";
+    h += "element face 1\n" + std::string(kFaceList) + "end_header\n";
+    std::string vertex_tail;
+    for (int i = 0; i < extra; ++i) vertex_tail += " 1";
+    for (int i = 0; i < 1000; ++i) vertex_tail += " 0";
+    const std::string p = dir.file("wide.ply");
+    write_raw(p, h + "0 0 0" + vertex_tail + "\n1 0 0" + vertex_tail + "\n0 1 0" + vertex_tail + "\n3 0 1 2\n");
+    Warnings w;
+    ReadMeshOptions ro;
+    ro.log = w.logger();
+    const auto t0 = std::chrono::steady_clock::now();
+    const Mesh m = read_mesh(p, ro);
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    EXPECT_EQ(m.attributes().size(), 1u + extra);
+    EXPECT_EQ(m.attribute("p29999").data, (std::vector<double>{1, 1, 1}));
+    EXPECT_LT(seconds, 20.0);
+    EXPECT_TRUE(w.contains("skipped elements 'e0', 'e1'"));
+    EXPECT_TRUE(w.contains("and 99992 more"));
+    EXPECT_TRUE(w.contains("and 992 more"));
+    EXPECT_LE(w.messages.size(), 3u);
+}
+
 TEST(MeshIoPly, VertexIndexNameAndBigEndianHeaderByHand) {
     TempDir dir;
     std::string s = "ply\nformat binary_big_endian 1.0\nelement vertex 3\nproperty short x\nproperty short y\nproperty short z\n"
@@ -887,6 +916,16 @@ TEST(MeshIoObj, TriangleSoupWithAllCornerFormsAndNegativeIndices) {
     EXPECT_EQ(m.faces(), expected);
     EXPECT_TRUE(w.contains("triangulated 1 polygons"));
     EXPECT_FALSE(w.contains("unknown"));
+}
+
+TEST(MeshIoObj, ByteOrderMarkIsSkipped) {
+    TempDir dir;
+    const std::string p = dir.file("bom.obj");
+    write_raw(p, "\xEF\xBB\xBFv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
+    EXPECT_EQ(read_mesh(p).num_vertices(), 3u);
+    const std::string q = dir.file("bom.data");
+    write_raw(q, "\xEF\xBB\xBFOFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
+    EXPECT_EQ(read_mesh(q).num_faces(), 1u);
 }
 
 TEST(MeshIoObj, RoundTripIsExact) {
@@ -1155,14 +1194,19 @@ TEST(MeshIoFuzz, ObjOffAndGzip) {
 
 // ---- Size and speed ----------------------------------------------------------------------------
 
-TEST(MeshIoLarge, QuarterMillionVerticesAllFormats) {
+namespace {
+
+/// Writes and reads a (n+1)^2-vertex grid with a uchar colour in every format, printing times.
+void large_round_trip(int n) {
     TempDir dir;
-    Mesh m = make_grid(499);  // 250000 vertices, ~500k faces
+    Mesh m = make_grid(n);
     Attribute& c = m.add_attribute("color", 3, ScalarType::UInt8);
     for (std::size_t i = 0; i < c.data.size(); ++i) c.data[i] = static_cast<double>(i % 251);
-    for (const char* name : {"big.ply", "big_ascii.ply", "big.obj", "big.off"}) {
+    std::printf("  %u vertices, %u faces\n", m.num_vertices(), m.num_faces());
+    for (const char* name : {"big.ply", "big_be.ply", "big_ascii.ply", "big.obj", "big.off"}) {
         WriteMeshOptions wo;
         if (std::string(name) == "big_ascii.ply") wo.ply_encoding = PlyEncoding::Ascii;
+        if (std::string(name) == "big_be.ply") wo.ply_encoding = PlyEncoding::BinaryBigEndian;
         const std::string p = dir.file(name);
         const auto t0 = std::chrono::steady_clock::now();
         write_mesh(p, m, wo);
@@ -1176,3 +1220,10 @@ TEST(MeshIoLarge, QuarterMillionVerticesAllFormats) {
         if (std::string(name).ends_with(".ply")) expect_same_mesh(m, r);
     }
 }
+
+}  // namespace
+
+TEST(MeshIoLarge, HundredThousandVerticesAllFormats) { large_round_trip(316); }
+
+// Timing run: --gtest_also_run_disabled_tests --gtest_filter='MeshIoLarge.*' (use a Release build).
+TEST(MeshIoLarge, DISABLED_MillionVerticesAllFormats) { large_round_trip(999); }

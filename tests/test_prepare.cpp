@@ -598,6 +598,14 @@ TEST(Prepare, BadInputIsRefused) {
     EXPECT_NE(msg.find("flat.obj"), std::string::npos) << msg;
     EXPECT_NE(msg.find("no faces left"), std::string::npos) << msg;
 
+    Mesh ok = make_icosphere(1);
+    PrepareOptions nan_tol;
+    nan_tol.weld_tolerance = NAN;
+    EXPECT_THROW(prepare(ok, nan_tol), InvalidArgument);
+    PrepareOptions negative_area;
+    negative_area.degenerate_area = -1.0;
+    EXPECT_THROW(prepare(ok, negative_area), InvalidArgument);
+
     Mesh broken = make_icosphere(1);
     broken.add_attribute("x");
     broken.attribute("x").data.pop_back();

@@ -37,6 +37,22 @@ struct ReadMeshOptions {
 /// negative indices); other records are ignored. OFF: OFF and COFF.
 /// Throws IoError on any malformed input. Does not weld, repair or validate topology
 /// (see prepare()), but rejects NaN or infinite coordinates and out-of-range indices.
+///
+/// Details:
+/// - Input starting with the gzip magic bytes is decompressed first (whatever its name);
+///   more than 16 GiB of decompressed data is refused.
+/// - A mesh needs at least one vertex and one face ("no vertices", "no faces" errors).
+/// - PLY: the face list may be named `vertex_indices` or `vertex_index`; other face
+///   properties are skipped with a warning. `name_k` properties form a group only when
+///   k runs over 0..K (K >= 1, at most 64 components) and no property is named `name`
+///   itself. Properties of mixed types in one attribute get the smallest type holding
+///   them all. A property whose name clashes with a built attribute ("position", "normal",
+///   "color") is renamed `name_1` with a warning. ASCII values of integer types must be
+///   integral and within their type's range; float values are rounded to float. Data
+///   after the last element gives a warning, not an error.
+/// - OFF: also NOFF and CNOFF (normals become "normal"); the header keyword may be
+///   omitted. COFF colours become "color" (width 3 or 4, from the first vertex), of type
+///   UInt8 if all are integers in 0..255, else Float64.
 Mesh read_mesh(const std::string& path, const ReadMeshOptions& options = {});
 
 struct WriteMeshOptions {
@@ -50,14 +66,33 @@ struct WriteMeshOptions {
 
 /// Writes a mesh atomically. PLY writes every attribute back (as read, see read_mesh) with
 /// its Attribute::type; OBJ and OFF write positions and faces only. Throws IoError.
+///
+/// Details:
+/// - A path ending in `.gz` is written gzip-compressed (Auto takes the format from the
+///   extension before `.gz`).
+/// - Values are converted to their Attribute::type: integer types round to nearest (halves
+///   away from zero) and clamp to the type's range, NaN becomes 0; Float32 rounds to
+///   nearest, values beyond the float range become +-infinity. Float64 values are exact
+///   in every encoding (ASCII prints them like `%.17g`); Float32 values in ASCII are
+///   printed in their shortest exact form.
+/// - PLY attribute names map back to properties as read_mesh maps them: "position" to
+///   x, y, z; "normal" (width 3) to nx, ny, nz; "color" (width 3 or 4) to red, green,
+///   blue [, alpha]; other attributes of width k > 1 to `name_0 ... name_{k-1}`. A name
+///   that is not a PLY token (empty, spaces, non-ASCII) or a property name used twice is
+///   an IoError. Faces are `property list uchar int vertex_indices` (`uint` from 2^31
+///   vertices). Newlines in comments become spaces.
+/// - The mesh must satisfy the array invariants (attribute sizes, face indices below the
+///   vertex count); it may be empty. OBJ and OFF print coordinates like `%.17g`.
 void write_mesh(const std::string& path, const Mesh& mesh, const WriteMeshOptions& options = {});
 
 /// Reads a whole file into memory, transparently decompressing gzip data (detected by its
 /// magic bytes). Throws IoError naming the file if it cannot be read.
 std::string read_file_bytes(const std::string& path);
 
-/// Writes @p bytes to @p path atomically (temporary file in the same folder, then rename).
-/// Throws IoError naming the file.
+/// Writes @p bytes to @p path atomically (temporary file `path.tmp.XXXXXX` in the same
+/// folder, then rename; no fsync). The file gets the permissions of the file it replaces,
+/// else 0666 minus the umask. On failure the temporary file is removed. Throws IoError
+/// naming the file.
 void write_file_atomic(const std::string& path, const std::string& bytes);
 
 }  // namespace molmra
