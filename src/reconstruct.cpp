@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <type_traits>
 
 #include "huge_pages.hpp"
 #include "synthesis.hpp"
@@ -134,13 +135,25 @@ void synthesize(const Hierarchy& h, const SynthesisOptions& opt, std::vector<dou
         const std::ptrdiff_t nold = static_cast<std::ptrdiff_t>(old_rows.size());
         double* val = values.data();
         const double* g = gain.data();
-        auto relax = [&](std::ptrdiff_t i, double* f) {
-            const double* d = details + static_cast<std::size_t>(i) * nc;
-            for (int c = 0; c < nc; ++c) f[c] = g[c] * d[c];
+        // f = g d_i + sum_j w_ij f_j; the common widths get a fixed-size inner loop.
+        auto relax_n = [&](auto width, std::ptrdiff_t i, double* f) {
+            constexpr int W = decltype(width)::value;
+            const int n = W > 0 ? W : nc;
+            const double* d = details + static_cast<std::size_t>(i) * n;
+            for (int c = 0; c < n; ++c) f[c] = g[c] * d[c];
             for (std::uint32_t j = L.offsets[i]; j < L.offsets[i + 1]; ++j) {
                 const double w = L.weights[j];
-                const double* fj = val + static_cast<std::size_t>(L.ring[j]) * nc;
-                for (int c = 0; c < nc; ++c) f[c] += w * fj[c];
+                const double* fj = val + static_cast<std::size_t>(L.ring[j]) * n;
+                for (int c = 0; c < n; ++c) f[c] += w * fj[c];
+            }
+        };
+        auto relax = [&](std::ptrdiff_t i, double* f) {
+            switch (nc) {
+                case 3: relax_n(std::integral_constant<int, 3>{}, i, f); break;
+                case 4: relax_n(std::integral_constant<int, 4>{}, i, f); break;
+                case 5: relax_n(std::integral_constant<int, 5>{}, i, f); break;
+                case 6: relax_n(std::integral_constant<int, 6>{}, i, f); break;
+                default: relax_n(std::integral_constant<int, 0>{}, i, f); break;
             }
         };
         // New vertices first: their rings hold survivors only.
@@ -183,10 +196,13 @@ std::vector<Face> level_faces(const Hierarchy& h, int k) {
 Mesh make_level_mesh(const Hierarchy& h, int k, const std::vector<double>& values) {
     const int nc = h.num_components();
     const std::vector<Index>& verts = k == h.num_levels() ? h.base_vertices : h.levels[k].rows;
-    std::vector<Index> sorted(verts.begin(), verts.end());
-    std::sort(sorted.begin(), sorted.end());
-    std::vector<Index> map(h.num_vertices, kInvalid);
-    for (std::size_t i = 0; i < sorted.size(); ++i) map[sorted[i]] = static_cast<Index>(i);
+    const std::vector<Index>& sorted = verts;  // rows and base vertices are increasing
+    const bool identity = sorted.size() == h.num_vertices;  // M^0: vertices 0..n-1
+    std::vector<Index> map;
+    if (!identity) {
+        map.assign(h.num_vertices, kInvalid);
+        for (std::size_t i = 0; i < sorted.size(); ++i) map[sorted[i]] = static_cast<Index>(i);
+    }
     Mesh m;
     for (std::size_t a = 1; a < h.attributes.size(); ++a)
         m.add_attribute(h.attributes[a].name, h.attributes[a].width, h.attributes[a].type);
@@ -199,8 +215,9 @@ Mesh make_level_mesh(const Hierarchy& h, int k, const std::vector<double>& value
         off += a.width;
     }
     std::vector<Face> faces = level_faces(h, k);
-    for (Face& f : faces)
-        for (Index& c : f) c = map[c];
+    if (!identity)
+        for (Face& f : faces)
+            for (Index& c : f) c = map[c];
     m.faces() = std::move(faces);
     return m;
 }
