@@ -15,7 +15,7 @@ namespace {
 
 struct DecomposeCli {
     std::string input, output;
-    std::string cost = "edge", weights = "cotan";
+    std::string cost = "dihedral", weights = "cotan";
     Index min_vertices = 10;
     int max_levels = 0;
     bool largest = false;

@@ -240,38 +240,58 @@ private:
         return ok;
     }
 
-    // Integrated bending of the re-triangulated neighbourhood of p after v -> p.
-    double dihedral_cost(Index v, Index p) const {
-        const Vec3& x = P_[p];
-        double cost = 0.0;
+    // The faces around v with what the dihedral cost needs of them, computed once per vertex
+    // and shared by all its candidate parents.
+    struct FanFace {
+        Index a, b;
+        Vec3 n_old;    // unit normal of (v, a, b)
+        Vec3 n_outer;  // unit normal of the face across (a, b), or zero
+        double len_ab;
+    };
+    void fan(Index v, std::vector<FanFace>& out) const {
+        out.clear();
+        const Vec3& xv = P_[v];
         C_.for_each_outgoing(v, [&](Index h) {
-            const Index a = C_.to(h), b = C_.to(Connectivity::next(h));
-            if (a == p || b == p) return;
-            Vec3 n_new = (P_[a] - x).cross(P_[b] - x);
-            const double nn = n_new.norm();
-            if (!(nn > 0.0)) {
-                cost += 1e30;
-                return;
-            }
-            n_new /= nn;
-            // across the ring edge (a, b): the face on the other side
+            FanFace f;
+            f.a = C_.to(h);
+            f.b = C_.to(Connectivity::next(h));
+            const Vec3& pa = P_[f.a];
+            const Vec3& pb = P_[f.b];
+            f.n_old = (pa - xv).cross(pb - xv);
+            const double no = f.n_old.norm();
+            f.n_old = no > 0.0 ? Vec3(f.n_old / no) : Vec3::Zero();
+            f.n_outer = Vec3::Zero();
             const Index o = C_.opposite(Connectivity::next(h));
             if (o != kInvalid) {
-                const Index c = C_.to(Connectivity::next(o));
-                const Vec3& pa = P_[C_.from(o)];
-                Vec3 n_out = (P_[C_.to(o)] - pa).cross(P_[c] - pa);
-                const double no = n_out.norm();
-                if (no > 0.0) cost += (1.0 - n_new.dot(n_out / no)) * (P_[a] - P_[b]).norm();
+                const Vec3& q = P_[C_.from(o)];
+                Vec3 n = (P_[C_.to(o)] - q).cross(P_[C_.to(Connectivity::next(o))] - q);
+                const double nn = n.norm();
+                if (nn > 0.0) f.n_outer = n / nn;
             }
-            // against the original face normal (spoke edges)
-            Vec3 n_old = (P_[a] - P_[v]).cross(P_[b] - P_[v]);
-            const double nol = n_old.norm();
-            if (nol > 0.0) cost += (1.0 - n_new.dot(n_old / nol)) * (x - P_[a]).norm();
+            f.len_ab = (pa - pb).norm();
+            out.push_back(f);
         });
+    }
+
+    // Integrated bending of the re-triangulated neighbourhood of p after v -> p: for every
+    // new face (p, a, b), (1 - n_new . n_outer) |a - b| across the ring edge plus
+    // (1 - n_new . n_old) |p - a| against the face it replaces.
+    double dihedral_cost(Index v, Index p, const std::vector<FanFace>& faces) const {
+        const Vec3& x = P_[p];
+        double cost = 0.0;
+        for (const FanFace& f : faces) {
+            if (f.a == p || f.b == p) continue;
+            Vec3 n_new = (P_[f.a] - x).cross(P_[f.b] - x);
+            const double nn = n_new.norm();
+            if (!(nn > 0.0)) return 1e30;
+            n_new /= nn;
+            if (f.n_outer.squaredNorm() > 0.0) cost += (1.0 - n_new.dot(f.n_outer)) * f.len_ab;
+            cost += (1.0 - n_new.dot(f.n_old)) * (x - P_[f.a]).norm();
+        }
         return cost + 1e-9 * (P_[v] - x).norm();
     }
 
-    double cost(Index v, Index p) const {
+    double cost(Index v, Index p, const std::vector<FanFace>& faces) const {
         switch (opt_.cost) {
             case CollapseCost::Edge: return (P_[v] - P_[p]).squaredNorm();  // monotone in |v - p|
             case CollapseCost::Quadric: {
@@ -279,7 +299,7 @@ private:
                 q += Q_[p];
                 return std::max(0.0, q.eval(P_[p])) + 1e-12 * (P_[v] - P_[p]).squaredNorm();
             }
-            case CollapseCost::Dihedral: return dihedral_cost(v, p);
+            case CollapseCost::Dihedral: return dihedral_cost(v, p, faces);
         }
         return 0.0;
     }
@@ -303,9 +323,12 @@ private:
     void parents(Index v, std::vector<Candidate>& out, bool sorted = true) const {
         out.clear();
         const bool border = border_[v] != 0;
+        thread_local std::vector<FanFace> faces;
+        faces.clear();
+        if (opt_.cost == CollapseCost::Dihedral) fan(v, faces);
         C_.for_each_outgoing(v, [&](Index h) {
             if (border && C_.opposite(h) != kInvalid) return;
-            out.push_back({cost(v, C_.to(h)), v, h, penalty(v, h)});
+            out.push_back({cost(v, C_.to(h), faces), v, h, penalty(v, h)});
         });
         auto less = [](const Candidate& a, const Candidate& b) {
             return a.penalty < b.penalty || (a.penalty == b.penalty && a.cost < b.cost);
@@ -343,11 +366,13 @@ private:
         });
     }
 
-    // The best valid collapse of v (kInvalid if none).
-    Index best_valid(Index v) {
+    // The best valid collapse of v (kInvalid if none), given v's ring; @p first is the
+    // cheapest candidate found when the level started (v's fan has not changed since).
+    Index best_valid(Index v, Index first, const std::vector<Index>& ring_v) {
+        if (C_.collapse_ok(first, &ring_v) && geometry_ok(v, C_.to(first))) return first;
         parents(v, scratch_);
         for (const Candidate& c : scratch_)
-            if (C_.collapse_ok(c.h) && geometry_ok(v, C_.to(c.h))) return c.h;
+            if (c.h != first && C_.collapse_ok(c.h, &ring_v) && geometry_ok(v, C_.to(c.h))) return c.h;
         return kInvalid;
     }
 
@@ -435,9 +460,9 @@ private:
             if (locked_[v]) continue;
             const Index comp = comp_[v];
             if (comp_count_[comp] <= comp_min_[comp]) continue;
-            const Index h = best_valid(v);
-            if (h == kInvalid) continue;
             C_.ring(v, nb);
+            const Index h = best_valid(v, c.h, nb);
+            if (h == kInvalid) continue;
             locked_[v] = 1;
             for (Index w : nb) locked_[w] = 1;
             touched_.push_back(v);

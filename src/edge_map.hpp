@@ -102,7 +102,8 @@ inline HalfEdgeOrder sort_half_edges(const std::vector<Face>& faces, Index num_v
     return out;
 }
 
-/// Sorted table of the directed half-edges of a face list, grouped by undirected edge.
+/// The half-edges of a face list, grouped by undirected edge. Keeps a reference to the
+/// faces, which must outlive the table.
 class EdgeTable {
 public:
     struct HalfEdge {
@@ -111,18 +112,10 @@ public:
         bool forward;  // from min to max
     };
 
-    explicit EdgeTable(const std::vector<Face>& faces) {
+    explicit EdgeTable(const std::vector<Face>& faces) : faces_(faces) {
         Index nv = 0;
         for (const Face& f : faces) nv = std::max({nv, f[0] + 1, f[1] + 1, f[2] + 1});
-        const HalfEdgeOrder order = sort_half_edges(faces, nv);
-        hes_.reserve(order.he.size());
-        for (const Index h : order.he) {
-            const Index f = h / 3, i = h % 3;
-            const Index a = faces[f][i], b = faces[f][(i + 1) % 3];
-            hes_.push_back({make_key(a, b), f, a < b});
-        }
-        groups_.reserve(order.num_groups());
-        for (Index g = 0; g < order.num_groups(); ++g) groups_.push_back({order.start[g], order.count(g)});
+        order_ = sort_half_edges(faces, nv);
     }
 
     static std::uint64_t make_key(Index a, Index b) {
@@ -130,56 +123,47 @@ public:
         return (static_cast<std::uint64_t>(a) << 32) | b;
     }
 
-    Index num_edges() const { return static_cast<Index>(groups_.size()); }
+    Index num_edges() const { return order_.num_groups(); }
     Index count_with(std::uint32_t n) const {
         Index c = 0;
-        for (const auto& g : groups_) c += g.count == n;
+        for (Index g = 0; g < order_.num_groups(); ++g) c += order_.count(g) == n;
         return c;
     }
     Index count_more_than(std::uint32_t n) const {
         Index c = 0;
-        for (const auto& g : groups_) c += g.count > n;
+        for (Index g = 0; g < order_.num_groups(); ++g) c += order_.count(g) > n;
         return c;
     }
+    /// Edges with two faces whose half-edges run the same way.
     Index count_inconsistent() const {
         Index c = 0;
-        for (const auto& g : groups_)
-            if (g.count == 2 && hes_[g.first].forward == hes_[g.first + 1].forward) ++c;
+        for (Index g = 0; g < order_.num_groups(); ++g)
+            if (order_.count(g) == 2 && half_edge(order_.start[g]).forward == half_edge(order_.start[g] + 1).forward) ++c;
         return c;
     }
-    /// Number of faces on the undirected edge (a, b); 0 if absent.
-    std::uint32_t faces_on(Index a, Index b) const {
-        const std::uint64_t k = make_key(a, b);
-        auto it = std::lower_bound(groups_.begin(), groups_.end(), k,
-                                   [&](const Group& g, std::uint64_t key) { return hes_[g.first].key < key; });
-        if (it == groups_.end() || hes_[it->first].key != k) return 0;
-        return it->count;
-    }
-    bool is_manifold(Index a, Index b) const { return faces_on(a, b) == 2; }
     /// Calls f(half_edge_0, half_edge_1) for every edge with exactly two faces.
     template <class F>
     void for_each_manifold_edge(F&& f) const {
-        for (const auto& g : groups_)
-            if (g.count == 2) f(hes_[g.first], hes_[g.first + 1]);
+        for (Index g = 0; g < order_.num_groups(); ++g)
+            if (order_.count(g) == 2) f(half_edge(order_.start[g]), half_edge(order_.start[g] + 1));
     }
     /// Calls f(face0, face1) for every edge with exactly two faces.
     template <class F>
     void for_each_manifold_pair(F&& f) const {
-        for (const auto& g : groups_)
-            if (g.count == 2) f(hes_[g.first].face, hes_[g.first + 1].face);
+        for_each_manifold_edge([&](const HalfEdge& x, const HalfEdge& y) { f(x.face, y.face); });
     }
-    /// Calls f(first, count) with the group's half-edge range for every edge.
-    template <class F>
-    void for_each_group(F&& f) const {
-        for (const auto& g : groups_) f(&hes_[g.first], g.count);
-    }
+    /// The grouping itself.
+    const HalfEdgeOrder& order() const { return order_; }
 
 private:
-    struct Group {
-        std::uint32_t first, count;
-    };
-    std::vector<HalfEdge> hes_;
-    std::vector<Group> groups_;
+    HalfEdge half_edge(Index k) const {
+        const Index h = order_.he[k], f = h / 3, i = h % 3;
+        const Index a = faces_[f][i], b = faces_[f][(i + 1) % 3];
+        return {make_key(a, b), f, a < b};
+    }
+
+    const std::vector<Face>& faces_;
+    HalfEdgeOrder order_;
 };
 
 }  // namespace molmra::detail

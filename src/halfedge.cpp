@@ -94,7 +94,7 @@ Index Connectivity::find_halfedge(Index v, Index p) const {
     return found;
 }
 
-bool Connectivity::collapse_ok(Index h) const {
+bool Connectivity::collapse_ok(Index h, const std::vector<Index>* ring_of_v) const {
     if (h == kInvalid || !face_alive(face_of(h))) return false;
     const Index v = from(h), p = to(h);
     const Index ho = opp_[h];
@@ -115,10 +115,14 @@ bool Connectivity::collapse_ok(Index h) const {
         if (is_border(r) ? vr <= 2 : vr <= 3) return false;
     }
     // Link condition: the common neighbours of v and p are exactly l (and r).
-    thread_local std::vector<Index> rv, rp;
-    ring(v, rv);
+    thread_local std::vector<Index> rv_local, rp;
+    const std::vector<Index>* rv = ring_of_v;
+    if (!rv) {
+        ring(v, rv_local);
+        rv = &rv_local;
+    }
     ring(p, rp);
-    for (Index a : rv) {
+    for (Index a : *rv) {
         if (a == p || a == l || a == r) continue;
         if (std::find(rp.begin(), rp.end(), a) != rp.end()) return false;
     }

@@ -3,11 +3,6 @@
 /// io_obj_off.cpp). Not installed, not part of the public API.
 #pragma once
 
-#include <molmra/callbacks.hpp>
-#include <molmra/error.hpp>
-#include <molmra/mesh.hpp>
-#include <molmra/mesh_io.hpp>
-
 #include <algorithm>
 #include <charconv>
 #include <cmath>
@@ -15,6 +10,10 @@
 #include <cstdint>
 #include <cstring>
 #include <limits>
+#include <molmra/callbacks.hpp>
+#include <molmra/error.hpp>
+#include <molmra/mesh.hpp>
+#include <molmra/mesh_io.hpp>
 #include <string>
 #include <string_view>
 #include <system_error>
@@ -113,9 +112,12 @@ inline NumStatus parse_double(std::string_view tok, double& out) {
     auto [p2, ec2] = std::from_chars(b, e, ld);
     if (ec2 != std::errc() || p2 != e) return NumStatus::Range;
     constexpr long double dmax = std::numeric_limits<double>::max();
-    if (ld > dmax) out = std::numeric_limits<double>::infinity();
-    else if (ld < -dmax) out = -std::numeric_limits<double>::infinity();
-    else out = static_cast<double>(ld);
+    if (ld > dmax)
+        out = std::numeric_limits<double>::infinity();
+    else if (ld < -dmax)
+        out = -std::numeric_limits<double>::infinity();
+    else
+        out = static_cast<double>(ld);
     return NumStatus::Ok;
 }
 
@@ -135,9 +137,12 @@ inline NumStatus parse_float(std::string_view tok, double& out) {
     const NumStatus st = parse_double(tok, d);
     if (st != NumStatus::Ok) return st;
     constexpr double fmax = static_cast<double>(std::numeric_limits<float>::max());
-    if (d > fmax) out = std::numeric_limits<double>::infinity();
-    else if (d < -fmax) out = -std::numeric_limits<double>::infinity();
-    else out = static_cast<double>(static_cast<float>(d));
+    if (d > fmax)
+        out = std::numeric_limits<double>::infinity();
+    else if (d < -fmax)
+        out = -std::numeric_limits<double>::infinity();
+    else
+        out = static_cast<double>(static_cast<float>(d));
     return NumStatus::Ok;
 }
 
@@ -151,7 +156,8 @@ inline NumStatus parse_int(std::string_view tok, long long& out) {
     if (ec == std::errc::result_out_of_range) return NumStatus::Range;
     if (p == b && ec != std::errc()) return NumStatus::Bad;
     double d = 0;
-    if (parse_double(tok, d) != NumStatus::Ok || !std::isfinite(d) || d != std::floor(d)) return NumStatus::Bad;
+    if (parse_double(tok, d) != NumStatus::Ok || !std::isfinite(d) || d != std::floor(d))
+        return NumStatus::Bad;
     if (d < -9.2e18 || d > 9.2e18) return NumStatus::Range;
     out = static_cast<long long>(d);
     return NumStatus::Ok;
@@ -185,7 +191,9 @@ public:
         p_ += s.size();
     }
     /// Like printf("%.17g"): exact round trip of every double.
-    void put_double(double v) { p_ = std::to_chars(p_, end_, v, std::chars_format::general, 17).ptr; }
+    void put_double(double v) {
+        p_ = std::to_chars(p_, end_, v, std::chars_format::general, 17).ptr;
+    }
     /// The shortest decimal form that reads back as the same float.
     void put_float(float v) { p_ = std::to_chars(p_, end_, v).ptr; }
     template <class Int>

@@ -1,14 +1,13 @@
 // Wavefront OBJ and Geomview OFF reading and writing (positions and faces; OFF colours and
 // normals are read too). Both readers are line based and parse from the in-memory buffer.
 
-#include <molmra/error.hpp>
-#include <molmra/mesh_io.hpp>
-
 #include <algorithm>
 #include <array>
 #include <charconv>
 #include <cmath>
 #include <cstdint>
+#include <molmra/error.hpp>
+#include <molmra/mesh_io.hpp>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -27,10 +26,11 @@ std::string_view strip_comment(std::string_view line) {
 
 bool is_ignored_obj_keyword(std::string_view kw) {
     static constexpr std::string_view known[] = {
-        "vn",   "vt",   "vp",    "g",       "o",        "s",        "usemtl",  "mtllib",     "l",          "p",
-        "cstype", "deg", "bmat", "step",    "curv",     "curv2",    "surf",    "parm",       "trim",       "hole",
-        "scrv", "sp",   "end",   "con",     "mg",       "bevel",    "c_interp", "d_interp",  "lod",        "maplib",
-        "usemap", "shadow_obj", "trace_obj", "ctech", "stech",    "call",     "csh",
+        "vn",        "vt",    "vp",       "g",        "o",    "s",      "usemtl", "mtllib",
+        "l",         "p",     "cstype",   "deg",      "bmat", "step",   "curv",   "curv2",
+        "surf",      "parm",  "trim",     "hole",     "scrv", "sp",     "end",    "con",
+        "mg",        "bevel", "c_interp", "d_interp", "lod",  "maplib", "usemap", "shadow_obj",
+        "trace_obj", "ctech", "stech",    "call",     "csh",
     };
     return std::find(std::begin(known), std::end(known), kw) != std::end(known);
 }
@@ -46,9 +46,11 @@ Mesh assemble(std::vector<double>&& positions, std::vector<Face>&& faces) {
 
 /// Writes "<prefix>x y z\n" lines for all vertices, then "<face_prefix>a b c\n" lines with
 /// indices shifted by @p base (1 for OBJ).
-void write_lines(std::string& out, const Mesh& mesh, std::string_view prefix, std::string_view face_prefix, std::uint64_t base) {
+void write_lines(std::string& out, const Mesh& mesh, std::string_view prefix,
+                 std::string_view face_prefix, std::uint64_t base) {
     const Index nv = mesh.num_vertices();
-    TextWriter w(out, static_cast<std::size_t>(nv) * (prefix.size() + 72) + mesh.faces().size() * (face_prefix.size() + 24));
+    TextWriter w(out, static_cast<std::size_t>(nv) * (prefix.size() + 72) +
+                          mesh.faces().size() * (face_prefix.size() + 24));
     const double* p = mesh.positions().data();
     for (Index v = 0; v < nv; ++v, p += 3) {
         w.room(prefix.size() + 3 * (TextWriter::kMaxNumber + 1));
@@ -87,31 +89,40 @@ Mesh read_obj(const std::string& path, std::string_view data, const Logger& log)
     std::size_t polygons = 0, unknown = 0, first_unknown_line = 0;
     std::string first_unknown;
 
-    auto fail_line = [&](auto&&... args) { fail<IoError>(path, ": line ", lc.line, ": ", std::forward<decltype(args)>(args)...); };
+    auto fail_line = [&](auto&&... args) {
+        fail<IoError>(path, ": line ", lc.line, ": ", std::forward<decltype(args)>(args)...);
+    };
 
     auto corner = [&](std::string_view tok) -> Index {
         const char* b = tok.data();
         const char* e = b + tok.size();
         long long v = 0;
         auto [p, ec] = std::from_chars(b, e, v);
-        if (ec == std::errc::result_out_of_range) fail_line("vertex index ", quote(tok), " out of range");
+        if (ec == std::errc::result_out_of_range)
+            fail_line("vertex index ", quote(tok), " out of range");
         if (ec != std::errc()) fail_line("bad face corner ", quote(tok));
         if (p != e) {
             // The rest must be /t, //n or /t/n.
             int slashes = 0;
             for (const char* q = p; q < e; ++q) {
-                if (*q == '/') ++slashes;
-                else if ((*q < '0' || *q > '9') && *q != '-') fail_line("bad face corner ", quote(tok));
+                if (*q == '/')
+                    ++slashes;
+                else if ((*q < '0' || *q > '9') && *q != '-')
+                    fail_line("bad face corner ", quote(tok));
             }
             if (*p != '/' || slashes > 2) fail_line("bad face corner ", quote(tok));
         }
-        if (v == 0) fail_line("vertex index 0 in face corner ", quote(tok), " (OBJ indices start at 1)");
+        if (v == 0)
+            fail_line("vertex index 0 in face corner ", quote(tok), " (OBJ indices start at 1)");
         const auto seen = static_cast<long long>(pos.size() / 3);
         if (v < 0) {
-            if (v < -seen) fail_line("relative vertex index ", v, " out of range (", seen, " vertices so far)");
+            if (v < -seen)
+                fail_line("relative vertex index ", v, " out of range (", seen,
+                          " vertices so far)");
             return static_cast<Index>(seen + v);
         }
-        if (v >= static_cast<long long>(kInvalid)) fail_line("vertex index ", v, " overflows 32-bit indices");
+        if (v >= static_cast<long long>(kInvalid))
+            fail_line("vertex index ", v, " overflows 32-bit indices");
         if (v > max_index) {
             max_index = v;
             max_line = lc.line;
@@ -124,7 +135,8 @@ Mesh read_obj(const std::string& path, std::string_view data, const Logger& log)
         const std::string_view kw = next_token(rest);
         if (kw.empty()) continue;
         if (kw == "v") {
-            if (pos.size() / 3 >= static_cast<std::size_t>(kInvalid - 1)) fail_line("too many vertices for 32-bit indices");
+            if (pos.size() / 3 >= static_cast<std::size_t>(kInvalid - 1))
+                fail_line("too many vertices for 32-bit indices");
             double c[3];
             for (double& x : c) {
                 const std::string_view tok = next_token(rest);
@@ -143,7 +155,8 @@ Mesh read_obj(const std::string& path, std::string_view data, const Logger& log)
             std::size_t corners = 2;
             for (std::string_view t = next_token(rest); !t.empty(); t = next_token(rest)) {
                 const Index c = corner(t);
-                if (faces.size() >= static_cast<std::size_t>(kInvalid - 1)) fail_line("too many triangles for 32-bit indices");
+                if (faces.size() >= static_cast<std::size_t>(kInvalid - 1))
+                    fail_line("too many triangles for 32-bit indices");
                 faces.push_back({a, b, c});
                 b = c;
                 ++corners;
@@ -161,13 +174,17 @@ Mesh read_obj(const std::string& path, std::string_view data, const Logger& log)
     if (nv == 0) fail<IoError>(path, ": no vertices");
     if (faces.empty()) fail<IoError>(path, ": no faces");
     if (static_cast<std::size_t>(max_index) > nv)
-        fail<IoError>(path, ": line ", max_line, ": vertex index ", max_index, " out of range (", nv, " vertices)");
+        fail<IoError>(path, ": line ", max_line, ": vertex index ", max_index, " out of range (",
+                      nv, " vertices)");
     if (unknown > 0)
-        log_message(log, LogLevel::Warning,
-                    detail::concat(path, ": ignored ", unknown, " lines with unknown records (first ", first_unknown, " at line ",
-                                   first_unknown_line, ")"));
+        log_message(
+            log, LogLevel::Warning,
+            detail::concat(path, ": ignored ", unknown, " lines with unknown records (first ",
+                           first_unknown, " at line ", first_unknown_line, ")"));
     if (polygons > 0)
-        log_message(log, LogLevel::Warning, detail::concat(path, ": triangulated ", polygons, " polygons with more than 3 corners as fans"));
+        log_message(log, LogLevel::Warning,
+                    detail::concat(path, ": triangulated ", polygons,
+                                   " polygons with more than 3 corners as fans"));
     return assemble(std::move(pos), std::move(faces));
 }
 
@@ -182,7 +199,9 @@ std::string write_obj(const std::string& path, const Mesh& mesh) {
 
 Mesh read_off(const std::string& path, std::string_view data, const Logger& log) {
     LineCursor lc{data};
-    auto fail_line = [&](auto&&... args) { fail<IoError>(path, ": line ", lc.line, ": ", std::forward<decltype(args)>(args)...); };
+    auto fail_line = [&](auto&&... args) {
+        fail<IoError>(path, ": line ", lc.line, ": ", std::forward<decltype(args)>(args)...);
+    };
     // Next line with content (comments and blank lines skipped).
     auto content = [&](std::string_view& out) -> bool {
         std::string_view line;
@@ -216,12 +235,15 @@ Mesh read_off(const std::string& path, std::string_view data, const Logger& log)
             has_normal = true;
             flags.remove_prefix(1);
         }
-        if (!flags.empty()) fail_line("unsupported OFF variant ", quote(kw), " (only [ST][C][N]OFF)");
+        if (!flags.empty())
+            fail_line("unsupported OFF variant ", quote(kw), " (only [ST][C][N]OFF)");
         std::string_view probe = rest;
         const std::string_view next = next_token(probe);
         if (next == "BINARY") fail_line("binary OFF is not supported");
-        if (!next.empty()) counts = rest;
-        else if (!content(counts)) fail<IoError>(path, ": line ", lc.line, ": missing counts line after ", quote(kw));
+        if (!next.empty())
+            counts = rest;
+        else if (!content(counts))
+            fail<IoError>(path, ": line ", lc.line, ": missing counts line after ", quote(kw));
     } else if (!kw.empty() && ((kw[0] >= '0' && kw[0] <= '9') || kw[0] == '+')) {
         counts = line;  // the header keyword is optional
     } else {
@@ -244,7 +266,8 @@ Mesh read_off(const std::string& path, std::string_view data, const Logger& log)
     // Reservations are capped by what the remaining bytes can hold: a vertex line takes at
     // least 6 bytes ("0 0 0\n"), a face line at least 8 ("3 0 1 2\n").
     const std::size_t left = data.size() - lc.pos;
-    const std::size_t vertex_bound = std::min(nv, left / 6 + 1), face_bound = std::min(nf, left / 8 + 1);
+    const std::size_t vertex_bound = std::min(nv, left / 6 + 1),
+                      face_bound = std::min(nf, left / 8 + 1);
 
     std::vector<double> pos, normals, colors;
     pos.reserve(3 * vertex_bound);
@@ -252,13 +275,15 @@ Mesh read_off(const std::string& path, std::string_view data, const Logger& log)
     int color_width = -1;  // decided by the first vertex
     bool integral_colors = true;
     for (std::size_t v = 0; v < nv; ++v) {
-        if (!content(line)) fail_line("unexpected end of file in vertex data (vertex ", v, " of ", nv, ")");
+        if (!content(line))
+            fail_line("unexpected end of file in vertex data (vertex ", v, " of ", nv, ")");
         rest = line;
         auto number = [&](const char* what) {
             const std::string_view tok = next_token(rest);
             if (tok.empty()) fail_line("vertex ", v, ": missing ", what);
             double x = 0;
-            if (parse_double(tok, x) != NumStatus::Ok) fail_line("bad number ", quote(tok), " (vertex ", v, ")");
+            if (parse_double(tok, x) != NumStatus::Ok)
+                fail_line("bad number ", quote(tok), " (vertex ", v, ")");
             return x;
         };
         double p[3];
@@ -271,19 +296,24 @@ Mesh read_off(const std::string& path, std::string_view data, const Logger& log)
         if (!has_color) continue;  // other extra values are ignored
         std::array<std::string_view, 8> extra{};
         std::size_t ne = 0;
-        for (std::string_view t = next_token(rest); !t.empty() && ne < extra.size(); t = next_token(rest)) extra[ne++] = t;
+        for (std::string_view t = next_token(rest); !t.empty() && ne < extra.size();
+             t = next_token(rest))
+            extra[ne++] = t;
         const std::size_t ncolor = has_texture ? (ne >= 2 ? ne - 2 : 0) : ne;
         if (color_width < 0) {
             color_width = ncolor >= 4 ? 4 : ncolor == 3 ? 3 : 0;
-            if (color_width > 0) colors.reserve(static_cast<std::size_t>(color_width) * vertex_bound);
+            if (color_width > 0)
+                colors.reserve(static_cast<std::size_t>(color_width) * vertex_bound);
         }
         if (color_width == 0) continue;
         if (ncolor < static_cast<std::size_t>(color_width))
             fail_line("vertex ", v, ": expected ", color_width, " colour values, found ", ncolor);
         for (std::size_t k = 0; k < static_cast<std::size_t>(color_width); ++k) {
             double x = 0;
-            if (parse_double(extra[k], x) != NumStatus::Ok) fail_line("bad colour value ", quote(extra[k]), " (vertex ", v, ")");
-            if (extra[k].find_first_of(".eEnNiI") != std::string_view::npos || !(x >= 0 && x <= 255) || x != std::floor(x))
+            if (parse_double(extra[k], x) != NumStatus::Ok)
+                fail_line("bad colour value ", quote(extra[k]), " (vertex ", v, ")");
+            if (extra[k].find_first_of(".eEnNiI") != std::string_view::npos ||
+                !(x >= 0 && x <= 255) || x != std::floor(x))
                 integral_colors = false;
             colors.push_back(x);
         }
@@ -293,26 +323,31 @@ Mesh read_off(const std::string& path, std::string_view data, const Logger& log)
     faces.reserve(face_bound);
     std::size_t polygons = 0;
     for (std::size_t f = 0; f < nf; ++f) {
-        if (!content(line)) fail_line("unexpected end of file in face data (face ", f, " of ", nf, ")");
+        if (!content(line))
+            fail_line("unexpected end of file in face data (face ", f, " of ", nf, ")");
         rest = line;
         long long n = 0;
         const std::string_view ntok = next_token(rest);
-        if (parse_int(ntok, n) != NumStatus::Ok) fail_line("bad corner count ", quote(ntok), " (face ", f, ")");
+        if (parse_int(ntok, n) != NumStatus::Ok)
+            fail_line("bad corner count ", quote(ntok), " (face ", f, ")");
         if (n < 3) fail_line("face ", f, " has ", n, " corners (at least 3 needed)");
         auto index = [&]() -> Index {
             const std::string_view tok = next_token(rest);
             if (tok.empty()) fail_line("face ", f, ": expected ", n, " vertex indices");
             long long i = 0;
-            if (parse_int(tok, i) != NumStatus::Ok) fail_line("bad vertex index ", quote(tok), " (face ", f, ")");
+            if (parse_int(tok, i) != NumStatus::Ok)
+                fail_line("bad vertex index ", quote(tok), " (face ", f, ")");
             if (i < 0) fail_line("face ", f, " has a negative vertex index ", i);
-            if (static_cast<std::uint64_t>(i) >= nv64) fail_line("face ", f, " has vertex index ", i, " out of range (", nv, " vertices)");
+            if (static_cast<std::uint64_t>(i) >= nv64)
+                fail_line("face ", f, " has vertex index ", i, " out of range (", nv, " vertices)");
             return static_cast<Index>(i);
         };
         const Index a = index();
         Index b = index();
         for (long long k = 2; k < n; ++k) {
             const Index d = index();
-            if (faces.size() >= static_cast<std::size_t>(kInvalid - 1)) fail_line("too many triangles for 32-bit indices");
+            if (faces.size() >= static_cast<std::size_t>(kInvalid - 1))
+                fail_line("too many triangles for 32-bit indices");
             faces.push_back({a, b, d});
             b = d;
         }
@@ -320,7 +355,9 @@ Mesh read_off(const std::string& path, std::string_view data, const Logger& log)
         // Per-face colour values after the indices are ignored.
     }
     if (polygons > 0)
-        log_message(log, LogLevel::Warning, detail::concat(path, ": triangulated ", polygons, " polygons with more than 3 corners as fans"));
+        log_message(log, LogLevel::Warning,
+                    detail::concat(path, ": triangulated ", polygons,
+                                   " polygons with more than 3 corners as fans"));
 
     Mesh m = assemble(std::move(pos), std::move(faces));
     if (has_normal) {
@@ -328,7 +365,8 @@ Mesh read_off(const std::string& path, std::string_view data, const Logger& log)
         m.attributes().back().data = std::move(normals);
     }
     if (color_width > 0) {
-        m.add_attribute("color", color_width, integral_colors ? ScalarType::UInt8 : ScalarType::Float64);
+        m.add_attribute("color", color_width,
+                        integral_colors ? ScalarType::UInt8 : ScalarType::Float64);
         m.attributes().back().data = std::move(colors);
     }
     return m;
@@ -336,7 +374,8 @@ Mesh read_off(const std::string& path, std::string_view data, const Logger& log)
 
 std::string write_off(const std::string& path, const Mesh& mesh) {
     check_writable(path, mesh);
-    std::string out = "OFF\n" + std::to_string(mesh.num_vertices()) + " " + std::to_string(mesh.faces().size()) + " 0\n";
+    std::string out = "OFF\n" + std::to_string(mesh.num_vertices()) + " " +
+                      std::to_string(mesh.faces().size()) + " 0\n";
     write_lines(out, mesh, "", "3 ", 0);
     return out;
 }

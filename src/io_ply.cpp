@@ -6,9 +6,6 @@
 // anything is allocated from it, and every error names the file and a byte offset (binary)
 // or line (ASCII).
 
-#include <molmra/error.hpp>
-#include <molmra/mesh_io.hpp>
-
 #include <algorithm>
 #include <bit>
 #include <charconv>
@@ -16,6 +13,8 @@
 #include <cstdint>
 #include <cstring>
 #include <limits>
+#include <molmra/error.hpp>
+#include <molmra/mesh_io.hpp>
 #include <string>
 #include <string_view>
 #include <unordered_map>
@@ -36,12 +35,14 @@ bool parse_type(std::string_view s, ScalarType& t) {
         ScalarType type;
     };
     static constexpr Entry table[] = {
-        {"char", ScalarType::Int8},      {"int8", ScalarType::Int8},       {"uchar", ScalarType::UInt8},
-        {"uint8", ScalarType::UInt8},    {"short", ScalarType::Int16},     {"int16", ScalarType::Int16},
-        {"ushort", ScalarType::UInt16},  {"uint16", ScalarType::UInt16},   {"int", ScalarType::Int32},
-        {"int32", ScalarType::Int32},    {"uint", ScalarType::UInt32},     {"uint32", ScalarType::UInt32},
-        {"float", ScalarType::Float32},  {"float32", ScalarType::Float32}, {"double", ScalarType::Float64},
-        {"float64", ScalarType::Float64},
+        {"char", ScalarType::Int8},      {"int8", ScalarType::Int8},
+        {"uchar", ScalarType::UInt8},    {"uint8", ScalarType::UInt8},
+        {"short", ScalarType::Int16},    {"int16", ScalarType::Int16},
+        {"ushort", ScalarType::UInt16},  {"uint16", ScalarType::UInt16},
+        {"int", ScalarType::Int32},      {"int32", ScalarType::Int32},
+        {"uint", ScalarType::UInt32},    {"uint32", ScalarType::UInt32},
+        {"float", ScalarType::Float32},  {"float32", ScalarType::Float32},
+        {"double", ScalarType::Float64}, {"float64", ScalarType::Float64},
     };
     for (const Entry& e : table)
         if (e.name == s) {
@@ -54,51 +55,69 @@ bool parse_type(std::string_view s, ScalarType& t) {
 std::size_t type_size(ScalarType t) {
     switch (t) {
         case ScalarType::Int8:
-        case ScalarType::UInt8: return 1;
+        case ScalarType::UInt8:
+            return 1;
         case ScalarType::Int16:
-        case ScalarType::UInt16: return 2;
+        case ScalarType::UInt16:
+            return 2;
         case ScalarType::Int32:
         case ScalarType::UInt32:
-        case ScalarType::Float32: return 4;
-        case ScalarType::Float64: return 8;
+        case ScalarType::Float32:
+            return 4;
+        case ScalarType::Float64:
+            return 8;
     }
     return 8;
 }
 
-bool is_integer_type(ScalarType t) { return t != ScalarType::Float32 && t != ScalarType::Float64; }
+bool is_integer_type(ScalarType t) {
+    return t != ScalarType::Float32 && t != ScalarType::Float64;
+}
 
 long long int_min(ScalarType t) {
     switch (t) {
-        case ScalarType::Int8: return -128;
-        case ScalarType::Int16: return -32768;
-        case ScalarType::Int32: return -2147483648LL;
-        default: return 0;
+        case ScalarType::Int8:
+            return -128;
+        case ScalarType::Int16:
+            return -32768;
+        case ScalarType::Int32:
+            return -2147483648LL;
+        default:
+            return 0;
     }
 }
 
 long long int_max(ScalarType t) {
     switch (t) {
-        case ScalarType::Int8: return 127;
-        case ScalarType::UInt8: return 255;
-        case ScalarType::Int16: return 32767;
-        case ScalarType::UInt16: return 65535;
-        case ScalarType::Int32: return 2147483647LL;
-        case ScalarType::UInt32: return 4294967295LL;
-        default: return 0;
+        case ScalarType::Int8:
+            return 127;
+        case ScalarType::UInt8:
+            return 255;
+        case ScalarType::Int16:
+            return 32767;
+        case ScalarType::UInt16:
+            return 65535;
+        case ScalarType::Int32:
+            return 2147483647LL;
+        case ScalarType::UInt32:
+            return 4294967295LL;
+        default:
+            return 0;
     }
 }
 
 /// The smallest type that holds every value of every type in @p types.
 ScalarType common_type(const std::vector<ScalarType>& types) {
-    if (std::all_of(types.begin(), types.end(), [&](ScalarType t) { return t == types[0]; })) return types[0];
+    if (std::all_of(types.begin(), types.end(), [&](ScalarType t) { return t == types[0]; }))
+        return types[0];
     if (std::all_of(types.begin(), types.end(), is_integer_type)) {
         long long lo = 0, hi = 0;
         for (ScalarType t : types) {
             lo = std::min(lo, int_min(t));
             hi = std::max(hi, int_max(t));
         }
-        for (ScalarType c : {ScalarType::Int8, ScalarType::UInt8, ScalarType::Int16, ScalarType::UInt16, ScalarType::Int32,
-                             ScalarType::UInt32})
+        for (ScalarType c : {ScalarType::Int8, ScalarType::UInt8, ScalarType::Int16,
+                             ScalarType::UInt16, ScalarType::Int32, ScalarType::UInt32})
             if (int_min(c) <= lo && hi <= int_max(c)) return c;
         return ScalarType::Float64;
     }
@@ -128,7 +147,8 @@ struct Element {
         return n;
     }
     bool fixed_size() const {
-        return std::none_of(props.begin(), props.end(), [](const Property& p) { return p.is_list; });
+        return std::none_of(props.begin(), props.end(),
+                            [](const Property& p) { return p.is_list; });
     }
 };
 
@@ -159,12 +179,18 @@ Header parse_header(const std::string& path, std::string_view data) {
         if (kw == "format") {
             const std::string_view f = next_token(rest), version = next_token(rest);
             if (have_format) fail_line(lc.line, "second format line");
-            if (f == "ascii") h.format = PlyFormat::Ascii;
-            else if (f == "binary_little_endian") h.format = PlyFormat::BinaryLittleEndian;
-            else if (f == "binary_big_endian") h.format = PlyFormat::BinaryBigEndian;
-            else fail_line(lc.line, "unknown PLY format ", quote(f));
-            if (version != "1.0") fail_line(lc.line, "unsupported PLY version ", quote(version), " (expected 1.0)");
-            if (!next_token(rest).empty()) fail_line(lc.line, "unexpected text after the format line");
+            if (f == "ascii")
+                h.format = PlyFormat::Ascii;
+            else if (f == "binary_little_endian")
+                h.format = PlyFormat::BinaryLittleEndian;
+            else if (f == "binary_big_endian")
+                h.format = PlyFormat::BinaryBigEndian;
+            else
+                fail_line(lc.line, "unknown PLY format ", quote(f));
+            if (version != "1.0")
+                fail_line(lc.line, "unsupported PLY version ", quote(version), " (expected 1.0)");
+            if (!next_token(rest).empty())
+                fail_line(lc.line, "unexpected text after the format line");
             have_format = true;
         } else if (kw == "element") {
             const std::string_view name = next_token(rest), count = next_token(rest);
@@ -174,7 +200,8 @@ Header parse_header(const std::string& path, std::string_view data) {
             const auto [end, ec] = std::from_chars(count.data(), count.data() + count.size(), n);
             if (ec != std::errc() || end != count.data() + count.size())
                 fail_line(lc.line, "bad count ", quote(count), " of element ", quote(name));
-            if (!element_names.insert(name).second) fail_line(lc.line, "duplicate element ", quote(name));
+            if (!element_names.insert(name).second)
+                fail_line(lc.line, "duplicate element ", quote(name));
             property_names.clear();
             Element e;
             e.name = std::string(name);
@@ -187,19 +214,24 @@ Header parse_header(const std::string& path, std::string_view data) {
             std::string_view t = next_token(rest);
             if (t == "list") {
                 const std::string_view ct = next_token(rest), it = next_token(rest);
-                if (!parse_type(ct, p.count_type)) fail_line(lc.line, "unknown list count type ", quote(ct));
-                if (!is_integer_type(p.count_type)) fail_line(lc.line, "list count type ", quote(ct), " is not an integer type");
-                if (!parse_type(it, p.type)) fail_line(lc.line, "unknown list item type ", quote(it));
+                if (!parse_type(ct, p.count_type))
+                    fail_line(lc.line, "unknown list count type ", quote(ct));
+                if (!is_integer_type(p.count_type))
+                    fail_line(lc.line, "list count type ", quote(ct), " is not an integer type");
+                if (!parse_type(it, p.type))
+                    fail_line(lc.line, "unknown list item type ", quote(it));
                 p.is_list = true;
             } else if (!parse_type(t, p.type)) {
                 fail_line(lc.line, "unknown property type ", quote(t));
             }
             const std::string_view name = next_token(rest);
             if (name.empty()) fail_line(lc.line, "property without a name");
-            if (!next_token(rest).empty()) fail_line(lc.line, "unexpected text after property ", quote(name));
+            if (!next_token(rest).empty())
+                fail_line(lc.line, "unexpected text after property ", quote(name));
             Element& e = h.elements.back();
             if (!property_names.insert(name).second)
-                fail_line(lc.line, "duplicate property ", quote(name), " in element ", quote(e.name));
+                fail_line(lc.line, "duplicate property ", quote(name), " in element ",
+                          quote(e.name));
             p.name = std::string(name);
             e.props.push_back(std::move(p));
         } else if (kw == "end_header") {
@@ -261,22 +293,29 @@ VertexMapping map_vertex_properties(const std::string& path, const Element& el, 
     std::unordered_map<std::string_view, int> scalar_index;  // scalar properties by name
     std::vector<std::string_view> lists;
     for (std::size_t i = 0; i < P.size(); ++i) {
-        if (P[i].is_list) lists.push_back(P[i].name);
-        else scalar_index.emplace(P[i].name, static_cast<int>(i));
+        if (P[i].is_list)
+            lists.push_back(P[i].name);
+        else
+            scalar_index.emplace(P[i].name, static_cast<int>(i));
     }
     auto find = [&](std::string_view n) -> int {
         const auto it = scalar_index.find(n);
         return it == scalar_index.end() ? -1 : it->second;
     };
     if (!lists.empty())
-        log_message(log, LogLevel::Warning, detail::concat(path, ": skipped list properties ", name_list(lists), " of element 'vertex'"));
+        log_message(log, LogLevel::Warning,
+                    detail::concat(path, ": skipped list properties ", name_list(lists),
+                                   " of element 'vertex'"));
 
     const int ix = find("x"), iy = find("y"), iz = find("z");
     if (ix < 0 || iy < 0 || iz < 0) {
         std::string missing;
         for (auto [i, n] : {std::pair{ix, "x"}, std::pair{iy, "y"}, std::pair{iz, "z"}})
-            if (i < 0) missing += missing.empty() ? std::string("'") + n + "'" : std::string(", '") + n + "'";
-        fail<IoError>(path, ": line ", el.line, ": element 'vertex' has no scalar property ", missing);
+            if (i < 0)
+                missing +=
+                    missing.empty() ? std::string("'") + n + "'" : std::string(", '") + n + "'";
+        fail<IoError>(path, ": line ", el.line, ": element 'vertex' has no scalar property ",
+                      missing);
     }
     std::vector<bool> used(P.size(), false);
     std::vector<AttrSpec> specs;
@@ -287,10 +326,13 @@ VertexMapping map_vertex_properties(const std::string& path, const Element& el, 
         specs.push_back(AttrSpec{std::move(name), std::move(props), ScalarType::Float64});
     };
     add("position", {ix, iy, iz});
-    if (int a = find("nx"), b = find("ny"), c = find("nz"); a >= 0 && b >= 0 && c >= 0) add("normal", {a, b, c});
+    if (int a = find("nx"), b = find("ny"), c = find("nz"); a >= 0 && b >= 0 && c >= 0)
+        add("normal", {a, b, c});
     if (int r = find("red"), g = find("green"), b = find("blue"); r >= 0 && g >= 0 && b >= 0) {
-        if (int al = find("alpha"); al >= 0) add("color", {r, g, b, al});
-        else add("color", {r, g, b});
+        if (int al = find("alpha"); al >= 0)
+            add("color", {r, g, b, al});
+        else
+            add("color", {r, g, b});
     }
 
     // name_0 ... name_k groups.
@@ -319,7 +361,9 @@ VertexMapping map_vertex_properties(const std::string& path, const Element& el, 
         g.max_k = std::max(g.max_k, k);
         group_of[i] = static_cast<int>(it->second);
     }
-    for (Group& g : groups) g.valid = g.count >= 2 && g.max_k == g.count - 1 && find(g.base) < 0 && !taken.contains(g.base);
+    for (Group& g : groups)
+        g.valid =
+            g.count >= 2 && g.max_k == g.count - 1 && find(g.base) < 0 && !taken.contains(g.base);
 
     std::vector<std::string_view> renamed_from;
     for (std::size_t i = 0; i < P.size(); ++i) {
@@ -336,10 +380,13 @@ VertexMapping map_vertex_properties(const std::string& path, const Element& el, 
             std::string renamed;
             for (int k = 1;; ++k) {
                 renamed = name + "_" + std::to_string(k);
-                if (!taken.contains(renamed) && find(renamed) < 0 && !group_index.contains(renamed)) break;
+                if (!taken.contains(renamed) && find(renamed) < 0 && !group_index.contains(renamed))
+                    break;
             }
-            log_message(log, LogLevel::Warning,
-                        detail::concat(path, ": vertex property '", name, "' clashes with an attribute name; read as '", renamed, "'"));
+            log_message(
+                log, LogLevel::Warning,
+                detail::concat(path, ": vertex property '", name,
+                               "' clashes with an attribute name; read as '", renamed, "'"));
             name = renamed;
         }
         add(std::move(name), {static_cast<int>(i)});
@@ -347,7 +394,8 @@ VertexMapping map_vertex_properties(const std::string& path, const Element& el, 
 
     // File order (by first component), position first.
     std::stable_sort(specs.begin() + 1, specs.end(), [](const AttrSpec& a, const AttrSpec& b) {
-        return *std::min_element(a.props.begin(), a.props.end()) < *std::min_element(b.props.begin(), b.props.end());
+        return *std::min_element(a.props.begin(), a.props.end()) <
+               *std::min_element(b.props.begin(), b.props.end());
     });
     VertexMapping m;
     m.prop_attr.assign(P.size(), -1);
@@ -373,9 +421,12 @@ enum class Rd { Ok, End, Bad, Range };
 
 template <class U>
 U byte_swap(U u) {
-    if constexpr (sizeof(U) == 2) return static_cast<U>(__builtin_bswap16(u));
-    else if constexpr (sizeof(U) == 4) return __builtin_bswap32(u);
-    else return __builtin_bswap64(u);
+    if constexpr (sizeof(U) == 2)
+        return static_cast<U>(__builtin_bswap16(u));
+    else if constexpr (sizeof(U) == 4)
+        return __builtin_bswap32(u);
+    else
+        return __builtin_bswap64(u);
 }
 
 template <class T>
@@ -385,7 +436,9 @@ T load(const unsigned char* q, bool swap) {
         std::memcpy(&v, q, 1);
         return v;
     } else {
-        using U = std::conditional_t<sizeof(T) == 2, std::uint16_t, std::conditional_t<sizeof(T) == 4, std::uint32_t, std::uint64_t>>;
+        using U =
+            std::conditional_t<sizeof(T) == 2, std::uint16_t,
+                               std::conditional_t<sizeof(T) == 4, std::uint32_t, std::uint64_t>>;
         U u;
         std::memcpy(&u, q, sizeof u);
         if (swap) u = byte_swap(u);
@@ -398,7 +451,10 @@ public:
     static constexpr bool binary = true;
 
     BinarySource(std::string_view data, std::size_t start, bool swap)
-        : p_(reinterpret_cast<const unsigned char*>(data.data())), n_(data.size()), pos_(start), swap_(swap) {}
+        : p_(reinterpret_cast<const unsigned char*>(data.data())),
+          n_(data.size()),
+          pos_(start),
+          swap_(swap) {}
 
     std::size_t remaining() const { return n_ - pos_; }
     void begin_record() { mark_ = pos_; }
@@ -411,14 +467,22 @@ public:
     /// Decodes a value of type @p t at @p q (precondition: type_size(t) bytes readable).
     static double decode(ScalarType t, const unsigned char* q, bool swap) {
         switch (t) {
-            case ScalarType::Int8: return load<std::int8_t>(q, swap);
-            case ScalarType::UInt8: return load<std::uint8_t>(q, swap);
-            case ScalarType::Int16: return load<std::int16_t>(q, swap);
-            case ScalarType::UInt16: return load<std::uint16_t>(q, swap);
-            case ScalarType::Int32: return load<std::int32_t>(q, swap);
-            case ScalarType::UInt32: return load<std::uint32_t>(q, swap);
-            case ScalarType::Float32: return static_cast<double>(load<float>(q, swap));
-            case ScalarType::Float64: return load<double>(q, swap);
+            case ScalarType::Int8:
+                return load<std::int8_t>(q, swap);
+            case ScalarType::UInt8:
+                return load<std::uint8_t>(q, swap);
+            case ScalarType::Int16:
+                return load<std::int16_t>(q, swap);
+            case ScalarType::UInt16:
+                return load<std::uint16_t>(q, swap);
+            case ScalarType::Int32:
+                return load<std::int32_t>(q, swap);
+            case ScalarType::UInt32:
+                return load<std::uint32_t>(q, swap);
+            case ScalarType::Float32:
+                return static_cast<double>(load<float>(q, swap));
+            case ScalarType::Float64:
+                return load<double>(q, swap);
         }
         return 0.0;
     }
@@ -447,13 +511,26 @@ public:
         const unsigned char* q = p_ + pos_;
         pos_ += sz;
         switch (t) {
-            case ScalarType::Int8: out = load<std::int8_t>(q, swap_); break;
-            case ScalarType::UInt8: out = load<std::uint8_t>(q, swap_); break;
-            case ScalarType::Int16: out = load<std::int16_t>(q, swap_); break;
-            case ScalarType::UInt16: out = load<std::uint16_t>(q, swap_); break;
-            case ScalarType::Int32: out = load<std::int32_t>(q, swap_); break;
-            case ScalarType::UInt32: out = load<std::uint32_t>(q, swap_); break;
-            default: return Rd::Bad;
+            case ScalarType::Int8:
+                out = load<std::int8_t>(q, swap_);
+                break;
+            case ScalarType::UInt8:
+                out = load<std::uint8_t>(q, swap_);
+                break;
+            case ScalarType::Int16:
+                out = load<std::int16_t>(q, swap_);
+                break;
+            case ScalarType::UInt16:
+                out = load<std::uint16_t>(q, swap_);
+                break;
+            case ScalarType::Int32:
+                out = load<std::int32_t>(q, swap_);
+                break;
+            case ScalarType::UInt32:
+                out = load<std::uint32_t>(q, swap_);
+                break;
+            default:
+                return Rd::Bad;
         }
         return Rd::Ok;
     }
@@ -478,7 +555,10 @@ public:
     static constexpr bool binary = false;
 
     AsciiSource(std::string_view data, std::size_t start, std::size_t first_line)
-        : p_(data.data() + start), end_(data.data() + data.size()), line_(first_line), tok_line_(first_line) {}
+        : p_(data.data() + start),
+          end_(data.data() + data.size()),
+          line_(first_line),
+          tok_line_(first_line) {}
 
     std::size_t remaining() const { return static_cast<std::size_t>(end_ - p_); }
     void begin_record() {}
@@ -521,7 +601,9 @@ public:
     }
 
 private:
-    static Rd status(NumStatus s) { return s == NumStatus::Ok ? Rd::Ok : s == NumStatus::Bad ? Rd::Bad : Rd::Range; }
+    static Rd status(NumStatus s) {
+        return s == NumStatus::Ok ? Rd::Ok : s == NumStatus::Bad ? Rd::Bad : Rd::Range;
+    }
 
     static Rd integer_token(ScalarType t, std::string_view tok, long long& out) {
         const NumStatus s = parse_int(tok, out);
@@ -546,17 +628,25 @@ struct Context {
 };
 
 template <class Src>
-[[noreturn]] void fail_value(const Src& src, const Context& cx, Rd r, std::uint64_t record, const Property* prop, ScalarType t) {
+[[noreturn]] void fail_value(const Src& src, const Context& cx, Rd r, std::uint64_t record,
+                             const Property* prop, ScalarType t) {
     const std::string rec = detail::concat(cx.el.name, " ", record, " of ", cx.el.count);
-    const std::string pname = prop ? detail::concat(", property '", prop->name, "'") : std::string();
+    const std::string pname =
+        prop ? detail::concat(", property '", prop->name, "'") : std::string();
     switch (r) {
         case Rd::End:
-            if constexpr (Src::binary) fail<IoError>(cx.path, ": ", src.where(), ": truncated ", cx.el.name, " data (", rec, ")");
-            else fail<IoError>(cx.path, ": ", src.where(), ": unexpected end of file in ", cx.el.name, " data (", rec, ")");
+            if constexpr (Src::binary)
+                fail<IoError>(cx.path, ": ", src.where(), ": truncated ", cx.el.name, " data (",
+                              rec, ")");
+            else
+                fail<IoError>(cx.path, ": ", src.where(), ": unexpected end of file in ",
+                              cx.el.name, " data (", rec, ")");
         case Rd::Range:
-            fail<IoError>(cx.path, ": ", src.where(), ": value ", quote(src.token()), " out of range for ", ply_type_name(t), " (", rec,
-                          pname, ")");
-        default: fail<IoError>(cx.path, ": ", src.where(), ": bad number ", quote(src.token()), " (", rec, pname, ")");
+            fail<IoError>(cx.path, ": ", src.where(), ": value ", quote(src.token()),
+                          " out of range for ", ply_type_name(t), " (", rec, pname, ")");
+        default:
+            fail<IoError>(cx.path, ": ", src.where(), ": bad number ", quote(src.token()), " (",
+                          rec, pname, ")");
     }
 }
 
@@ -565,8 +655,11 @@ template <class Src>
 std::size_t record_bound(const Src& src, const Element& el) {
     const std::size_t rem = src.remaining();
     std::size_t bound = 0;
-    if constexpr (Src::binary) bound = rem / std::max<std::size_t>(1, el.min_record_bytes());
-    else bound = rem / (2 * std::max<std::size_t>(1, el.props.size())) + 2;  // a token and a separator per property
+    if constexpr (Src::binary)
+        bound = rem / std::max<std::size_t>(1, el.min_record_bytes());
+    else
+        bound = rem / (2 * std::max<std::size_t>(1, el.props.size())) +
+                2;  // a token and a separator per property
     return static_cast<std::size_t>(std::min<std::uint64_t>(el.count, bound));
 }
 
@@ -575,9 +668,13 @@ template <class Src>
 void skip_property(Src& src, const Context& cx, std::uint64_t record, const Property& p) {
     if (p.is_list) {
         long long n = 0;
-        if (Rd r = src.integer(p.count_type, n); r != Rd::Ok) fail_value(src, cx, r, record, &p, p.count_type);
-        if (n < 0) fail<IoError>(cx.path, ": ", src.where(), ": negative list length ", n, " (", cx.el.name, " ", record, ", property '", p.name, "')");
-        if (Rd r = src.skip(p.type, static_cast<std::uint64_t>(n)); r != Rd::Ok) fail_value(src, cx, r, record, &p, p.type);
+        if (Rd r = src.integer(p.count_type, n); r != Rd::Ok)
+            fail_value(src, cx, r, record, &p, p.count_type);
+        if (n < 0)
+            fail<IoError>(cx.path, ": ", src.where(), ": negative list length ", n, " (",
+                          cx.el.name, " ", record, ", property '", p.name, "')");
+        if (Rd r = src.skip(p.type, static_cast<std::uint64_t>(n)); r != Rd::Ok)
+            fail_value(src, cx, r, record, &p, p.type);
     } else if (Rd r = src.skip(p.type, 1); r != Rd::Ok) {
         fail_value(src, cx, r, record, &p, p.type);
     }
@@ -619,14 +716,16 @@ VertexData read_vertices(Src& src, const Context& cx, const VertexMapping& map) 
     VertexData vd;
     vd.data.resize(map.specs.size());
     std::vector<int> width(map.specs.size());
-    for (std::size_t s = 0; s < map.specs.size(); ++s) width[s] = static_cast<int>(map.specs[s].props.size());
+    for (std::size_t s = 0; s < map.specs.size(); ++s)
+        width[s] = static_cast<int>(map.specs[s].props.size());
 
     std::size_t cap = 0;
     std::vector<double*> dst(np, nullptr);
     std::vector<std::size_t> stride(np, 0);
     auto grow = [&](std::size_t need) {
         cap = std::min(n, std::max(need, cap * 2));
-        for (std::size_t s = 0; s < vd.data.size(); ++s) vd.data[s].resize(cap * static_cast<std::size_t>(width[s]));
+        for (std::size_t s = 0; s < vd.data.size(); ++s)
+            vd.data[s].resize(cap * static_cast<std::size_t>(width[s]));
         for (std::size_t i = 0; i < np; ++i) {
             const int a = map.prop_attr[i];
             if (a < 0) continue;
@@ -641,20 +740,27 @@ VertexData read_vertices(Src& src, const Context& cx, const VertexMapping& map) 
         if (el.fixed_size()) {
             const std::size_t rs = el.min_record_bytes();
             std::vector<std::size_t> offset(np);
-            for (std::size_t i = 0, o = 0; i < np; o += type_size(el.props[i].type), ++i) offset[i] = o;
+            for (std::size_t i = 0, o = 0; i < np; o += type_size(el.props[i].type), ++i)
+                offset[i] = o;
             const bool swap = src.swapped();
             for (std::size_t v = 0; v < n; ++v) {
                 if (v >= cap) grow(v + 1);
                 src.begin_record();
-                if (src.remaining() < rs) fail_value(src, cx, Rd::End, v, nullptr, ScalarType::UInt8);
+                if (src.remaining() < rs)
+                    fail_value(src, cx, Rd::End, v, nullptr, ScalarType::UInt8);
                 const unsigned char* q = src.take(rs);
                 for (std::size_t i = 0; i < np; ++i)
-                    if (dst[i]) dst[i][v * stride[i]] = BinarySource::decode(el.props[i].type, q + offset[i], swap);
+                    if (dst[i])
+                        dst[i][v * stride[i]] =
+                            BinarySource::decode(el.props[i].type, q + offset[i], swap);
                 const double* c = vd.data[0].data() + 3 * v;
                 if (!std::isfinite(c[0]) || !std::isfinite(c[1]) || !std::isfinite(c[2]))
-                    fail<IoError>(cx.path, ": ", src.where(), ": vertex ", v, " has a non-finite coordinate (", c[0], " ", c[1], " ", c[2], ")");
+                    fail<IoError>(cx.path, ": ", src.where(), ": vertex ", v,
+                                  " has a non-finite coordinate (", c[0], " ", c[1], " ", c[2],
+                                  ")");
             }
-            for (std::size_t s = 0; s < vd.data.size(); ++s) vd.data[s].resize(n * static_cast<std::size_t>(width[s]));
+            for (std::size_t s = 0; s < vd.data.size(); ++s)
+                vd.data[s].resize(n * static_cast<std::size_t>(width[s]));
             return vd;
         }
     }
@@ -674,23 +780,29 @@ VertexData read_vertices(Src& src, const Context& cx, const VertexMapping& map) 
         }
         const double* q = vd.data[0].data() + 3 * v;
         if (!std::isfinite(q[0]) || !std::isfinite(q[1]) || !std::isfinite(q[2]))
-            fail<IoError>(cx.path, ": ", src.where(), ": vertex ", v, " has a non-finite coordinate (", q[0], " ", q[1], " ", q[2], ")");
+            fail<IoError>(cx.path, ": ", src.where(), ": vertex ", v,
+                          " has a non-finite coordinate (", q[0], " ", q[1], " ", q[2], ")");
     }
-    for (std::size_t s = 0; s < vd.data.size(); ++s) vd.data[s].resize(n * static_cast<std::size_t>(width[s]));
+    for (std::size_t s = 0; s < vd.data.size(); ++s)
+        vd.data[s].resize(n * static_cast<std::size_t>(width[s]));
     return vd;
 }
 
 template <class Src>
-std::vector<Face> read_faces_general(Src& src, const Context& cx, std::size_t list_prop, Index nv, std::size_t& polygons,
-                                     std::uint64_t first, std::vector<Face> faces) {
+std::vector<Face> read_faces_general(Src& src, const Context& cx, std::size_t list_prop, Index nv,
+                                     std::size_t& polygons, std::uint64_t first,
+                                     std::vector<Face> faces) {
     const Element& el = cx.el;
     const Property& lp = el.props[list_prop];
     auto index = [&](std::uint64_t f) -> Index {
         long long i = 0;
         if (Rd r = src.integer(lp.type, i); r != Rd::Ok) fail_value(src, cx, r, f, &lp, lp.type);
-        if (i < 0) fail<IoError>(cx.path, ": ", src.where(), ": face ", f, " has a negative vertex index ", i);
+        if (i < 0)
+            fail<IoError>(cx.path, ": ", src.where(), ": face ", f, " has a negative vertex index ",
+                          i);
         if (i >= static_cast<long long>(nv))
-            fail<IoError>(cx.path, ": ", src.where(), ": face ", f, " has vertex index ", i, " out of range (", nv, " vertices)");
+            fail<IoError>(cx.path, ": ", src.where(), ": face ", f, " has vertex index ", i,
+                          " out of range (", nv, " vertices)");
         return static_cast<Index>(i);
     };
     for (std::uint64_t f = first; f < el.count; ++f) {
@@ -701,10 +813,15 @@ std::vector<Face> read_faces_general(Src& src, const Context& cx, std::size_t li
                 continue;
             }
             long long corners = 0;
-            if (Rd r = src.integer(lp.count_type, corners); r != Rd::Ok) fail_value(src, cx, r, f, &lp, lp.count_type);
-            if (corners < 3) fail<IoError>(cx.path, ": ", src.where(), ": face ", f, " has ", corners, " corners (at least 3 needed)");
-            if (static_cast<std::uint64_t>(corners) - 2 > static_cast<std::uint64_t>(kInvalid - 1) - faces.size())
-                fail<IoError>(cx.path, ": ", src.where(), ": too many triangles for 32-bit indices");
+            if (Rd r = src.integer(lp.count_type, corners); r != Rd::Ok)
+                fail_value(src, cx, r, f, &lp, lp.count_type);
+            if (corners < 3)
+                fail<IoError>(cx.path, ": ", src.where(), ": face ", f, " has ", corners,
+                              " corners (at least 3 needed)");
+            if (static_cast<std::uint64_t>(corners) - 2 >
+                static_cast<std::uint64_t>(kInvalid - 1) - faces.size())
+                fail<IoError>(cx.path, ": ", src.where(),
+                              ": too many triangles for 32-bit indices");
             const Index a = index(f);
             Index b = index(f);
             for (long long c = 2; c < corners; ++c) {
@@ -719,7 +836,8 @@ std::vector<Face> read_faces_general(Src& src, const Context& cx, std::size_t li
 }
 
 template <class Src>
-std::vector<Face> read_faces(Src& src, const Context& cx, std::size_t list_prop, Index nv, std::size_t& polygons) {
+std::vector<Face> read_faces(Src& src, const Context& cx, std::size_t list_prop, Index nv,
+                             std::size_t& polygons) {
     const Element& el = cx.el;
     std::vector<Face> faces;
     faces.reserve(record_bound(src, el));
@@ -728,14 +846,16 @@ std::vector<Face> read_faces(Src& src, const Context& cx, std::size_t list_prop,
     if constexpr (Src::binary) {
         // The usual layout (only "list uchar int|uint vertex_indices") with triangles is read
         // directly; the first record that is anything else goes to the general code.
-        if (el.props.size() == 1 && lp.count_type == ScalarType::UInt8 && (lp.type == ScalarType::Int32 || lp.type == ScalarType::UInt32)) {
+        if (el.props.size() == 1 && lp.count_type == ScalarType::UInt8 &&
+            (lp.type == ScalarType::Int32 || lp.type == ScalarType::UInt32)) {
             const bool swap = src.swapped();
             const std::uint32_t sign = lp.type == ScalarType::Int32 ? 0x80000000u : 0u;
             for (; first < el.count; ++first) {
                 if (src.remaining() < 13) break;
                 const unsigned char* q = src.peek();
                 if (q[0] != 3) break;
-                const std::uint32_t a = load<std::uint32_t>(q + 1, swap), b = load<std::uint32_t>(q + 5, swap),
+                const std::uint32_t a = load<std::uint32_t>(q + 1, swap),
+                                    b = load<std::uint32_t>(q + 5, swap),
                                     c = load<std::uint32_t>(q + 9, swap);
                 if (((a | b | c) & sign) != 0 || a >= nv || b >= nv || c >= nv) break;
                 (void)src.take(13);
@@ -756,25 +876,33 @@ Mesh read_body(Src& src, const std::string& path, const Header& h, const Logger&
     }
     if (!vel || vel->count == 0) fail<IoError>(path, ": no vertices");
     if (vel->count >= kInvalid)
-        fail<IoError>(path, ": line ", vel->line, ": vertex count ", vel->count, " overflows 32-bit indices");
+        fail<IoError>(path, ": line ", vel->line, ": vertex count ", vel->count,
+                      " overflows 32-bit indices");
     const VertexMapping map = map_vertex_properties(path, *vel, log);
     if (!fel || fel->count == 0) fail<IoError>(path, ": no faces");
-    if (fel->count >= kInvalid) fail<IoError>(path, ": line ", fel->line, ": face count ", fel->count, " overflows 32-bit indices");
+    if (fel->count >= kInvalid)
+        fail<IoError>(path, ": line ", fel->line, ": face count ", fel->count,
+                      " overflows 32-bit indices");
     std::size_t list_prop = fel->props.size();
     for (std::size_t k = 0; k < fel->props.size(); ++k)
-        if (fel->props[k].is_list && (fel->props[k].name == "vertex_indices" || fel->props[k].name == "vertex_index")) {
+        if (fel->props[k].is_list &&
+            (fel->props[k].name == "vertex_indices" || fel->props[k].name == "vertex_index")) {
             list_prop = k;
             break;
         }
     if (list_prop == fel->props.size())
-        fail<IoError>(path, ": line ", fel->line, ": element 'face' has no list property 'vertex_indices'");
+        fail<IoError>(path, ": line ", fel->line,
+                      ": element 'face' has no list property 'vertex_indices'");
     if (!is_integer_type(fel->props[list_prop].type))
-        fail<IoError>(path, ": line ", fel->line, ": face indices have the non-integer type ", ply_type_name(fel->props[list_prop].type));
+        fail<IoError>(path, ": line ", fel->line, ": face indices have the non-integer type ",
+                      ply_type_name(fel->props[list_prop].type));
     {
         std::vector<std::string_view> others;
         for (std::size_t k = 0; k < fel->props.size(); ++k)
             if (k != list_prop) others.push_back(fel->props[k].name);
-        if (!others.empty()) log_message(log, LogLevel::Warning, detail::concat(path, ": skipped face properties ", name_list(others)));
+        if (!others.empty())
+            log_message(log, LogLevel::Warning,
+                        detail::concat(path, ": skipped face properties ", name_list(others)));
     }
 
     const Index nv = static_cast<Index>(vel->count);
@@ -794,18 +922,25 @@ Mesh read_body(Src& src, const std::string& path, const Header& h, const Logger&
         }
     }
     if (skipped.size() == 1)
-        log_message(log, LogLevel::Warning, detail::concat(path, ": skipped element '", skipped[0], "'"));
+        log_message(log, LogLevel::Warning,
+                    detail::concat(path, ": skipped element '", skipped[0], "'"));
     else if (!skipped.empty())
-        log_message(log, LogLevel::Warning, detail::concat(path, ": skipped elements ", name_list(skipped)));
+        log_message(log, LogLevel::Warning,
+                    detail::concat(path, ": skipped elements ", name_list(skipped)));
     if (polygons > 0)
-        log_message(log, LogLevel::Warning, detail::concat(path, ": triangulated ", polygons, " polygons with more than 3 corners as fans"));
+        log_message(log, LogLevel::Warning,
+                    detail::concat(path, ": triangulated ", polygons,
+                                   " polygons with more than 3 corners as fans"));
     if constexpr (Src::binary) {
         if (src.remaining() > 0)
             log_message(log, LogLevel::Warning,
-                        detail::concat(path, ": byte ", src.position(), ": ignored ", src.remaining(), " bytes after the last element"));
+                        detail::concat(path, ": byte ", src.position(), ": ignored ",
+                                       src.remaining(), " bytes after the last element"));
     } else {
         if (!src.next().empty())
-            log_message(log, LogLevel::Warning, detail::concat(path, ": ", src.where(), ": ignored text after the last element"));
+            log_message(
+                log, LogLevel::Warning,
+                detail::concat(path, ": ", src.where(), ": ignored text after the last element"));
     }
 
     Mesh m;
@@ -814,8 +949,9 @@ Mesh read_body(Src& src, const std::string& path, const Header& h, const Logger&
     // Names are unique and widths within 1..64 by construction; appending directly avoids
     // add_attribute's name search (quadratic for files with very many properties).
     for (std::size_t s = 1; s < map.specs.size(); ++s)
-        m.attributes().push_back(Attribute{map.specs[s].name, static_cast<int>(map.specs[s].props.size()), map.specs[s].type,
-                                           std::move(vd.data[s])});
+        m.attributes().push_back(Attribute{map.specs[s].name,
+                                           static_cast<int>(map.specs[s].props.size()),
+                                           map.specs[s].type, std::move(vd.data[s])});
     m.resize_vertices(nv);
     m.faces() = std::move(faces);
     return m;
@@ -834,8 +970,10 @@ template <class T>
 T to_integer(double v) {
     if (std::isnan(v)) return T{0};
     const double r = std::round(v);
-    if (r <= static_cast<double>(std::numeric_limits<T>::min())) return std::numeric_limits<T>::min();
-    if (r >= static_cast<double>(std::numeric_limits<T>::max())) return std::numeric_limits<T>::max();
+    if (r <= static_cast<double>(std::numeric_limits<T>::min()))
+        return std::numeric_limits<T>::min();
+    if (r >= static_cast<double>(std::numeric_limits<T>::max()))
+        return std::numeric_limits<T>::max();
     return static_cast<T>(r);
 }
 
@@ -851,7 +989,9 @@ void store(unsigned char*& q, T v, bool swap) {
     if constexpr (sizeof(T) == 1) {
         std::memcpy(q, &v, 1);
     } else {
-        using U = std::conditional_t<sizeof(T) == 2, std::uint16_t, std::conditional_t<sizeof(T) == 4, std::uint32_t, std::uint64_t>>;
+        using U =
+            std::conditional_t<sizeof(T) == 2, std::uint16_t,
+                               std::conditional_t<sizeof(T) == 4, std::uint32_t, std::uint64_t>>;
         U u = std::bit_cast<U>(v);
         if (swap) u = byte_swap(u);
         std::memcpy(q, &u, sizeof u);
@@ -861,27 +1001,59 @@ void store(unsigned char*& q, T v, bool swap) {
 
 void store_value(unsigned char*& q, ScalarType t, double v, bool swap) {
     switch (t) {
-        case ScalarType::Int8: store(q, to_integer<std::int8_t>(v), swap); break;
-        case ScalarType::UInt8: store(q, to_integer<std::uint8_t>(v), swap); break;
-        case ScalarType::Int16: store(q, to_integer<std::int16_t>(v), swap); break;
-        case ScalarType::UInt16: store(q, to_integer<std::uint16_t>(v), swap); break;
-        case ScalarType::Int32: store(q, to_integer<std::int32_t>(v), swap); break;
-        case ScalarType::UInt32: store(q, to_integer<std::uint32_t>(v), swap); break;
-        case ScalarType::Float32: store(q, to_float(v), swap); break;
-        case ScalarType::Float64: store(q, v, swap); break;
+        case ScalarType::Int8:
+            store(q, to_integer<std::int8_t>(v), swap);
+            break;
+        case ScalarType::UInt8:
+            store(q, to_integer<std::uint8_t>(v), swap);
+            break;
+        case ScalarType::Int16:
+            store(q, to_integer<std::int16_t>(v), swap);
+            break;
+        case ScalarType::UInt16:
+            store(q, to_integer<std::uint16_t>(v), swap);
+            break;
+        case ScalarType::Int32:
+            store(q, to_integer<std::int32_t>(v), swap);
+            break;
+        case ScalarType::UInt32:
+            store(q, to_integer<std::uint32_t>(v), swap);
+            break;
+        case ScalarType::Float32:
+            store(q, to_float(v), swap);
+            break;
+        case ScalarType::Float64:
+            store(q, v, swap);
+            break;
     }
 }
 
 void put_value(TextWriter& w, ScalarType t, double v) {
     switch (t) {
-        case ScalarType::Int8: w.put_int(static_cast<int>(to_integer<std::int8_t>(v))); break;
-        case ScalarType::UInt8: w.put_int(static_cast<unsigned>(to_integer<std::uint8_t>(v))); break;
-        case ScalarType::Int16: w.put_int(static_cast<int>(to_integer<std::int16_t>(v))); break;
-        case ScalarType::UInt16: w.put_int(static_cast<unsigned>(to_integer<std::uint16_t>(v))); break;
-        case ScalarType::Int32: w.put_int(to_integer<std::int32_t>(v)); break;
-        case ScalarType::UInt32: w.put_int(to_integer<std::uint32_t>(v)); break;
-        case ScalarType::Float32: w.put_float(to_float(v)); break;
-        case ScalarType::Float64: w.put_double(v); break;
+        case ScalarType::Int8:
+            w.put_int(static_cast<int>(to_integer<std::int8_t>(v)));
+            break;
+        case ScalarType::UInt8:
+            w.put_int(static_cast<unsigned>(to_integer<std::uint8_t>(v)));
+            break;
+        case ScalarType::Int16:
+            w.put_int(static_cast<int>(to_integer<std::int16_t>(v)));
+            break;
+        case ScalarType::UInt16:
+            w.put_int(static_cast<unsigned>(to_integer<std::uint16_t>(v)));
+            break;
+        case ScalarType::Int32:
+            w.put_int(to_integer<std::int32_t>(v));
+            break;
+        case ScalarType::UInt32:
+            w.put_int(to_integer<std::uint32_t>(v));
+            break;
+        case ScalarType::Float32:
+            w.put_float(to_float(v));
+            break;
+        case ScalarType::Float64:
+            w.put_double(v);
+            break;
     }
 }
 
@@ -914,20 +1086,29 @@ std::string write_ply(const std::string& path, const Mesh& mesh, const WriteMesh
     for (std::size_t a = 0; a < attrs.size(); ++a) {
         const Attribute& at = attrs[a];
         if (!valid_ply_name(at.name))
-            fail<IoError>(path, ": attribute ", quote(at.name), " cannot be written to PLY (names need printable characters and no spaces)");
+            fail<IoError>(
+                path, ": attribute ", quote(at.name),
+                " cannot be written to PLY (names need printable characters and no spaces)");
         static constexpr const char* xyz[] = {"x", "y", "z"};
         static constexpr const char* nxyz[] = {"nx", "ny", "nz"};
         static constexpr const char* rgba[] = {"red", "green", "blue", "alpha"};
         for (int c = 0; c < at.width; ++c) {
             std::string name;
-            if (a == 0) name = xyz[c];
-            else if (at.name == "normal" && at.width == 3) name = nxyz[c];
-            else if (at.name == "color" && (at.width == 3 || at.width == 4)) name = rgba[c];
-            else if (at.width == 1) name = at.name;
-            else name = at.name + "_" + std::to_string(c);
+            if (a == 0)
+                name = xyz[c];
+            else if (at.name == "normal" && at.width == 3)
+                name = nxyz[c];
+            else if (at.name == "color" && (at.width == 3 || at.width == 4))
+                name = rgba[c];
+            else if (at.width == 1)
+                name = at.name;
+            else
+                name = at.name + "_" + std::to_string(c);
             for (const OutProp& p : props)
                 if (p.name == name)
-                    fail<IoError>(path, ": attribute '", at.name, "' cannot be written to PLY: property name '", name, "' is used twice");
+                    fail<IoError>(path, ": attribute '", at.name,
+                                  "' cannot be written to PLY: property name '", name,
+                                  "' is used twice");
             props.push_back(OutProp{std::move(name), at.type, a, c});
         }
     }
@@ -935,25 +1116,32 @@ std::string write_ply(const std::string& path, const Mesh& mesh, const WriteMesh
     const PlyEncoding enc = options.ply_encoding;
     const std::size_t nv = mesh.num_vertices();
     const auto& faces = mesh.faces();
-    const bool uint_indices = nv > static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max());
+    const bool uint_indices =
+        nv > static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max());
 
     std::string out = "ply\nformat ";
-    out += enc == PlyEncoding::Ascii ? "ascii" : enc == PlyEncoding::BinaryLittleEndian ? "binary_little_endian" : "binary_big_endian";
+    out += enc == PlyEncoding::Ascii                ? "ascii"
+           : enc == PlyEncoding::BinaryLittleEndian ? "binary_little_endian"
+                                                    : "binary_big_endian";
     out += " 1.0\n";
     for (const std::string& c : options.comments) {
         std::string line = c;
-        std::replace_if(line.begin(), line.end(), [](char ch) { return ch == '\n' || ch == '\r'; }, ' ');
+        std::replace_if(
+            line.begin(), line.end(), [](char ch) { return ch == '\n' || ch == '\r'; }, ' ');
         out += line.empty() ? "comment\n" : "comment " + line + "\n";
     }
     out += "element vertex " + std::to_string(nv) + "\n";
-    for (const OutProp& p : props) out += "property " + std::string(ply_type_name(p.type)) + " " + p.name + "\n";
+    for (const OutProp& p : props)
+        out += "property " + std::string(ply_type_name(p.type)) + " " + p.name + "\n";
     out += "element face " + std::to_string(faces.size()) + "\n";
-    out += uint_indices ? "property list uchar uint vertex_indices\n" : "property list uchar int vertex_indices\n";
+    out += uint_indices ? "property list uchar uint vertex_indices\n"
+                        : "property list uchar int vertex_indices\n";
     out += "end_header\n";
 
     if (enc == PlyEncoding::Ascii) {
         std::size_t expected = 1;  // typical text of a vertex record
-        for (const OutProp& p : props) expected += p.type == ScalarType::Float64 ? 24 : p.type == ScalarType::Float32 ? 13 : 6;
+        for (const OutProp& p : props)
+            expected += p.type == ScalarType::Float64 ? 24 : p.type == ScalarType::Float32 ? 13 : 6;
         TextWriter w(out, nv * expected + faces.size() * 26);
         const std::size_t record_room = props.size() * (TextWriter::kMaxNumber + 1) + 1;
         for (std::size_t v = 0; v < nv; ++v) {
@@ -962,7 +1150,9 @@ std::string write_ply(const std::string& path, const Mesh& mesh, const WriteMesh
                 if (i) w.put(' ');
                 const OutProp& p = props[i];
                 const Attribute& at = attrs[p.attr];
-                put_value(w, p.type, at.data[v * static_cast<std::size_t>(at.width) + static_cast<std::size_t>(p.comp)]);
+                put_value(w, p.type,
+                          at.data[v * static_cast<std::size_t>(at.width) +
+                                  static_cast<std::size_t>(p.comp)]);
             }
             w.put('\n');
         }
@@ -980,7 +1170,8 @@ std::string write_ply(const std::string& path, const Mesh& mesh, const WriteMesh
         return out;
     }
 
-    const bool swap = (enc == PlyEncoding::BinaryBigEndian) != (std::endian::native == std::endian::big);
+    const bool swap =
+        (enc == PlyEncoding::BinaryBigEndian) != (std::endian::native == std::endian::big);
     std::size_t record = 0;
     for (const OutProp& p : props) record += type_size(p.type);
     const std::size_t header = out.size();
@@ -989,7 +1180,10 @@ std::string write_ply(const std::string& path, const Mesh& mesh, const WriteMesh
     for (std::size_t v = 0; v < nv; ++v)
         for (const OutProp& p : props) {
             const Attribute& at = attrs[p.attr];
-            store_value(q, p.type, at.data[v * static_cast<std::size_t>(at.width) + static_cast<std::size_t>(p.comp)], swap);
+            store_value(
+                q, p.type,
+                at.data[v * static_cast<std::size_t>(at.width) + static_cast<std::size_t>(p.comp)],
+                swap);
         }
     for (const Face& f : faces) {
         *q++ = 3;

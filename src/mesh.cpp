@@ -121,43 +121,64 @@ TopologyReport analyze(const Mesh& mesh) {
     for (Index v = 0; v < nv; ++v)
         if (!mesh.position(v).allFinite()) ++r.nonfinite_vertices;
 
-    // Faces with valid indices only take part in the topology.
-    std::vector<Face> faces;
-    faces.reserve(mesh.num_faces());
-    for (const Face& f : mesh.faces()) {
-        if (f[0] >= nv || f[1] >= nv || f[2] >= nv) {
-            ++r.bad_indices;
-            continue;
-        }
-        faces.push_back(f);
+    // Faces with valid indices only take part in the topology (copied only if some are bad).
+    for (const Face& f : mesh.faces())
+        if (f[0] >= nv || f[1] >= nv || f[2] >= nv) ++r.bad_indices;
+    std::vector<Face> valid_faces;
+    if (r.bad_indices) {
+        valid_faces.reserve(mesh.num_faces() - r.bad_indices);
+        for (const Face& f : mesh.faces())
+            if (f[0] < nv && f[1] < nv && f[2] < nv) valid_faces.push_back(f);
     }
+    const std::vector<Face>& faces = r.bad_indices ? valid_faces : mesh.faces();
     r.faces = static_cast<Index>(faces.size());
 
-    // Degenerate and duplicate faces (duplicates: equal sorted vertex triples, found by a
-    // two-key radix sort).
+    // Degenerate and duplicate faces. Duplicates have equal sorted vertex triples: faces are
+    // radix-sorted by a 32-bit hash of the triple (packed with the face index into one
+    // word), and runs of equal hashes are compared exactly.
     {
-        std::vector<std::array<Index, 3>> keys;
-        keys.reserve(faces.size());
-        for (const Face& f : faces) {
+        auto sorted = [&](Index i) {
+            std::array<Index, 3> k = faces[i];
+            std::sort(k.begin(), k.end());
+            return k;
+        };
+        auto hash = [](const std::array<Index, 3>& k) {
+            std::uint64_t h = (static_cast<std::uint64_t>(k[0]) << 32 | k[1]) * 0x9e3779b97f4a7c15ULL;
+            h ^= h >> 29;
+            h += k[2];
+            h *= 0xbf58476d1ce4e5b9ULL;
+            h ^= h >> 32;
+            h *= 0x94d049bb133111ebULL;
+            return h;
+        };
+        std::vector<std::uint64_t> keys(faces.size());
+        for (Index i = 0; i < faces.size(); ++i) {
+            const Face& f = faces[i];
             bool degenerate = f[0] == f[1] || f[1] == f[2] || f[0] == f[2];
             if (!degenerate) {
                 const Vec3 a = mesh.position(f[0]), b = mesh.position(f[1]), c = mesh.position(f[2]);
                 degenerate = (b - a).cross(c - a).squaredNorm() == 0.0;
             }
             if (degenerate) ++r.degenerate_faces;
-            std::array<Index, 3> k = f;
-            std::sort(k.begin(), k.end());
-            keys.push_back(k);
+            keys[i] = (hash(sorted(i)) & 0xffffffff00000000ULL) | i;
         }
-        detail::radix_sort_by_key(keys, [](const std::array<Index, 3>& k) { return std::uint64_t{k[2]}; });
-        detail::radix_sort_by_key(keys, [](const std::array<Index, 3>& k) {
-            return (static_cast<std::uint64_t>(k[0]) << 32) | k[1];
-        });
-        for (std::size_t i = 1; i < keys.size(); ++i)
-            if (keys[i] == keys[i - 1]) ++r.duplicate_faces;
+        detail::radix_sort_by_key(keys, [](std::uint64_t k) { return k & 0xffffffff00000000ULL; });
+        std::vector<std::array<Index, 3>> run;
+        for (std::size_t i = 0; i < keys.size();) {
+            std::size_t j = i + 1;
+            while (j < keys.size() && (keys[j] >> 32) == (keys[i] >> 32)) ++j;
+            if (j - i > 1) {
+                run.clear();
+                for (std::size_t k = i; k < j; ++k) run.push_back(sorted(static_cast<Index>(keys[k] & 0xffffffffu)));
+                std::sort(run.begin(), run.end());
+                for (std::size_t k = 1; k < run.size(); ++k)
+                    if (run[k] == run[k - 1]) ++r.duplicate_faces;
+            }
+            i = j;
+        }
     }
 
-    // Edges: sort directed half-edges by undirected key.
+    // Edges: half-edges grouped by undirected edge.
     const detail::EdgeTable edges(faces);
     r.edges = edges.num_edges();
     r.border_edges = edges.count_with(1);

@@ -1,9 +1,6 @@
 // Mesh file I/O entry points: whole-file reading with transparent gzip decompression,
 // atomic writing, format detection and dispatch to the PLY / OBJ / OFF readers and writers.
 
-#include <molmra/error.hpp>
-#include <molmra/mesh_io.hpp>
-
 #include <fcntl.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -14,6 +11,8 @@
 #include <cstdio>
 #include <cstring>
 #include <memory>
+#include <molmra/error.hpp>
+#include <molmra/mesh_io.hpp>
 #include <new>
 #include <string>
 #include <string_view>
@@ -31,9 +30,13 @@ constexpr std::uint64_t kMaxDecompressed = std::uint64_t{16} << 30;
 /// zlib counts in 32-bit unsigned ints: feed it at most this much at a time.
 constexpr std::size_t kZlibChunk = std::size_t{1} << 30;
 
-std::string errno_text(int e) { return std::error_code(e, std::generic_category()).message(); }
+std::string errno_text(int e) {
+    return std::error_code(e, std::generic_category()).message();
+}
 
-char ascii_lower(char c) { return (c >= 'A' && c <= 'Z') ? static_cast<char>(c - 'A' + 'a') : c; }
+char ascii_lower(char c) {
+    return (c >= 'A' && c <= 'Z') ? static_cast<char>(c - 'A' + 'a') : c;
+}
 
 bool ends_with_ci(std::string_view s, std::string_view suffix) {
     if (s.size() < suffix.size()) return false;
@@ -81,7 +84,8 @@ MeshFormat sniff_format(std::string_view data) {
     while (lc.next(line)) {
         std::size_t i = 0;
         while (i < line.size() && (line[i] == ' ' || line[i] == '\t')) ++i;
-        if (i + 1 < line.size() && line[i] == 'v' && (line[i + 1] == ' ' || line[i + 1] == '\t')) return MeshFormat::Obj;
+        if (i + 1 < line.size() && line[i] == 'v' && (line[i + 1] == ' ' || line[i + 1] == '\t'))
+            return MeshFormat::Obj;
     }
     return MeshFormat::Auto;
 }
@@ -151,7 +155,8 @@ private:
 };
 
 bool is_gzip(std::string_view d) {
-    return d.size() >= 2 && static_cast<unsigned char>(d[0]) == 0x1f && static_cast<unsigned char>(d[1]) == 0x8b;
+    return d.size() >= 2 && static_cast<unsigned char>(d[0]) == 0x1f &&
+           static_cast<unsigned char>(d[1]) == 0x8b;
 }
 
 template <class Buffer>
@@ -167,7 +172,8 @@ void gunzip(const std::string& path, std::string_view in, Buffer& out) {
     std::size_t initial = std::size_t{1} << 16;
     if (in.size() >= 18) {
         const auto* t = reinterpret_cast<const unsigned char*>(in.data() + in.size() - 4);
-        const std::size_t isize = std::size_t{t[0]} | std::size_t{t[1]} << 8 | std::size_t{t[2]} << 16 | std::size_t{t[3]} << 24;
+        const std::size_t isize = std::size_t{t[0]} | std::size_t{t[1]} << 8 |
+                                  std::size_t{t[2]} << 16 | std::size_t{t[3]} << 24;
         initial = std::max(initial, std::min(isize + 1, in.size() * 16 + (std::size_t{1} << 20)));
     }
     out.set_size(0);
@@ -178,7 +184,8 @@ void gunzip(const std::string& path, std::string_view in, Buffer& out) {
             if (out_len > kMaxDecompressed)
                 fail<IoError>(path, ": decompressed data exceeds ", kMaxDecompressed >> 30, " GiB");
             out.set_size(out_len);
-            out.reserve(static_cast<std::size_t>(std::min<std::uint64_t>(out_len * std::uint64_t{2}, kMaxDecompressed + 1)));
+            out.reserve(static_cast<std::size_t>(
+                std::min<std::uint64_t>(out_len * std::uint64_t{2}, kMaxDecompressed + 1)));
         }
         const std::size_t in_avail = std::min(in.size() - in_pos, kZlibChunk);
         const std::size_t out_avail = std::min(out.capacity() - out_len, kZlibChunk);
@@ -189,7 +196,8 @@ void gunzip(const std::string& path, std::string_view in, Buffer& out) {
         const int rc = inflate(&zs, Z_NO_FLUSH);
         in_pos += in_avail - zs.avail_in;
         out_len += out_avail - zs.avail_out;
-        if (out_len > kMaxDecompressed) fail<IoError>(path, ": decompressed data exceeds ", kMaxDecompressed >> 30, " GiB");
+        if (out_len > kMaxDecompressed)
+            fail<IoError>(path, ": decompressed data exceeds ", kMaxDecompressed >> 30, " GiB");
         if (rc == Z_STREAM_END) {
             // Concatenated gzip members continue; anything else after a member is ignored
             // (as gzip and gzread do).
@@ -221,14 +229,16 @@ void read_raw(const std::string& path, Buffer& buf) {
     if (S_ISDIR(st.st_mode)) fail<IoError>(path, ": is a directory");
     // One byte more than the size so that the final read sees the end without growing.
     buf.set_size(0);
-    buf.reserve(S_ISREG(st.st_mode) && st.st_size > 0 ? static_cast<std::size_t>(st.st_size) + 1 : std::size_t{1} << 16);
+    buf.reserve(S_ISREG(st.st_mode) && st.st_size > 0 ? static_cast<std::size_t>(st.st_size) + 1
+                                                      : std::size_t{1} << 16);
     std::size_t len = 0;
     for (;;) {
         if (len == buf.capacity()) {
             buf.set_size(len);
             buf.reserve(len * 2);
         }
-        const ssize_t n = ::read(fd.get(), buf.data() + len, std::min(buf.capacity() - len, kZlibChunk));
+        const ssize_t n =
+            ::read(fd.get(), buf.data() + len, std::min(buf.capacity() - len, kZlibChunk));
         if (n < 0) {
             if (errno == EINTR) continue;
             fail<IoError>(path, ": read error: ", errno_text(errno));
@@ -256,7 +266,8 @@ Buffer load_file(const std::string& path) {
 
 std::string gzip_compress(const std::string& path, const std::string& in) {
     z_stream zs{};
-    if (deflateInit2(&zs, Z_DEFAULT_COMPRESSION, Z_DEFLATED, 15 + 16, 8, Z_DEFAULT_STRATEGY) != Z_OK)
+    if (deflateInit2(&zs, Z_DEFAULT_COMPRESSION, Z_DEFLATED, 15 + 16, 8, Z_DEFAULT_STRATEGY) !=
+        Z_OK)
         fail<IoError>(path, ": cannot initialize zlib");
     struct DeflateEnd {
         z_stream* z;
@@ -304,7 +315,9 @@ mode_t new_file_mode(const std::string& path) {
 
 }  // namespace
 
-std::string read_file_bytes(const std::string& path) { return load_file<StringBuffer>(path).take(); }
+std::string read_file_bytes(const std::string& path) {
+    return load_file<StringBuffer>(path).take();
+}
 
 void write_file_atomic(const std::string& path, const std::string& bytes) {
     if (path.empty()) fail<IoError>("write: empty file name");
@@ -314,7 +327,9 @@ void write_file_atomic(const std::string& path, const std::string& bytes) {
     name.push_back('\0');
     const mode_t mode = new_file_mode(path);
     const int raw = ::mkostemp(name.data(), O_CLOEXEC);
-    if (raw < 0) fail<IoError>(path, ": cannot create temporary file ", name.data(), ": ", errno_text(errno));
+    if (raw < 0)
+        fail<IoError>(path, ": cannot create temporary file ", name.data(), ": ",
+                      errno_text(errno));
     FileDescriptor fd(raw);
     struct RemoveTemp {
         const char* name;
@@ -326,7 +341,8 @@ void write_file_atomic(const std::string& path, const std::string& bytes) {
 
     std::size_t done = 0;
     while (done < bytes.size()) {
-        const ssize_t n = ::write(fd.get(), bytes.data() + done, std::min(bytes.size() - done, kZlibChunk));
+        const ssize_t n =
+            ::write(fd.get(), bytes.data() + done, std::min(bytes.size() - done, kZlibChunk));
         if (n < 0) {
             if (errno == EINTR) continue;
             fail<IoError>(path, ": write error: ", errno_text(errno));
@@ -334,9 +350,11 @@ void write_file_atomic(const std::string& path, const std::string& bytes) {
         if (n == 0) fail<IoError>(path, ": write error: no progress");
         done += static_cast<std::size_t>(n);
     }
-    if (::fchmod(fd.get(), mode) != 0) fail<IoError>(path, ": cannot set permissions: ", errno_text(errno));
+    if (::fchmod(fd.get(), mode) != 0)
+        fail<IoError>(path, ": cannot set permissions: ", errno_text(errno));
     if (const int e = fd.close(); e != 0) fail<IoError>(path, ": write error: ", errno_text(e));
-    if (::rename(name.data(), path.c_str()) != 0) fail<IoError>(path, ": cannot rename temporary file: ", errno_text(errno));
+    if (::rename(name.data(), path.c_str()) != 0)
+        fail<IoError>(path, ": cannot rename temporary file: ", errno_text(errno));
     temp.active = false;
 }
 
@@ -351,10 +369,14 @@ Mesh read_mesh(const std::string& path, const ReadMeshOptions& options) {
     if (format == MeshFormat::Auto) format = sniff_format(text);
     try {
         switch (format) {
-            case MeshFormat::Ply: return io_detail::read_ply(path, bytes, options.log);
-            case MeshFormat::Obj: return io_detail::read_obj(path, text, options.log);
-            case MeshFormat::Off: return io_detail::read_off(path, text, options.log);
-            case MeshFormat::Auto: break;
+            case MeshFormat::Ply:
+                return io_detail::read_ply(path, bytes, options.log);
+            case MeshFormat::Obj:
+                return io_detail::read_obj(path, text, options.log);
+            case MeshFormat::Off:
+                return io_detail::read_off(path, text, options.log);
+            case MeshFormat::Auto:
+                break;
         }
     } catch (const IoError&) {
         throw;
@@ -372,11 +394,19 @@ void write_mesh(const std::string& path, const Mesh& mesh, const WriteMeshOption
     std::string bytes;
     try {
         switch (format) {
-            case MeshFormat::Ply: bytes = io_detail::write_ply(path, mesh, options); break;
-            case MeshFormat::Obj: bytes = io_detail::write_obj(path, mesh); break;
-            case MeshFormat::Off: bytes = io_detail::write_off(path, mesh); break;
+            case MeshFormat::Ply:
+                bytes = io_detail::write_ply(path, mesh, options);
+                break;
+            case MeshFormat::Obj:
+                bytes = io_detail::write_obj(path, mesh);
+                break;
+            case MeshFormat::Off:
+                bytes = io_detail::write_off(path, mesh);
+                break;
             case MeshFormat::Auto:
-                fail<IoError>(path, ": unknown mesh format (use the extension .ply, .obj or .off, or set the format)");
+                fail<IoError>(path,
+                              ": unknown mesh format (use the extension .ply, .obj or .off, or set "
+                              "the format)");
         }
         if (ends_with_ci(path, ".gz")) bytes = gzip_compress(path, bytes);
     } catch (const std::bad_alloc&) {
@@ -393,15 +423,18 @@ void check_writable(const std::string& path, const Mesh& mesh) {
         fail<IoError>(path, ": cannot write: attribute 0 is not 'position' of width 3");
     const std::size_t nv = mesh.num_vertices();
     for (const Attribute& a : attrs) {
-        if (a.width < 1 || a.width > 64) fail<IoError>(path, ": cannot write: attribute '", a.name, "' has width ", a.width);
+        if (a.width < 1 || a.width > 64)
+            fail<IoError>(path, ": cannot write: attribute '", a.name, "' has width ", a.width);
         if (a.data.size() != nv * static_cast<std::size_t>(a.width))
-            fail<IoError>(path, ": cannot write: attribute '", a.name, "' holds ", a.data.size(), " values, expected ",
-                          nv * static_cast<std::size_t>(a.width));
+            fail<IoError>(path, ": cannot write: attribute '", a.name, "' holds ", a.data.size(),
+                          " values, expected ", nv * static_cast<std::size_t>(a.width));
     }
     const auto& faces = mesh.faces();
     for (std::size_t f = 0; f < faces.size(); ++f)
         for (Index i : faces[f])
-            if (i >= nv) fail<IoError>(path, ": cannot write: face ", f, " has vertex index ", i, " out of range (", nv, " vertices)");
+            if (i >= nv)
+                fail<IoError>(path, ": cannot write: face ", f, " has vertex index ", i,
+                              " out of range (", nv, " vertices)");
 }
 
 }  // namespace io_detail

@@ -1,7 +1,7 @@
 // Input preparation: welding, degenerate/duplicate face removal, non-manifold repair,
 // consistent and outward orientation, component selection, compaction.
 //
-// Everything is linear or n log n: hashing, radix sorts of 64-bit keys and union-find;
+// Everything is linear or n log n: hashing, radix and counting sorts, union-find;
 // no step compares all pairs of anything.
 #include <molmra/error.hpp>
 #include <molmra/prepare.hpp>
@@ -10,8 +10,8 @@
 
 #include <algorithm>
 #include <array>
-#include <chrono>
 #include <bit>
+#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -45,16 +45,6 @@ std::uint64_t hash3(std::uint64_t a, std::uint64_t b, std::uint64_t c) {
 
 // Hint that *p will be read soon (for gathers through index arrays).
 inline void prefetch(const void* p) { __builtin_prefetch(p); }
-
-struct KeyIdx {
-    std::uint64_t key;
-    Index idx;
-};
-
-// Stable sort by key (entries with equal keys keep their order).
-void sort_by_key(std::vector<KeyIdx>& a) {
-    detail::radix_sort_by_key(a, [](const KeyIdx& x) { return x.key; });
-}
 
 struct UnionFind {
     std::vector<Index> parent;
@@ -111,29 +101,34 @@ public:
     // Exactly coincident positions: hash, sort, resolve runs (hash collisions included).
     void exact(std::vector<Index>& rep) const {
         rep.resize(nv_);
-        std::vector<KeyIdx> keys(nv_);
+        // (32-bit hash << 32 | index): one 8-byte word per vertex, sorted on the hash half
+        // only (4 radix passes; the index half is already in order and the sort is stable).
+        // The rare hash collisions are resolved below.
+        std::vector<std::uint64_t> keys(nv_);
         for (Index v = 0; v < nv_; ++v) {
-            const Vec3 q = p(v);
-            // 32 bits of hash: 4 radix passes; the rare collisions are resolved below.
-            keys[v] = {hash3(bits(q.x()), bits(q.y()), bits(q.z())) >> 32, v};
+            const std::size_t i = static_cast<std::size_t>(v) * 3;
+            const std::uint64_t h = hash3(bits(pos_[i]), bits(pos_[i + 1]), bits(pos_[i + 2]));
+            keys[v] = (h & 0xffffffff00000000ULL) | v;
         }
-        sort_by_key(keys);
+        detail::radix_sort_by_key(keys, [](std::uint64_t k) { return k & 0xffffffff00000000ULL; });
+        auto idx = [&](std::size_t k) { return static_cast<Index>(keys[k] & 0xffffffffu); };
+        auto hash_of = [&](std::size_t k) { return keys[k] >> 32; };
         std::vector<Index> run;
         for (std::size_t i = 0; i < keys.size();) {
-            if (i + 16 < keys.size()) prefetch(&pos_[static_cast<std::size_t>(keys[i + 16].idx) * 3]);
+            if (i + 16 < keys.size()) prefetch(&pos_[static_cast<std::size_t>(idx(i + 16)) * 3]);
             std::size_t j = i + 1;
-            while (j < keys.size() && keys[j].key == keys[i].key) ++j;
-            const Index first = keys[i].idx;  // smallest index of the run (stable sort)
+            while (j < keys.size() && hash_of(j) == hash_of(i)) ++j;
+            const Index first = idx(i);  // smallest index of the run
             rep[first] = first;
             if (j - i > 1) {
                 const Vec3 q = p(first);
                 bool same = true;
-                for (std::size_t k = i + 1; k < j && same; ++k) same = p(keys[k].idx) == q;
+                for (std::size_t k = i + 1; k < j && same; ++k) same = p(idx(k)) == q;
                 if (same) {
-                    for (std::size_t k = i + 1; k < j; ++k) rep[keys[k].idx] = first;
+                    for (std::size_t k = i + 1; k < j; ++k) rep[idx(k)] = first;
                 } else {  // a hash collision: sort the run by position, then index
                     run.clear();
-                    for (std::size_t k = i; k < j; ++k) run.push_back(keys[k].idx);
+                    for (std::size_t k = i; k < j; ++k) run.push_back(idx(k));
                     std::sort(run.begin(), run.end(), [&](Index a, Index b) {
                         const Vec3 pa = p(a), pb = p(b);
                         for (int c = 0; c < 3; ++c)
@@ -161,15 +156,19 @@ public:
         using Cell = std::array<std::int64_t, 3>;
         struct CellRec {
             Cell c;
-            Index head;
+            Index head;  // first cluster (by rank) in the cell
         };
         Index nreps = 0;
         for (Index v = 0; v < nv_; ++v) nreps += rep[v] == v;
+        // Clusters are numbered by rank (creation order).
+        std::vector<Index> cluster_vertex;
+        cluster_vertex.reserve(nreps);
+        std::vector<Index> chain;  // next cluster in the same cell
+        chain.reserve(nreps);
         std::vector<CellRec> cells;
         cells.reserve(nreps);
         // Open addressing over cell record ids; at most nreps cells, so no regrowth.
         std::vector<Index> table(std::bit_ceil(std::max<std::size_t>(1024, 2 * static_cast<std::size_t>(nreps))), kInvalid);
-        std::vector<Index> chain(nv_, kInvalid);   // next representative in the same cell
         auto hash = [](const Cell& c) {
             return hash3(static_cast<std::uint64_t>(c[0]), static_cast<std::uint64_t>(c[1]), static_cast<std::uint64_t>(c[2]));
         };
@@ -182,7 +181,6 @@ public:
             }
             return s;
         };
-        std::vector<Index> final_rep(nv_, kInvalid);
         bool merged = false;
         const double tol2 = tol * tol;
         for (Index v = 0; v < nv_; ++v) {
@@ -204,8 +202,8 @@ public:
                 const std::size_t s = find_slot(cc);
                 if (table[s] == kInvalid) return;
                 for (Index r = cells[table[s]].head; r != kInvalid; r = chain[r]) {
-                    const double d2 = (p(r) - q).squaredNorm();
-                    // Strictly closer than tol; ties go to the lower index.
+                    const double d2 = (p(cluster_vertex[r]) - q).squaredNorm();
+                    // Strictly closer than tol; ties go to the earlier cluster.
                     if (d2 < best_d2 || (d2 == best_d2 && best != kInvalid && r < best)) {
                         best_d2 = d2;
                         best = r;
@@ -216,21 +214,23 @@ public:
                 for (int dy = lo_n[1]; dy <= hi_n[1]; ++dy)
                     for (int dz = lo_n[2]; dz <= hi_n[2]; ++dz) probe({c[0] + dx, c[1] + dy, c[2] + dz});
             if (best != kInvalid) {
-                final_rep[v] = best;
+                rep[v] = cluster_vertex[best];  // v was its own exact representative
                 merged = true;
                 continue;
             }
-            final_rep[v] = v;
             const std::size_t s = find_slot(c);
             if (table[s] == kInvalid) {
                 table[s] = static_cast<Index>(cells.size());
                 cells.push_back({c, kInvalid});
             }
-            chain[v] = cells[table[s]].head;
-            cells[table[s]].head = v;
+            const Index rank = static_cast<Index>(cluster_vertex.size());
+            cluster_vertex.push_back(v);
+            chain.push_back(cells[table[s]].head);
+            cells[table[s]].head = rank;
         }
+        // Exact duplicates follow their representative (which is earlier, so already final).
         if (merged)
-            for (Index v = 0; v < nv_; ++v) rep[v] = final_rep[rep[v]];
+            for (Index v = 0; v < nv_; ++v) rep[v] = rep[rep[v]];
     }
 
 private:
@@ -257,19 +257,17 @@ public:
         check_input();
         diag_ = mesh_.bbox_diagonal();
         centre_ = bbox_centre();
-        F_ = std::move(mesh_.faces());
-        mesh_.faces().clear();
+        // Work on a copy: on an exception the mesh is left as it was.
+        F_ = mesh_.faces();
+        base_ = mesh_.positions().data();
+        nbase_ = nv0_;
 
         weld();
-        phase("weld");
+        phase("weld: near duplicates");
         remove_degenerate_and_duplicate();
-        count_isolated();
-        phase("degenerate and duplicate faces");
         if (F_.empty()) fail<MeshError>(opt_.source, ": no faces left (all ", degenerate_removed_, " faces are degenerate)");
-
-        origin_.resize(nv0_);
-        std::iota(origin_.begin(), origin_.end(), Index{0});
-        nv_ = nv0_;
+        compact_early();
+        phase("degenerate and duplicate faces");
 
         // Round 1: orient through manifold edges, pair faces around non-manifold edges,
         // split vertices into fans.
@@ -335,28 +333,28 @@ private:
         return 0.5 * (lo + hi);
     }
 
-    Vec3 pos(Index v) const { return mesh_.position(origin_.empty() ? v : origin_[v]); }
+    // Position of current vertex v.
+    Vec3 pos(Index v) const {
+        const double* p = v < nbase_ ? base_ + static_cast<std::size_t>(v) * 3 : extra_pos_.data() + static_cast<std::size_t>(v - nbase_) * 3;
+        return {p[0], p[1], p[2]};
+    }
 
     // -- (2) welding ------------------------------------------------------------------
     void weld() {
-        welded_away_.assign(nv0_, 0);
         if (opt_.weld_tolerance < 0.0) return;
         double tol = opt_.weld_tolerance * diag_;
         // Below 1e-15 of the diagonal a tolerance cannot be told from rounding: exact mode.
         if (!(tol > diag_ * 1e-15) || !std::isfinite(tol)) tol = 0.0;
         Welder welder(mesh_.positions(), nv0_);
-        std::vector<Index> rep;
-        welder.exact(rep);
-        phase("weld: exact duplicates");
-        if (tol > 0.0) welder.near(rep, tol);
-        for (Index v = 0; v < nv0_; ++v)
-            if (rep[v] != v) {
-                welded_away_[v] = 1;
-                ++r_.welded_vertices;
-            }
+        welder.exact(rep_);
+        phase("weld: exact duplicates");  // (the near pass is timed by the caller)
+        if (tol > 0.0) welder.near(rep_, tol);
+        for (Index v = 0; v < nv0_; ++v) r_.welded_vertices += rep_[v] != v;
         if (r_.welded_vertices)
             for (Face& f : F_)
-                for (Index& v : f) v = rep[v];
+                for (Index& v : f) v = rep_[v];
+        else
+            rep_.clear();
     }
 
     // -- (3) degenerate and duplicate faces -------------------------------------------
@@ -378,8 +376,10 @@ private:
         }
         F_.swap(kept);
 
-        // Duplicates: same vertex set in any order; the first face is kept.
-        std::vector<KeyIdx> keys(F_.size());
+        // Duplicates: same vertex set in any order; the first face is kept. Faces are sorted
+        // by a 32-bit hash of their sorted triple packed with the face index (8 bytes each);
+        // runs of equal hashes are checked exactly.
+        std::vector<std::uint64_t> keys(F_.size());
         auto sorted = [&](Index i) {
             Face k = F_[i];
             std::sort(k.begin(), k.end());
@@ -387,17 +387,20 @@ private:
         };
         for (Index i = 0; i < F_.size(); ++i) {
             const Face k = sorted(i);
-            keys[i] = {hash3(k[0], k[1], k[2]) >> 32, i};  // collisions are resolved below
+            keys[i] = (hash3(k[0], k[1], k[2]) & 0xffffffff00000000ULL) | i;
         }
-        sort_by_key(keys);
+        detail::radix_sort_by_key(keys, [](std::uint64_t k) { return k & 0xffffffff00000000ULL; });
         std::vector<char> dup(F_.size(), 0);
         std::vector<std::pair<Face, Index>> run;
         for (std::size_t i = 0; i < keys.size();) {
             std::size_t j = i + 1;
-            while (j < keys.size() && keys[j].key == keys[i].key) ++j;
+            while (j < keys.size() && (keys[j] >> 32) == (keys[i] >> 32)) ++j;
             if (j - i > 1) {
                 run.clear();
-                for (std::size_t k = i; k < j; ++k) run.emplace_back(sorted(keys[k].idx), keys[k].idx);
+                for (std::size_t k = i; k < j; ++k) {
+                    const Index f = static_cast<Index>(keys[k] & 0xffffffffu);
+                    run.emplace_back(sorted(f), f);
+                }
                 std::sort(run.begin(), run.end());
                 for (std::size_t k = 1; k < run.size(); ++k)
                     if (run[k].first == run[k - 1].first) dup[run[k].second] = 1;
@@ -415,13 +418,41 @@ private:
         r_.degenerate_faces_removed = degenerate_removed_;
     }
 
-    // -- (7, counted early) isolated vertices -----------------------------------------
-    void count_isolated() {
+    // -- (7, early) unreferenced vertices ----------------------------------------------
+    // Counts the isolated vertices (unreferenced and not welded away) and renumbers the
+    // referenced ones 0..n-1 in index order, so that everything after works on the compact
+    // set (welding leaves most of a triangle soup's vertices unreferenced).
+    void compact_early() {
         std::vector<char> used(nv0_, 0);
         for (const Face& f : F_)
             for (Index v : f) used[v] = 1;
+        Index n = 0;
+        for (Index v = 0; v < nv0_; ++v) {
+            n += used[v];
+            if (!used[v] && (rep_.empty() || rep_[v] == v)) ++r_.isolated_vertices_removed;
+        }
+        rep_ = {};
+        if (n == nv0_) {  // nothing to remove: identity
+            origin_.resize(nv0_);
+            std::iota(origin_.begin(), origin_.end(), Index{0});
+            nv_ = nv0_;
+            early_identity_ = true;
+            return;
+        }
+        std::vector<Index> newid(nv0_, kInvalid);
+        origin_.reserve(n);
+        compact_pos_.resize(static_cast<std::size_t>(n) * 3);
         for (Index v = 0; v < nv0_; ++v)
-            if (!used[v] && !welded_away_[v]) ++r_.isolated_vertices_removed;
+            if (used[v]) {
+                newid[v] = static_cast<Index>(origin_.size());
+                std::memcpy(compact_pos_.data() + origin_.size() * 3, base_ + static_cast<std::size_t>(v) * 3, 3 * sizeof(double));
+                origin_.push_back(v);
+            }
+        for (Face& f : F_)
+            for (Index& v : f) v = newid[v];
+        base_ = compact_pos_.data();
+        nbase_ = n;
+        nv_ = n;
     }
 
     // -- (5) consistent orientation through manifold edges -----------------------------
@@ -632,6 +663,8 @@ private:
                 } else {
                     state[v] |= 2u;
                     origin_.push_back(origin_[v]);
+                    const Vec3 p = pos(v);
+                    extra_pos_.insert(extra_pos_.end(), {p.x(), p.y(), p.z()});
                     root_vertex[r] = nv_++;
                 }
             }
@@ -680,8 +713,7 @@ private:
             }
             ++detached_edges;
         }
-        if (detached_edges == 0) return false;
-        return true;
+        return detached_edges > 0;
     }
 
     // -- (9) components ---------------------------------------------------------------
@@ -759,7 +791,7 @@ private:
         for (Face& f : F_)
             for (Index& v : f) v = newid[v];
         // Identity mapping (nothing removed, nothing added): leave the arrays alone.
-        const bool identity = n == nv0_ && nv_ == nv0_;
+        const bool identity = early_identity_ && n == nv0_ && nv_ == nv0_;
         if (!identity) {
             std::vector<Index> src(n);
             for (Index v = 0; v < nv_; ++v)
@@ -815,7 +847,12 @@ private:
     double diag_ = 0.0;
     Vec3 centre_ = Vec3::Zero();
     std::vector<Face> F_;
-    std::vector<char> welded_away_;
+    std::vector<Index> rep_;             // weld target of every input vertex (empty: none)
+    bool early_identity_ = false;        // compact_early() kept every vertex
+    const double* base_ = nullptr;       // positions of vertices 0..nbase_-1
+    Index nbase_ = 0;
+    std::vector<double> compact_pos_;    // base_ after compact_early(), unless identity
+    std::vector<double> extra_pos_;      // positions of split copies nbase_, nbase_ + 1, ...
     std::vector<Index> origin_;         // input vertex of every current vertex
     std::vector<Index> opp_;            // linked half-edge across each edge
     std::vector<Index> comp_of_face_;   // components through manifold edges (round 1)

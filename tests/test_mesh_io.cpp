@@ -2,10 +2,6 @@
 // format detection, and many malformed or hostile inputs (which must give IoError).
 
 #include <gtest/gtest.h>
-#include <molmra/error.hpp>
-#include <molmra/mesh.hpp>
-#include <molmra/mesh_io.hpp>
-
 #include <unistd.h>
 
 #include <atomic>
@@ -19,6 +15,9 @@
 #include <fstream>
 #include <functional>
 #include <limits>
+#include <molmra/error.hpp>
+#include <molmra/mesh.hpp>
+#include <molmra/mesh_io.hpp>
 #include <random>
 #include <sstream>
 #include <string>
@@ -39,7 +38,8 @@ public:
         std::random_device rd;
         for (int attempt = 0; attempt < 100; ++attempt) {
             const fs::path p = fs::temp_directory_path() /
-                               ("molmra_io_test_" + std::to_string(::getpid()) + "_" + std::to_string(counter++) + "_" + std::to_string(rd()));
+                               ("molmra_io_test_" + std::to_string(::getpid()) + "_" +
+                                std::to_string(counter++) + "_" + std::to_string(rd()));
             if (fs::create_directory(p)) {
                 dir_ = p;
                 return;
@@ -90,7 +90,8 @@ struct Warnings {
 
 /// Reads @p path expecting an IoError whose message starts with the path and contains
 /// @p needle. Returns the message.
-std::string expect_io_error(const std::string& path, const std::string& needle, const ReadMeshOptions& options = {}) {
+std::string expect_io_error(const std::string& path, const std::string& needle,
+                            const ReadMeshOptions& options = {}) {
     try {
         (void)read_mesh(path, options);
     } catch (const IoError& e) {
@@ -107,7 +108,8 @@ std::string expect_io_error(const std::string& path, const std::string& needle, 
 }
 
 /// Writes @p content to a file named @p name and expects reading it to fail.
-std::string expect_bad(const TempDir& dir, const std::string& name, const std::string& content, const std::string& needle) {
+std::string expect_bad(const TempDir& dir, const std::string& name, const std::string& content,
+                       const std::string& needle) {
     const std::string p = dir.file(name);
     write_raw(p, content);
     return expect_io_error(p, needle);
@@ -136,25 +138,33 @@ Mesh make_attributed_mesh(int n = 4) {
     const Index nv = m.num_vertices();
     Attribute& normal = m.add_attribute("normal", 3, ScalarType::Float32);
     for (Index v = 0; v < nv; ++v)
-        for (int c = 0; c < 3; ++c) normal.at(v)[c] = static_cast<double>(static_cast<float>(0.1 * (v + 1) * (c + 1)));
+        for (int c = 0; c < 3; ++c)
+            normal.at(v)[c] = static_cast<double>(static_cast<float>(0.1 * (v + 1) * (c + 1)));
     Attribute& color = m.add_attribute("color", 4, ScalarType::UInt8);
     for (Index v = 0; v < nv; ++v)
-        for (int c = 0; c < 4; ++c) color.at(v)[c] = static_cast<double>((v * 37 + static_cast<Index>(c) * 71) % 256);
+        for (int c = 0; c < 4; ++c)
+            color.at(v)[c] = static_cast<double>((v * 37 + static_cast<Index>(c) * 71) % 256);
     Attribute& quality = m.add_attribute("quality", 1, ScalarType::Float32);
-    for (Index v = 0; v < nv; ++v) quality.at(v)[0] = static_cast<double>(static_cast<float>(std::sqrt(v + 0.5)));
+    for (Index v = 0; v < nv; ++v)
+        quality.at(v)[0] = static_cast<double>(static_cast<float>(std::sqrt(v + 0.5)));
     Attribute& label = m.add_attribute("label", 1, ScalarType::Int32);
-    for (Index v = 0; v < nv; ++v) label.at(v)[0] = static_cast<double>(static_cast<int>(v) * 1000003 % 2000000000 - 1000000000);
+    for (Index v = 0; v < nv; ++v)
+        label.at(v)[0] =
+            static_cast<double>(static_cast<int>(v) * 1000003 % 2000000000 - 1000000000);
     Attribute& curv = m.add_attribute("curvature", 1, ScalarType::Float64);
     for (Index v = 0; v < nv; ++v) curv.at(v)[0] = std::exp(std::sin(v * 1.7)) * 1e-7 - 1.0 / 3.0;
     Attribute& feat = m.add_attribute("feature", 3, ScalarType::Float64);
     for (Index v = 0; v < nv; ++v)
-        for (int c = 0; c < 3; ++c) feat.at(v)[c] = std::ldexp(std::cos(v + c * 0.5), c * 300 - 300);
+        for (int c = 0; c < 3; ++c)
+            feat.at(v)[c] = std::ldexp(std::cos(v + c * 0.5), c * 300 - 300);
     Attribute& flags = m.add_attribute("flags", 1, ScalarType::UInt16);
     for (Index v = 0; v < nv; ++v) flags.at(v)[0] = static_cast<double>((v * 977) % 65536);
     Attribute& tiny = m.add_attribute("tiny", 1, ScalarType::Int8);
-    for (Index v = 0; v < nv; ++v) tiny.at(v)[0] = static_cast<double>(static_cast<int>(v % 256) - 128);
+    for (Index v = 0; v < nv; ++v)
+        tiny.at(v)[0] = static_cast<double>(static_cast<int>(v % 256) - 128);
     Attribute& s16 = m.add_attribute("s16", 1, ScalarType::Int16);
-    for (Index v = 0; v < nv; ++v) s16.at(v)[0] = static_cast<double>(static_cast<int>(v * 251 % 65536) - 32768);
+    for (Index v = 0; v < nv; ++v)
+        s16.at(v)[0] = static_cast<double>(static_cast<int>(v * 251 % 65536) - 32768);
     Attribute& u32 = m.add_attribute("u32", 1, ScalarType::UInt32);
     for (Index v = 0; v < nv; ++v) u32.at(v)[0] = static_cast<double>(4294967295u - v * 12345u);
     return m;
@@ -175,8 +185,11 @@ void expect_same_mesh(const Mesh& a, const Mesh& b) {
         ASSERT_EQ(x.data.size(), y.data.size()) << x.name;
         std::size_t mismatches = 0;
         for (std::size_t k = 0; k < x.data.size(); ++k) {
-            if (std::bit_cast<std::uint64_t>(x.data[k]) != std::bit_cast<std::uint64_t>(y.data[k]) && mismatches++ < 5) {
-                ADD_FAILURE() << "attribute " << x.name << " value " << k << ": " << x.data[k] << " != " << y.data[k];
+            if (std::bit_cast<std::uint64_t>(x.data[k]) !=
+                    std::bit_cast<std::uint64_t>(y.data[k]) &&
+                mismatches++ < 5) {
+                ADD_FAILURE() << "attribute " << x.name << " value " << k << ": " << x.data[k]
+                              << " != " << y.data[k];
             }
         }
     }
@@ -186,7 +199,8 @@ void expect_same_mesh(const Mesh& a, const Mesh& b) {
 void expect_sane(const Mesh& m) {
     ASSERT_GT(m.num_vertices(), 0u);
     ASSERT_GT(m.num_faces(), 0u);
-    for (const Attribute& a : m.attributes()) ASSERT_EQ(a.data.size(), static_cast<std::size_t>(m.num_vertices()) * a.width);
+    for (const Attribute& a : m.attributes())
+        ASSERT_EQ(a.data.size(), static_cast<std::size_t>(m.num_vertices()) * a.width);
     for (const Face& f : m.faces()) {
         for (Index i : f) {
             ASSERT_LT(i, m.num_vertices());
@@ -246,10 +260,10 @@ const char* kAsciiCube =
     "0 0 0\n1 0 0\n1 1 0\n0 1 0\n0 0 1\n1 0 1\n1 1 1\n0 1 1\n"
     "4 0 3 2 1\n4 4 5 6 7\n4 0 1 5 4\n4 1 2 6 5\n4 2 3 7 6\n4 3 0 4 7\n";
 
-std::string ascii_tetra_header(const std::string& vertex_props, const std::string& face_props, int nv = 4, int nf = 4,
-                               const std::string& format = "ascii") {
-    return "ply\nformat " + format + " 1.0\nelement vertex " + std::to_string(nv) + "\n" + vertex_props + "element face " +
-           std::to_string(nf) + "\n" + face_props + "end_header\n";
+std::string ascii_tetra_header(const std::string& vertex_props, const std::string& face_props,
+                               int nv = 4, int nf = 4, const std::string& format = "ascii") {
+    return "ply\nformat " + format + " 1.0\nelement vertex " + std::to_string(nv) + "\n" +
+           vertex_props + "element face " + std::to_string(nf) + "\n" + face_props + "end_header\n";
 }
 
 const char* kXyz = "property float x\nproperty float y\nproperty float z\n";
@@ -391,7 +405,8 @@ TEST(MeshIoFile, CorruptGzipNamesTheFile) {
     const std::string good = gzip_stored(std::string(kAsciiCube) + std::string(5000, ' '));
     const std::string p = dir.file("bad.ply.gz");
     // Truncated at several points.
-    for (std::size_t len : {std::size_t{2}, std::size_t{5}, std::size_t{12}, good.size() / 2, good.size() - 4, good.size() - 1}) {
+    for (std::size_t len : {std::size_t{2}, std::size_t{5}, std::size_t{12}, good.size() / 2,
+                            good.size() - 4, good.size() - 1}) {
         write_raw(p, good.substr(0, len));
         const std::string msg = expect_io_error(p, "gzip");
         EXPECT_NE(msg.find("corrupt"), std::string::npos) << msg;
@@ -467,7 +482,8 @@ TEST_P(MeshIoPlyEncoding, Float64IsExact) {
         pos[i] = x;
     }
     Attribute& d = m.attribute("d");
-    for (double& x : d.data) x = std::bit_cast<double>(rng());  // may hold NaN/inf: allowed outside positions
+    for (double& x : d.data)
+        x = std::bit_cast<double>(rng());  // may hold NaN/inf: allowed outside positions
     WriteMeshOptions wo;
     wo.ply_encoding = GetParam();
     const std::string p = dir.file("exact.ply");
@@ -475,7 +491,9 @@ TEST_P(MeshIoPlyEncoding, Float64IsExact) {
     const Mesh r = read_mesh(p);
     ASSERT_EQ(r.positions().size(), pos.size());
     for (std::size_t i = 0; i < pos.size(); ++i)
-        ASSERT_EQ(std::bit_cast<std::uint64_t>(r.positions()[i]), std::bit_cast<std::uint64_t>(pos[i])) << i << " " << pos[i];
+        ASSERT_EQ(std::bit_cast<std::uint64_t>(r.positions()[i]),
+                  std::bit_cast<std::uint64_t>(pos[i]))
+            << i << " " << pos[i];
     const auto& rd = r.attribute("d").data;
     ASSERT_EQ(rd.size(), d.data.size());
     for (std::size_t i = 0; i < rd.size(); ++i) {
@@ -483,7 +501,8 @@ TEST_P(MeshIoPlyEncoding, Float64IsExact) {
             EXPECT_TRUE(std::isnan(rd[i]));
             continue;
         }
-        ASSERT_EQ(std::bit_cast<std::uint64_t>(rd[i]), std::bit_cast<std::uint64_t>(d.data[i])) << i;
+        ASSERT_EQ(std::bit_cast<std::uint64_t>(rd[i]), std::bit_cast<std::uint64_t>(d.data[i]))
+            << i;
     }
 }
 
@@ -493,29 +512,39 @@ TEST_P(MeshIoPlyEncoding, IntegerConversionRoundsAndClamps) {
     Attribute& u8 = m.add_attribute("u8", 1, ScalarType::UInt8);
     u8.data = {300.7, -5, 2.5, 2.4, std::nan(""), 254.5, -0.4, 1e300, -1e300};
     Attribute& i8 = m.add_attribute("i8", 1, ScalarType::Int8);
-    i8.data = {-200, 200, -2.5, 127.4, -128.6, 0.5, -0.5, 3, std::numeric_limits<double>::infinity()};
+    i8.data = {
+        -200, 200, -2.5, 127.4, -128.6, 0.5, -0.5, 3, std::numeric_limits<double>::infinity()};
     Attribute& f32 = m.add_attribute("f32", 1, ScalarType::Float32);
-    f32.data = {0.1, 1e39, -1e39, 1e-50, 3.0, -0.0, 16777217.0, 1.0 / 3.0, std::numeric_limits<double>::infinity()};
+    f32.data = {0.1,        1e39,      -1e39,
+                1e-50,      3.0,       -0.0,
+                16777217.0, 1.0 / 3.0, std::numeric_limits<double>::infinity()};
     WriteMeshOptions wo;
     wo.ply_encoding = GetParam();
     const std::string p = dir.file("conv.ply");
     write_mesh(p, m, wo);
     const Mesh r = read_mesh(p);
     EXPECT_EQ(r.attribute("u8").data, (std::vector<double>{255, 0, 3, 2, 0, 255, 0, 255, 0}));
-    EXPECT_EQ(r.attribute("i8").data, (std::vector<double>{-128, 127, -3, 127, -128, 1, -1, 3, 127}));
+    EXPECT_EQ(r.attribute("i8").data,
+              (std::vector<double>{-128, 127, -3, 127, -128, 1, -1, 3, 127}));
     const double inf = std::numeric_limits<double>::infinity();
-    const std::vector<double> f = {static_cast<double>(0.1f), inf, -inf, 0.0, 3.0, -0.0, 16777216.0, static_cast<double>(1.0f / 3.0f), inf};
+    const std::vector<double> f = {
+        static_cast<double>(0.1f),        inf, -inf, 0.0, 3.0, -0.0, 16777216.0,
+        static_cast<double>(1.0f / 3.0f), inf};
     EXPECT_EQ(r.attribute("f32").data, f);
     EXPECT_EQ(r.attribute("f32").type, ScalarType::Float32);
 }
 
 INSTANTIATE_TEST_SUITE_P(MeshIo, MeshIoPlyEncoding,
-                         ::testing::Values(PlyEncoding::Ascii, PlyEncoding::BinaryLittleEndian, PlyEncoding::BinaryBigEndian),
+                         ::testing::Values(PlyEncoding::Ascii, PlyEncoding::BinaryLittleEndian,
+                                           PlyEncoding::BinaryBigEndian),
                          [](const auto& param_info) {
                              switch (param_info.param) {
-                                 case PlyEncoding::Ascii: return std::string("Ascii");
-                                 case PlyEncoding::BinaryLittleEndian: return std::string("BinaryLE");
-                                 default: return std::string("BinaryBE");
+                                 case PlyEncoding::Ascii:
+                                     return std::string("Ascii");
+                                 case PlyEncoding::BinaryLittleEndian:
+                                     return std::string("BinaryLE");
+                                 default:
+                                     return std::string("BinaryBE");
                              }
                          });
 
@@ -523,7 +552,8 @@ TEST(MeshIoPly, EncodingsGiveTheSameMesh) {
     TempDir dir;
     const Mesh m = make_attributed_mesh(5);
     std::vector<Mesh> read;
-    for (PlyEncoding e : {PlyEncoding::Ascii, PlyEncoding::BinaryLittleEndian, PlyEncoding::BinaryBigEndian}) {
+    for (PlyEncoding e :
+         {PlyEncoding::Ascii, PlyEncoding::BinaryLittleEndian, PlyEncoding::BinaryBigEndian}) {
         WriteMeshOptions wo;
         wo.ply_encoding = e;
         write_mesh(dir.file("e.ply"), m, wo);
@@ -585,7 +615,8 @@ TEST(MeshIoPly, TypeAliasesAndAttributeMapping) {
         "0 0 0 1 2 3 10 20 30 -5 -6 7 8 -9 -10 11 12 0.25 0.5 1.5 2 3 2 0 1 4.5 250\r\n"
         "1 0 0 1 2 3 10 20 30 -5 -6 7 8 -9 -10 11 12 0.25 0.5 1.5 2 3 0 1.5 5\r\n"
         "0 1 0 1 2 3 10 20 30 -5 -6 7 8 -9 -10 11 12 0.25 0.5 1.5 2 3 1 7 2 3\r\n"
-        "0.5 0.5 1 -1 -2 -3 255 0 1 -32768 32767 65535 0 -2147483648 2147483647 4294967295 0 1e-300 -1e300 0 0 0 0 0 0\r\n"
+        "0.5 0.5 1 -1 -2 -3 255 0 1 -32768 32767 65535 0 -2147483648 2147483647 4294967295 0 "
+        "1e-300 -1e300 0 0 0 0 0 0\r\n"
         "7 4 0 1 2 3\r\n"
         "1 3 2 1 3\r\n"
         "0 1\r\n";
@@ -599,8 +630,9 @@ TEST(MeshIoPly, TypeAliasesAndAttributeMapping) {
     EXPECT_EQ(m.faces()[2], (Face{2, 1, 3}));
     std::vector<std::string> names;
     for (const auto& a : m.attributes()) names.push_back(a.name);
-    EXPECT_EQ(names, (std::vector<std::string>{"position", "normal", "color", "s", "s2", "us", "us2", "i", "i2", "u", "u2", "uv",
-                                               "lonely_0", "gap_0", "gap_2", "mixed"}));
+    EXPECT_EQ(names, (std::vector<std::string>{"position", "normal", "color", "s", "s2", "us",
+                                               "us2", "i", "i2", "u", "u2", "uv", "lonely_0",
+                                               "gap_0", "gap_2", "mixed"}));
     EXPECT_EQ(m.attributes()[0].type, ScalarType::Float64);  // float32 and float64 mixed
     EXPECT_EQ(m.attribute("normal").type, ScalarType::Int8);
     EXPECT_EQ(m.attribute("normal").width, 3);
@@ -640,9 +672,12 @@ TEST(MeshIoPly, TypeAliasesAndAttributeMapping) {
 TEST(MeshIoPly, AttributeNameClashesAreResolved) {
     TempDir dir;
     const std::string p = dir.file("clash.ply");
-    write_raw(p, ascii_tetra_header(std::string(kXyz) + "property float position\nproperty float a_0\nproperty float a_1\nproperty float a\n",
-                                    kFaceList) +
-                     "0 0 0 1 2 3 4\n1 0 0 1 2 3 4\n0 1 0 1 2 3 4\n0 0 1 1 2 3 4\n3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n");
+    write_raw(p,
+              ascii_tetra_header(std::string(kXyz) + "property float position\nproperty float "
+                                                     "a_0\nproperty float a_1\nproperty float a\n",
+                                 kFaceList) +
+                  "0 0 0 1 2 3 4\n1 0 0 1 2 3 4\n0 1 0 1 2 3 4\n0 0 1 1 2 3 4\n3 0 2 1\n3 0 1 3\n3 "
+                  "0 3 2\n3 1 2 3\n");
     Warnings w;
     ReadMeshOptions ro;
     ro.log = w.logger();
@@ -687,30 +722,48 @@ TEST(MeshIoPly, BinaryTrailingGarbageIsAWarning) {
 TEST(MeshIoPly, HugeCountsDoNotAllocateOrHang) {
     TempDir dir;
     // 4e9 vertices declared, 3 present.
-    std::string h = "ply\nformat binary_little_endian 1.0\nelement vertex 4000000000\n" + std::string(kXyz) +
-                    "element face 1\n" + kFaceList + "end_header\n";
-    expect_bad(dir, "huge.ply", h + std::string(36, '\0'), "truncated vertex data (vertex 3 of 4000000000)");
-    expect_bad(dir, "huge_a.ply", ascii_tetra_header(kXyz, kFaceList, 2000000000, 1) + kTetraBody, "unexpected end of file");
-    expect_bad(dir, "overflow.ply", ascii_tetra_header(kXyz, kFaceList, 0, 1).replace(36, 1, "5000000000"), "overflows 32-bit");
-    expect_bad(dir, "overflowf.ply", ascii_tetra_header(kXyz, kFaceList, 4, 1).replace(ascii_tetra_header(kXyz, kFaceList, 4, 1).find("face 1"), 6, "face 4294967295"), "overflows 32-bit");
-    expect_bad(dir, "hugeface.ply", ascii_tetra_header(kXyz, kFaceList, 4, 2000000000) + kTetraBody, "unexpected end of file in face data (face 4 of 2000000000)");
-    expect_bad(dir, "toolong.ply", ascii_tetra_header(kXyz, kFaceList) + "0 0 0\n1 0 0\n0 1 0\n0 0 1\n255 0 1 2\n", "unexpected end of file in face data");
+    std::string h = "ply\nformat binary_little_endian 1.0\nelement vertex 4000000000\n" +
+                    std::string(kXyz) + "element face 1\n" + kFaceList + "end_header\n";
+    expect_bad(dir, "huge.ply", h + std::string(36, '\0'),
+               "truncated vertex data (vertex 3 of 4000000000)");
+    expect_bad(dir, "huge_a.ply", ascii_tetra_header(kXyz, kFaceList, 2000000000, 1) + kTetraBody,
+               "unexpected end of file");
+    expect_bad(dir, "overflow.ply",
+               ascii_tetra_header(kXyz, kFaceList, 0, 1).replace(36, 1, "5000000000"),
+               "overflows 32-bit");
+    expect_bad(dir, "overflowf.ply",
+               ascii_tetra_header(kXyz, kFaceList, 4, 1)
+                   .replace(ascii_tetra_header(kXyz, kFaceList, 4, 1).find("face 1"), 6,
+                            "face 4294967295"),
+               "overflows 32-bit");
+    expect_bad(dir, "hugeface.ply", ascii_tetra_header(kXyz, kFaceList, 4, 2000000000) + kTetraBody,
+               "unexpected end of file in face data (face 4 of 2000000000)");
+    expect_bad(dir, "toolong.ply",
+               ascii_tetra_header(kXyz, kFaceList) + "0 0 0\n1 0 0\n0 1 0\n0 0 1\n255 0 1 2\n",
+               "unexpected end of file in face data");
     // A list length of 4e9 in binary.
     std::string b = "ply\nformat binary_little_endian 1.0\nelement vertex 3\n" + std::string(kXyz) +
-                    "element face 1\nproperty list uint int vertex_indices\nend_header\n" + std::string(36, '\0');
+                    "element face 1\nproperty list uint int vertex_indices\nend_header\n" +
+                    std::string(36, '\0');
     b += std::string("\x00\x28\x6b\xee", 4) + std::string(12, '\0');
     expect_bad(dir, "hugelist.ply", b, "truncated face data (face 0 of 1)");
     // Elements without properties and with a huge count are skipped instantly.
     const std::string p = dir.file("empty_elements.ply");
     write_raw(p, "ply\nformat ascii 1.0\nelement nothing 18446744073709551615\n" +
-                     ascii_tetra_header(kXyz, kFaceList).substr(std::string("ply\nformat ascii 1.0\n").size()) + kTetraBody);
+                     ascii_tetra_header(kXyz, kFaceList)
+                         .substr(std::string("ply\nformat ascii 1.0\n").size()) +
+                     kTetraBody);
     EXPECT_EQ(read_mesh(p).num_faces(), 4u);
     // A huge skipped element in binary.
-    std::string s = "ply\nformat binary_little_endian 1.0\nelement vertex 3\n" + std::string(kXyz) + "element face 1\n" + kFaceList +
-                    "element junk 18446744073709551615\nproperty double a\nend_header\n" + std::string(36, '\0') +
-                    std::string("\x03\x00\x00\x00\x00\x01\x00\x00\x00\x02\x00\x00\x00", 13) + std::string(20, '\0');
+    std::string s = "ply\nformat binary_little_endian 1.0\nelement vertex 3\n" + std::string(kXyz) +
+                    "element face 1\n" + kFaceList +
+                    "element junk 18446744073709551615\nproperty double a\nend_header\n" +
+                    std::string(36, '\0') +
+                    std::string("\x03\x00\x00\x00\x00\x01\x00\x00\x00\x02\x00\x00\x00", 13) +
+                    std::string(20, '\0');
     expect_bad(dir, "hugejunk.ply", s, "truncated junk data (junk 2 of 18446744073709551615)");
-    expect_bad(dir, "toobig.ply", "ply\nformat ascii 1.0\nelement vertex 18446744073709551616\n", "bad count");
+    expect_bad(dir, "toobig.ply", "ply\nformat ascii 1.0\nelement vertex 18446744073709551616\n",
+               "bad count");
 }
 
 TEST(MeshIoPly, BinaryTruncatedAtEveryPoint) {
@@ -722,15 +775,20 @@ TEST(MeshIoPly, BinaryTruncatedAtEveryPoint) {
     const std::string p = dir.file("trunc.ply");
     for (std::size_t len = 0; len < full.size(); ++len) {
         write_raw(p, full.substr(0, len));
-        const std::string msg = expect_io_error(p, len == 0 ? "empty" : len < header ? "" : "truncated");
+        const std::string msg = expect_io_error(p, len == 0       ? "empty"
+                                                   : len < header ? ""
+                                                                  : "truncated");
         if (len > header) {
             EXPECT_NE(msg.find(": byte "), std::string::npos) << msg;
-            EXPECT_TRUE(msg.find("vertex data (vertex") != std::string::npos || msg.find("face data (face") != std::string::npos) << msg;
+            EXPECT_TRUE(msg.find("vertex data (vertex") != std::string::npos ||
+                        msg.find("face data (face") != std::string::npos)
+                << msg;
         }
     }
     // A specific point: in the middle of vertex 3 (record 3 * (24 + 4) bytes after the header).
     write_raw(p, full.substr(0, header + 3 * 28 + 10));
-    expect_io_error(p, "byte " + std::to_string(header + 3 * 28) + ": truncated vertex data (vertex 3 of 9)");
+    expect_io_error(
+        p, "byte " + std::to_string(header + 3 * 28) + ": truncated vertex data (vertex 3 of 9)");
 }
 
 TEST(MeshIoPly, AsciiTruncatedAtEveryLine) {
@@ -749,47 +807,95 @@ TEST(MeshIoPly, BadInputs) {
     const std::string xyz = kXyz, fl = kFaceList, body = kTetraBody;
     expect_bad(dir, "empty.ply", "", "empty file");
     expect_bad(dir, "nomagic.ply", "plx\nformat ascii 1.0\n", "not a PLY file");
-    expect_bad(dir, "noend.ply", "ply\nformat ascii 1.0\nelement vertex 3\n" + xyz, "missing end_header");
-    expect_bad(dir, "noformat.ply", "ply\nelement vertex 4\n" + xyz + "element face 4\n" + fl + "end_header\n" + body, "missing format");
-    expect_bad(dir, "format.ply", ascii_tetra_header(xyz, fl, 4, 4, "binary_middle_endian") + body, "line 2: unknown PLY format 'binary_middle_endian'");
+    expect_bad(dir, "noend.ply", "ply\nformat ascii 1.0\nelement vertex 3\n" + xyz,
+               "missing end_header");
+    expect_bad(dir, "noformat.ply",
+               "ply\nelement vertex 4\n" + xyz + "element face 4\n" + fl + "end_header\n" + body,
+               "missing format");
+    expect_bad(dir, "format.ply", ascii_tetra_header(xyz, fl, 4, 4, "binary_middle_endian") + body,
+               "line 2: unknown PLY format 'binary_middle_endian'");
     expect_bad(dir, "version.ply", "ply\nformat ascii 2.0\n", "unsupported PLY version");
     expect_bad(dir, "twoformats.ply", "ply\nformat ascii 1.0\nformat ascii 1.0\n", "second format");
-    expect_bad(dir, "type.ply", ascii_tetra_header("property float128 x\n", fl) + body, "unknown property type 'float128'");
-    expect_bad(dir, "listtype.ply", ascii_tetra_header(xyz, "property list float int vertex_indices\n") + body, "not an integer type");
-    expect_bad(dir, "itemtype.ply", ascii_tetra_header(xyz, "property list uchar float vertex_indices\n") + body, "non-integer type");
-    expect_bad(dir, "listitem.ply", ascii_tetra_header(xyz, "property list uchar foo vertex_indices\n") + body, "unknown list item type");
-    expect_bad(dir, "keyword.ply", ascii_tetra_header(xyz, fl).insert(4, "foo bar\n") + body, "line 2: unknown header keyword 'foo'");
-    expect_bad(dir, "propfirst.ply", "ply\nformat ascii 1.0\nproperty float x\nend_header\n", "property before any element");
-    expect_bad(dir, "dupprop.ply", ascii_tetra_header(xyz + "property float x\n", fl) + body, "duplicate property 'x'");
-    expect_bad(dir, "dupelem.ply", "ply\nformat ascii 1.0\nelement vertex 1\nelement vertex 1\n", "line 4: duplicate element 'vertex'");
-    expect_bad(dir, "noname.ply", ascii_tetra_header("property float\n", fl) + body, "property without a name");
-    expect_bad(dir, "extra.ply", ascii_tetra_header("property float x y\n", fl) + body, "unexpected text");
+    expect_bad(dir, "type.ply", ascii_tetra_header("property float128 x\n", fl) + body,
+               "unknown property type 'float128'");
+    expect_bad(dir, "listtype.ply",
+               ascii_tetra_header(xyz, "property list float int vertex_indices\n") + body,
+               "not an integer type");
+    expect_bad(dir, "itemtype.ply",
+               ascii_tetra_header(xyz, "property list uchar float vertex_indices\n") + body,
+               "non-integer type");
+    expect_bad(dir, "listitem.ply",
+               ascii_tetra_header(xyz, "property list uchar foo vertex_indices\n") + body,
+               "unknown list item type");
+    expect_bad(dir, "keyword.ply", ascii_tetra_header(xyz, fl).insert(4, "foo bar\n") + body,
+               "line 2: unknown header keyword 'foo'");
+    expect_bad(dir, "propfirst.ply", "ply\nformat ascii 1.0\nproperty float x\nend_header\n",
+               "property before any element");
+    expect_bad(dir, "dupprop.ply", ascii_tetra_header(xyz + "property float x\n", fl) + body,
+               "duplicate property 'x'");
+    expect_bad(dir, "dupelem.ply", "ply\nformat ascii 1.0\nelement vertex 1\nelement vertex 1\n",
+               "line 4: duplicate element 'vertex'");
+    expect_bad(dir, "noname.ply", ascii_tetra_header("property float\n", fl) + body,
+               "property without a name");
+    expect_bad(dir, "extra.ply", ascii_tetra_header("property float x y\n", fl) + body,
+               "unexpected text");
     expect_bad(dir, "count.ply", "ply\nformat ascii 1.0\nelement vertex -1\n", "bad count '-1'");
-    expect_bad(dir, "count2.ply", "ply\nformat ascii 1.0\nelement vertex\n", "malformed element line");
-    expect_bad(dir, "noz.ply", ascii_tetra_header("property float x\nproperty float y\nproperty list uchar float z\n", fl) + body, "no scalar property 'z'");
-    expect_bad(dir, "noxy.ply", ascii_tetra_header("property float z\n", fl) + body, "no scalar property 'x', 'y'");
+    expect_bad(dir, "count2.ply", "ply\nformat ascii 1.0\nelement vertex\n",
+               "malformed element line");
+    expect_bad(dir, "noz.ply",
+               ascii_tetra_header(
+                   "property float x\nproperty float y\nproperty list uchar float z\n", fl) +
+                   body,
+               "no scalar property 'z'");
+    expect_bad(dir, "noxy.ply", ascii_tetra_header("property float z\n", fl) + body,
+               "no scalar property 'x', 'y'");
     expect_bad(dir, "novertices.ply", ascii_tetra_header(xyz, fl, 0, 0), "no vertices");
-    expect_bad(dir, "novertexelem.ply", "ply\nformat ascii 1.0\nelement face 0\n" + fl + "end_header\n", "no vertices");
-    expect_bad(dir, "nofaces.ply", ascii_tetra_header(xyz, fl, 4, 0) + "0 0 0\n1 0 0\n0 1 0\n0 0 1\n", "no faces");
-    expect_bad(dir, "nofaceelem.ply", "ply\nformat ascii 1.0\nelement vertex 1\n" + xyz + "end_header\n0 0 0\n", "no faces");
-    expect_bad(dir, "nolist.ply", ascii_tetra_header(xyz, "property list uchar int corners\n") + body, "no list property 'vertex_indices'");
-    expect_bad(dir, "range.ply", ascii_tetra_header(xyz, fl) + "0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 2 1\n3 0 1 4\n3 0 3 2\n3 1 2 3\n",
+    expect_bad(dir, "novertexelem.ply",
+               "ply\nformat ascii 1.0\nelement face 0\n" + fl + "end_header\n", "no vertices");
+    expect_bad(dir, "nofaces.ply",
+               ascii_tetra_header(xyz, fl, 4, 0) + "0 0 0\n1 0 0\n0 1 0\n0 0 1\n", "no faces");
+    expect_bad(dir, "nofaceelem.ply",
+               "ply\nformat ascii 1.0\nelement vertex 1\n" + xyz + "end_header\n0 0 0\n",
+               "no faces");
+    expect_bad(dir, "nolist.ply",
+               ascii_tetra_header(xyz, "property list uchar int corners\n") + body,
+               "no list property 'vertex_indices'");
+    expect_bad(dir, "range.ply",
+               ascii_tetra_header(xyz, fl) +
+                   "0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 2 1\n3 0 1 4\n3 0 3 2\n3 1 2 3\n",
                "line 15: face 1 has vertex index 4 out of range (4 vertices)");
-    expect_bad(dir, "negative.ply", ascii_tetra_header(xyz, fl) + "0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 2 1\n3 0 1 3\n3 0 -3 2\n3 1 2 3\n",
+    expect_bad(dir, "negative.ply",
+               ascii_tetra_header(xyz, fl) +
+                   "0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 2 1\n3 0 1 3\n3 0 -3 2\n3 1 2 3\n",
                "line 16: face 2 has a negative vertex index -3");
-    expect_bad(dir, "twocorners.ply", ascii_tetra_header(xyz, fl) + "0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 2 1\n2 0 1\n3 0 3 2\n3 1 2 3\n",
+    expect_bad(dir, "twocorners.ply",
+               ascii_tetra_header(xyz, fl) +
+                   "0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 2 1\n2 0 1\n3 0 3 2\n3 1 2 3\n",
                "face 1 has 2 corners");
-    expect_bad(dir, "nan.ply", ascii_tetra_header(xyz, fl) + "0 0 0\n1 nan 0\n0 1 0\n0 0 1\n3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n",
+    expect_bad(dir, "nan.ply",
+               ascii_tetra_header(xyz, fl) +
+                   "0 0 0\n1 nan 0\n0 1 0\n0 0 1\n3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n",
                "line 11: vertex 1 has a non-finite coordinate");
-    expect_bad(dir, "inf.ply", ascii_tetra_header(xyz, fl) + "0 0 0\n1 0 0\n0 1 0\n0 0 -inf\n3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n",
+    expect_bad(dir, "inf.ply",
+               ascii_tetra_header(xyz, fl) +
+                   "0 0 0\n1 0 0\n0 1 0\n0 0 -inf\n3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n",
                "vertex 3 has a non-finite coordinate");
-    expect_bad(dir, "bigfloat.ply", ascii_tetra_header(xyz, fl) + "0 0 0\n1 0 0\n0 1 0\n0 0 1e39\n3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n",
+    expect_bad(dir, "bigfloat.ply",
+               ascii_tetra_header(xyz, fl) +
+                   "0 0 0\n1 0 0\n0 1 0\n0 0 1e39\n3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n",
                "vertex 3 has a non-finite coordinate");
-    expect_bad(dir, "badnum.ply", ascii_tetra_header(xyz, fl) + "0 0 0\n1 0x1 0\n0 1 0\n0 0 1\n" + body.substr(24),
+    expect_bad(dir, "badnum.ply",
+               ascii_tetra_header(xyz, fl) + "0 0 0\n1 0x1 0\n0 1 0\n0 0 1\n" + body.substr(24),
                "line 11: bad number '0x1' (vertex 1 of 4, property 'y')");
-    expect_bad(dir, "badidx.ply", ascii_tetra_header(xyz, fl) + "0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 2 1.5\n", "bad number '1.5'");
-    expect_bad(dir, "uchar.ply", ascii_tetra_header(xyz + "property uchar red\n", fl) + "0 0 0 1\n1 0 0 300\n", "value '300' out of range for uchar");
-    expect_bad(dir, "corners.ply", ascii_tetra_header(xyz, fl) + "0 0 0\n1 0 0\n0 1 0\n0 0 1\n256 0 2 1\n", "value '256' out of range for uchar");
+    expect_bad(dir, "badidx.ply",
+               ascii_tetra_header(xyz, fl) + "0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 2 1.5\n",
+               "bad number '1.5'");
+    expect_bad(dir, "uchar.ply",
+               ascii_tetra_header(xyz + "property uchar red\n", fl) + "0 0 0 1\n1 0 0 300\n",
+               "value '300' out of range for uchar");
+    expect_bad(dir, "corners.ply",
+               ascii_tetra_header(xyz, fl) + "0 0 0\n1 0 0\n0 1 0\n0 0 1\n256 0 2 1\n",
+               "value '256' out of range for uchar");
     // Binary: NaN coordinate, index out of range, negative index.
     Mesh m = make_grid(1);
     std::string bin = binary_ply(m, PlyEncoding::BinaryLittleEndian, dir);
@@ -797,10 +903,13 @@ TEST(MeshIoPly, BadInputs) {
     std::string nan = bin;
     const double q = std::numeric_limits<double>::quiet_NaN();
     std::memcpy(nan.data() + h + 24 * 2 + 8, &q, 8);
-    expect_bad(dir, "nan_bin.ply", nan, "byte " + std::to_string(h + 48) + ": vertex 2 has a non-finite coordinate");
+    expect_bad(dir, "nan_bin.ply", nan,
+               "byte " + std::to_string(h + 48) + ": vertex 2 has a non-finite coordinate");
     std::string range = bin;
     range[h + 24 * 4 + 13 + 5] = 4;
-    expect_bad(dir, "range_bin.ply", range, "byte " + std::to_string(h + 96 + 13) + ": face 1 has vertex index 4 out of range (4 vertices)");
+    expect_bad(dir, "range_bin.ply", range,
+               "byte " + std::to_string(h + 96 + 13) +
+                   ": face 1 has vertex index 4 out of range (4 vertices)");
     std::string neg = bin;
     std::memset(neg.data() + h + 96 + 1, 0xff, 4);
     expect_bad(dir, "neg_bin.ply", neg, "face 0 has a negative vertex index -1");
@@ -822,20 +931,23 @@ TEST(MeshIoPly, ManyHeaderEntriesTakeLinearTime) {
     for (int i = 0; i < 100000; ++i) h += "element e" + std::to_string(i) + " 0\n";
     h += "element vertex 3\n" + std::string(kXyz);
     const int extra = 30000;
-    for (int i = 0; i < extra; ++i) h += "property uchar p" + std::to_string(i) + (i % 3 == 0 ? "_0\n" : "\n");
+    for (int i = 0; i < extra; ++i)
+        h += "property uchar p" + std::to_string(i) + (i % 3 == 0 ? "_0\n" : "\n");
     for (int i = 0; i < 1000; ++i) h += "property list uchar int l" + std::to_string(i) + "\n";
     h += "element face 1\n" + std::string(kFaceList) + "end_header\n";
     std::string vertex_tail;
     for (int i = 0; i < extra; ++i) vertex_tail += " 1";
     for (int i = 0; i < 1000; ++i) vertex_tail += " 0";
     const std::string p = dir.file("wide.ply");
-    write_raw(p, h + "0 0 0" + vertex_tail + "\n1 0 0" + vertex_tail + "\n0 1 0" + vertex_tail + "\n3 0 1 2\n");
+    write_raw(p, h + "0 0 0" + vertex_tail + "\n1 0 0" + vertex_tail + "\n0 1 0" + vertex_tail +
+                     "\n3 0 1 2\n");
     Warnings w;
     ReadMeshOptions ro;
     ro.log = w.logger();
     const auto t0 = std::chrono::steady_clock::now();
     const Mesh m = read_mesh(p, ro);
-    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const double seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     EXPECT_EQ(m.attributes().size(), 1u + extra);
     EXPECT_EQ(m.attribute("p29999").data, (std::vector<double>{1, 1, 1}));
     EXPECT_LT(seconds, 20.0);
@@ -847,9 +959,12 @@ TEST(MeshIoPly, ManyHeaderEntriesTakeLinearTime) {
 
 TEST(MeshIoPly, VertexIndexNameAndBigEndianHeaderByHand) {
     TempDir dir;
-    std::string s = "ply\nformat binary_big_endian 1.0\nelement vertex 3\nproperty short x\nproperty short y\nproperty short z\n"
-                    "element face 1\nproperty list char ushort vertex_index\nend_header\n";
-    const unsigned char data[] = {0, 0, 0, 0, 0, 0,  0, 0, 0, 0, 0, 1,  0xff, 0xff, 0, 2, 1, 0,  3, 0, 2, 0, 1, 0, 0};
+    std::string s =
+        "ply\nformat binary_big_endian 1.0\nelement vertex 3\nproperty short x\nproperty short "
+        "y\nproperty short z\n"
+        "element face 1\nproperty list char ushort vertex_index\nend_header\n";
+    const unsigned char data[] = {0,    0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 0xff,
+                                  0xff, 0, 2, 1, 0, 3, 0, 2, 0, 1, 0, 0};
     s.append(reinterpret_cast<const char*>(data), sizeof data);
     const std::string p = dir.file("be.ply");
     write_raw(p, s);
@@ -912,7 +1027,8 @@ TEST(MeshIoObj, TriangleSoupWithAllCornerFormsAndNegativeIndices) {
     const Mesh m = read_mesh(p, ro);
     ASSERT_EQ(m.num_vertices(), 5u);
     EXPECT_EQ(m.position(2), Vec3(1, 1, 0));
-    const std::vector<Face> expected = {{0, 1, 2}, {0, 2, 3}, {0, 1, 3}, {1, 2, 3}, {0, 1, 2}, {0, 2, 3}, {4, 4, 0}, {4, 0, 1}, {0, 1, 2}};
+    const std::vector<Face> expected = {{0, 1, 2}, {0, 2, 3}, {0, 1, 3}, {1, 2, 3}, {0, 1, 2},
+                                        {0, 2, 3}, {4, 4, 0}, {4, 0, 1}, {0, 1, 2}};
     EXPECT_EQ(m.faces(), expected);
     EXPECT_TRUE(w.contains("triangulated 1 polygons"));
     EXPECT_FALSE(w.contains("unknown"));
@@ -949,8 +1065,10 @@ TEST(MeshIoObj, BadInputs) {
     expect_bad(dir, "novert.obj", "# nothing\n\n", "no vertices");
     expect_bad(dir, "noface.obj", v, "no faces");
     expect_bad(dir, "zero.obj", v + "f 0 1 2\n", "line 4: vertex index 0");
-    expect_bad(dir, "range.obj", v + "f 1 2 3\nf 1 2 4\n", "line 5: vertex index 4 out of range (3 vertices)");
-    expect_bad(dir, "relrange.obj", v + "f -1 -2 -4\n", "line 4: relative vertex index -4 out of range");
+    expect_bad(dir, "range.obj", v + "f 1 2 3\nf 1 2 4\n",
+               "line 5: vertex index 4 out of range (3 vertices)");
+    expect_bad(dir, "relrange.obj", v + "f -1 -2 -4\n",
+               "line 4: relative vertex index -4 out of range");
     expect_bad(dir, "corner.obj", v + "f 1/2/3/4 2 3\n", "bad face corner '1/2/3/4'");
     expect_bad(dir, "corner2.obj", v + "f 1 2x 3\n", "bad face corner '2x'");
     expect_bad(dir, "corner3.obj", v + "f a 2 3\n", "bad face corner 'a'");
@@ -959,8 +1077,10 @@ TEST(MeshIoObj, BadInputs) {
     expect_bad(dir, "overflow.obj", v + "f 1 2 4294967296\n", "overflows 32-bit");
     expect_bad(dir, "two.obj", v + "f 1 2\n", "line 4: face with fewer than 3 corners");
     expect_bad(dir, "one.obj", v + "f 1\n", "fewer than 3 corners");
-    expect_bad(dir, "nan.obj", "v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n", "line 2: vertex 1 has a non-finite coordinate");
-    expect_bad(dir, "inf.obj", "v 0 0 0\nv 1 0 0\nv 0 1e999 0\nf 1 2 3\n", "line 3: vertex 2 has a non-finite coordinate");
+    expect_bad(dir, "nan.obj", "v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n",
+               "line 2: vertex 1 has a non-finite coordinate");
+    expect_bad(dir, "inf.obj", "v 0 0 0\nv 1 0 0\nv 0 1e999 0\nf 1 2 3\n",
+               "line 3: vertex 2 has a non-finite coordinate");
     expect_bad(dir, "short.obj", "v 0 0\n", "line 1: vertex needs three coordinates");
     expect_bad(dir, "badnum.obj", "v 0 0 1,5\n", "bad number '1,5'");
     Warnings w;
@@ -1003,7 +1123,8 @@ TEST(MeshIoOff, ColoursAndNormals) {
     ASSERT_TRUE(m.has_attribute("color"));
     EXPECT_EQ(m.attribute("color").width, 4);
     EXPECT_EQ(m.attribute("color").type, ScalarType::UInt8);
-    EXPECT_EQ(m.attribute("color").data, (std::vector<double>{255, 0, 0, 255, 0, 255, 0, 128, 0, 0, 255, 0}));
+    EXPECT_EQ(m.attribute("color").data,
+              (std::vector<double>{255, 0, 0, 255, 0, 255, 0, 128, 0, 0, 255, 0}));
     write_raw(p, "COFF\n3 1 0\n0 0 0 1 0 0\n1 0 0 0 0.5 0\n0 1 0 0 0 1\n3 0 1 2\n");
     m = read_mesh(p);
     EXPECT_EQ(m.attribute("color").width, 3);
@@ -1014,7 +1135,8 @@ TEST(MeshIoOff, ColoursAndNormals) {
     write_raw(p, "NOFF\n3 1 0\n0 0 0 0 0 1\n1 0 0 0 0 1\n0 1 0 0 0 -1\n3 0 1 2\n");
     m = read_mesh(p);
     EXPECT_EQ(m.attribute("normal").at(2)[2], -1.0);
-    write_raw(p, "CNOFF\n3 1 0\n0 0 0 0 0 1 9 8 7\n1 0 0 0 0 1 9 8 7\n0 1 0 0 0 -1 1 2 3\n3 0 1 2\n");
+    write_raw(p,
+              "CNOFF\n3 1 0\n0 0 0 0 0 1 9 8 7\n1 0 0 0 0 1 9 8 7\n0 1 0 0 0 -1 1 2 3\n3 0 1 2\n");
     m = read_mesh(p);
     EXPECT_EQ(m.attribute("normal").at(2)[2], -1.0);
     EXPECT_EQ(m.attribute("color").at(2)[2], 3.0);
@@ -1042,7 +1164,8 @@ TEST(MeshIoOff, BadInputs) {
     expect_bad(dir, "empty.off", "", "empty file");
     expect_bad(dir, "blank.off", "\n\n# only a comment\n", "no OFF header");
     expect_bad(dir, "header.off", "OFX\n3 1 0\n" + v + "3 0 1 2\n", "not an OFF file");
-    expect_bad(dir, "4off.off", "4OFF\n3 1 0\n" + v + "3 0 1 2\n", "unsupported OFF variant '4OFF'");
+    expect_bad(dir, "4off.off", "4OFF\n3 1 0\n" + v + "3 0 1 2\n",
+               "unsupported OFF variant '4OFF'");
     expect_bad(dir, "binary.off", "OFF BINARY\n", "binary OFF is not supported");
     expect_bad(dir, "nocounts.off", "OFF\n", "missing counts line");
     expect_bad(dir, "counts.off", "OFF\n3 x 0\n" + v, "line 2: bad counts line");
@@ -1050,19 +1173,30 @@ TEST(MeshIoOff, BadInputs) {
     expect_bad(dir, "novert.off", "OFF\n0 0 0\n", "no vertices");
     expect_bad(dir, "noface.off", "OFF\n3 0 0\n" + v, "no faces");
     expect_bad(dir, "overflow.off", "OFF\n4294967295 1 0\n" + v, "overflows 32-bit");
-    expect_bad(dir, "fewverts.off", "OFF\n4 1 0\n" + v + "3 0 1 2\n", "unexpected end of file in face data (face 0 of 1)");
-    expect_bad(dir, "fewverts2.off", "OFF\n5 1 0\n" + v, "unexpected end of file in vertex data (vertex 3 of 5)");
-    expect_bad(dir, "hugeverts.off", "OFF\n4000000000 1 0\n" + v, "unexpected end of file in vertex data (vertex 3 of 4000000000)");
-    expect_bad(dir, "fewfaces.off", "OFF\n3 2 0\n" + v + "3 0 1 2\n", "unexpected end of file in face data (face 1 of 2)");
-    expect_bad(dir, "range.off", "OFF\n3 1 0\n" + v + "3 0 1 3\n", "line 6: face 0 has vertex index 3 out of range (3 vertices)");
-    expect_bad(dir, "neg.off", "OFF\n3 1 0\n" + v + "3 0 -1 2\n", "face 0 has a negative vertex index -1");
+    expect_bad(dir, "fewverts.off", "OFF\n4 1 0\n" + v + "3 0 1 2\n",
+               "unexpected end of file in face data (face 0 of 1)");
+    expect_bad(dir, "fewverts2.off", "OFF\n5 1 0\n" + v,
+               "unexpected end of file in vertex data (vertex 3 of 5)");
+    expect_bad(dir, "hugeverts.off", "OFF\n4000000000 1 0\n" + v,
+               "unexpected end of file in vertex data (vertex 3 of 4000000000)");
+    expect_bad(dir, "fewfaces.off", "OFF\n3 2 0\n" + v + "3 0 1 2\n",
+               "unexpected end of file in face data (face 1 of 2)");
+    expect_bad(dir, "range.off", "OFF\n3 1 0\n" + v + "3 0 1 3\n",
+               "line 6: face 0 has vertex index 3 out of range (3 vertices)");
+    expect_bad(dir, "neg.off", "OFF\n3 1 0\n" + v + "3 0 -1 2\n",
+               "face 0 has a negative vertex index -1");
     expect_bad(dir, "two.off", "OFF\n3 1 0\n" + v + "2 0 1\n", "face 0 has 2 corners");
-    expect_bad(dir, "short.off", "OFF\n3 1 0\n" + v + "4 0 1 2\n", "face 0: expected 4 vertex indices");
-    expect_bad(dir, "hugecorners.off", "OFF\n3 1 0\n" + v + "4000000000 0 1 2\n", "expected 4000000000 vertex indices");
-    expect_bad(dir, "nan.off", "OFF\n3 1 0\n0 0 0\n1 NaN 0\n0 1 0\n3 0 1 2\n", "line 4: vertex 1 has a non-finite coordinate");
-    expect_bad(dir, "inf.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 inf\n3 0 1 2\n", "line 5: vertex 2 has a non-finite coordinate");
+    expect_bad(dir, "short.off", "OFF\n3 1 0\n" + v + "4 0 1 2\n",
+               "face 0: expected 4 vertex indices");
+    expect_bad(dir, "hugecorners.off", "OFF\n3 1 0\n" + v + "4000000000 0 1 2\n",
+               "expected 4000000000 vertex indices");
+    expect_bad(dir, "nan.off", "OFF\n3 1 0\n0 0 0\n1 NaN 0\n0 1 0\n3 0 1 2\n",
+               "line 4: vertex 1 has a non-finite coordinate");
+    expect_bad(dir, "inf.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 inf\n3 0 1 2\n",
+               "line 5: vertex 2 has a non-finite coordinate");
     expect_bad(dir, "shortv.off", "OFF\n3 1 0\n0 0\n", "vertex 0: missing coordinate");
-    expect_bad(dir, "colour.off", "COFF\n3 1 0\n0 0 0 1 2 3\n1 0 0 1 2\n0 1 0 1 2 3\n3 0 1 2\n", "vertex 1: expected 3 colour values");
+    expect_bad(dir, "colour.off", "COFF\n3 1 0\n0 0 0 1 2 3\n1 0 0 1 2\n0 1 0 1 2 3\n3 0 1 2\n",
+               "vertex 1: expected 3 colour values");
     expect_bad(dir, "normal.off", "NOFF\n3 1 0\n0 0 0 1\n", "missing normal");
 }
 
@@ -1075,7 +1209,10 @@ TEST(MeshIoFormat, ExtensionAndContentSniffing) {
         const std::string p = dir.file(std::string("m.") + ext);
         write_mesh(p, m);
         // Upper-case extension, then no extension at all: sniffed.
-        const std::string upper = dir.file(std::string("M.") + (std::string(ext) == "ply" ? "PLY" : std::string(ext) == "obj" ? "OBJ" : "OFF"));
+        const std::string upper =
+            dir.file(std::string("M.") + (std::string(ext) == "ply"   ? "PLY"
+                                          : std::string(ext) == "obj" ? "OBJ"
+                                                                      : "OFF"));
         fs::copy_file(p, upper);
         expect_same_mesh(m, read_mesh(upper));
         const std::string bare = dir.file(std::string("mesh_") + ext + ".data");
@@ -1131,14 +1268,36 @@ void fuzz(const std::string& original, const std::string& ext, int count, std::u
         for (int e = 0; e < edits && !s.empty(); ++e) {
             const std::size_t at = rng() % s.size();
             switch (kind) {
-                case 0: s[at] = static_cast<char>(rng() & 0xFFu); break;                        // random byte
-                case 1: s[at] = static_cast<char>(s[at] ^ (1u << (rng() % 8))); break;         // bit flip
-                case 2: s.resize(at); break;                                                   // truncation
-                case 3: s.insert(at, 1 + rng() % 16, static_cast<char>(rng() & 0xFFu)); break; // insertion
-                case 4: s.erase(at, 1 + rng() % 16); break;                                     // deletion
-                default: {                                                                     // interesting values
-                    static const char* const tokens[] = {"-1", "4294967295", "nan", "inf", "1e308", "\xff\xff\xff\xff", "0", "255",
-                                                         "\n", " ", "end_header\n", "element vertex 99999999\n", "list", "/"};
+                case 0:
+                    s[at] = static_cast<char>(rng() & 0xFFu);
+                    break;  // random byte
+                case 1:
+                    s[at] = static_cast<char>(s[at] ^ (1u << (rng() % 8)));
+                    break;  // bit flip
+                case 2:
+                    s.resize(at);
+                    break;  // truncation
+                case 3:
+                    s.insert(at, 1 + rng() % 16, static_cast<char>(rng() & 0xFFu));
+                    break;  // insertion
+                case 4:
+                    s.erase(at, 1 + rng() % 16);
+                    break;  // deletion
+                default: {  // interesting values
+                    static const char* const tokens[] = {"-1",
+                                                         "4294967295",
+                                                         "nan",
+                                                         "inf",
+                                                         "1e308",
+                                                         "\xff\xff\xff\xff",
+                                                         "0",
+                                                         "255",
+                                                         "\n",
+                                                         " ",
+                                                         "end_header\n",
+                                                         "element vertex 99999999\n",
+                                                         "list",
+                                                         "/"};
                     const std::string t = tokens[rng() % (sizeof tokens / sizeof tokens[0])];
                     s.replace(at, std::min<std::size_t>(t.size(), s.size() - at), t);
                 }
@@ -1186,7 +1345,8 @@ TEST(MeshIoFuzz, ObjOffAndGzip) {
     write_mesh(dir.file("a.off"), m);
     fuzz(read_raw(dir.file("a.obj")) + "f -1 -2 -3\nf 1/1/1 2//2 3/3\n", "obj", 300, 5);
     fuzz(read_raw(dir.file("a.off")), "off", 300, 6);
-    fuzz("COFF\n3 1 0\n0 0 0 255 0 0 255\n1 0 0 0 255 0 128\n0 1 0 0 0 255 0\n4 0 1 2 1\n", "off", 200, 7);
+    fuzz("COFF\n3 1 0\n0 0 0 255 0 0 255\n1 0 0 0 255 0 128\n0 1 0 0 0 255 0\n4 0 1 2 1\n", "off",
+         200, 7);
     write_mesh(dir.file("a.ply.gz"), m);
     fuzz(read_raw(dir.file("a.ply.gz")), "ply.gz", 300, 8);
     fuzz(gzip_stored(kAsciiCube), "gz", 200, 9);
@@ -1213,8 +1373,10 @@ void large_round_trip(int n) {
         const auto t1 = std::chrono::steady_clock::now();
         const Mesh r = read_mesh(p);
         const auto t2 = std::chrono::steady_clock::now();
-        std::printf("  %-14s write %7.1f ms  read %7.1f ms  (%zu bytes)\n", name, std::chrono::duration<double, std::milli>(t1 - t0).count(),
-                    std::chrono::duration<double, std::milli>(t2 - t1).count(), static_cast<std::size_t>(fs::file_size(p)));
+        std::printf("  %-14s write %7.1f ms  read %7.1f ms  (%zu bytes)\n", name,
+                    std::chrono::duration<double, std::milli>(t1 - t0).count(),
+                    std::chrono::duration<double, std::milli>(t2 - t1).count(),
+                    static_cast<std::size_t>(fs::file_size(p)));
         EXPECT_EQ(r.faces(), m.faces());
         EXPECT_EQ(r.positions(), m.positions());
         if (std::string(name).ends_with(".ply")) expect_same_mesh(m, r);
@@ -1223,7 +1385,11 @@ void large_round_trip(int n) {
 
 }  // namespace
 
-TEST(MeshIoLarge, HundredThousandVerticesAllFormats) { large_round_trip(316); }
+TEST(MeshIoLarge, HundredThousandVerticesAllFormats) {
+    large_round_trip(316);
+}
 
 // Timing run: --gtest_also_run_disabled_tests --gtest_filter='MeshIoLarge.*' (use a Release build).
-TEST(MeshIoLarge, DISABLED_MillionVerticesAllFormats) { large_round_trip(999); }
+TEST(MeshIoLarge, DISABLED_MillionVerticesAllFormats) {
+    large_round_trip(999);
+}

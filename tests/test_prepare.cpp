@@ -443,6 +443,7 @@ TEST(Prepare, MoebiusStripIsRefused) {
         m.add_face(a, c, d);
     }
     EXPECT_NO_THROW(validate(m, {.check_topology = false}));
+    const Mesh before = m;
     PrepareOptions o;
     o.source = "moebius.ply";
     try {
@@ -453,6 +454,9 @@ TEST(Prepare, MoebiusStripIsRefused) {
         EXPECT_NE(msg.find("moebius.ply"), std::string::npos) << msg;
         EXPECT_NE(msg.find("1 edges with conflicting orientation"), std::string::npos) << msg;
     }
+    // A failed prepare leaves the mesh as it was.
+    EXPECT_EQ(m.faces(), before.faces());
+    EXPECT_EQ(m.positions(), before.positions());
 }
 
 TEST(Prepare, LargestComponent) {

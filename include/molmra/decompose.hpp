@@ -9,8 +9,9 @@
 namespace molmra {
 
 struct DecomposeOptions {
-    /// Collapse cost ordering candidates and choosing parents.
-    CollapseCost cost = CollapseCost::Edge;
+    /// Collapse cost ordering candidates and choosing parents. Dihedral gave the coarse
+    /// levels closest to the input (docs/performance.md, "Collapse costs").
+    CollapseCost cost = CollapseCost::Dihedral;
     /// Relaxation weights; see docs/algorithms.md for the fallback rules.
     WeightScheme weights = WeightScheme::Cotangent;
     /// A component stops being simplified when it reaches this many vertices, or more where

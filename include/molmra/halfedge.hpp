@@ -66,8 +66,9 @@ public:
 
     /// True if the half-edge collapse of from(h) into to(h) keeps a 2-manifold: the link
     /// condition holds, a border vertex moves only along the border, and the result is not
-    /// smaller than a tetrahedron. Geometry is not checked.
-    bool collapse_ok(Index h) const;
+    /// smaller than a tetrahedron. Geometry is not checked. @p ring_of_v, if given, is the
+    /// ring of from(h) as ring() returns it (saves recomputing it).
+    bool collapse_ok(Index h, const std::vector<Index>* ring_of_v = nullptr) const;
 
     /// The record of a collapse, enough for split().
     struct Collapse {

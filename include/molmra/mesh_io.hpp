@@ -42,6 +42,7 @@ struct ReadMeshOptions {
 /// - Input starting with the gzip magic bytes is decompressed first (whatever its name);
 ///   more than 16 GiB of decompressed data is refused.
 /// - A mesh needs at least one vertex and one face ("no vertices", "no faces" errors).
+/// - A UTF-8 byte order mark before OBJ or OFF text is skipped.
 /// - PLY: the face list may be named `vertex_indices` or `vertex_index`; other face
 ///   properties are skipped with a warning. `name_k` properties form a group only when
 ///   k runs over 0..K (K >= 1, at most 64 components) and no property is named `name`
