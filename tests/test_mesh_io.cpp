@@ -132,6 +132,13 @@ Mesh make_grid(int n) {
     return m;
 }
 
+/// x rounded to float. Through a volatile: g++ 12 at -O2 was seen to vectorize away the
+/// double -> float -> double round trip of a loop's last iteration.
+double as_float(double x) {
+    volatile float f = static_cast<float>(x);
+    return static_cast<double>(f);
+}
+
 /// A grid with attributes of several types; values exactly representable in their type.
 Mesh make_attributed_mesh(int n = 4) {
     Mesh m = make_grid(n);
@@ -139,14 +146,14 @@ Mesh make_attributed_mesh(int n = 4) {
     Attribute& normal = m.add_attribute("normal", 3, ScalarType::Float32);
     for (Index v = 0; v < nv; ++v)
         for (int c = 0; c < 3; ++c)
-            normal.at(v)[c] = static_cast<double>(static_cast<float>(0.1 * (v + 1) * (c + 1)));
+            normal.at(v)[c] = as_float(0.1 * (v + 1) * (c + 1));
     Attribute& color = m.add_attribute("color", 4, ScalarType::UInt8);
     for (Index v = 0; v < nv; ++v)
         for (int c = 0; c < 4; ++c)
             color.at(v)[c] = static_cast<double>((v * 37 + static_cast<Index>(c) * 71) % 256);
     Attribute& quality = m.add_attribute("quality", 1, ScalarType::Float32);
     for (Index v = 0; v < nv; ++v)
-        quality.at(v)[0] = static_cast<double>(static_cast<float>(std::sqrt(v + 0.5)));
+        quality.at(v)[0] = as_float(std::sqrt(v + 0.5));
     Attribute& label = m.add_attribute("label", 1, ScalarType::Int32);
     for (Index v = 0; v < nv; ++v)
         label.at(v)[0] =
