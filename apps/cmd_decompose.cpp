@@ -19,6 +19,7 @@ struct DecomposeCli {
     Index min_vertices = 10;
     int max_levels = 0;
     bool largest = false;
+    bool timing = false;
     double weld = 1e-7;
     double min_angle = 1.0;
     GlobalOptions global;
@@ -37,14 +38,22 @@ int run(const DecomposeCli& o) {
     PrepareOptions p;
     p.weld_tolerance = o.weld;
     p.largest_component = o.largest;
-    const auto t0 = std::chrono::steady_clock::now();
+    using clock = std::chrono::steady_clock;
+    const auto t0 = clock::now();
     const Mesh mesh = load_prepared_mesh(o.input, o.global, p);
+    const auto t1 = clock::now();
     ProgressBar bar(o.global);
     d.progress = bar.callback();
     const Hierarchy h = decompose(mesh, d);
     bar.finish();
+    const auto t2 = clock::now();
     write_hierarchy(o.output, h);
-    const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const auto t3 = clock::now();
+    const double secs = std::chrono::duration<double>(t3 - t0).count();
+    if (o.timing) {
+        auto s = [](clock::time_point a, clock::time_point b) { return std::chrono::duration<double>(b - a).count(); };
+        std::fprintf(stderr, "timing: read+prepare %.3f s, decompose %.3f s, write %.3f s\n", s(t0, t1), s(t1, t2), s(t2, t3));
+    }
     if (!o.global.quiet) {
         char buf[256];
         std::snprintf(buf, sizeof buf, "%s: %u vertices, %u faces -> %d levels, base %zu vertices; %.2f s",
@@ -79,6 +88,7 @@ std::function<int()> register_decompose(CLI::App& app) {
     cmd->add_option("--min-angle", o->min_angle, "Refuse collapses creating angles below this (degrees)")
         ->check(CLI::Range(0.0, 59.0))
         ->capture_default_str();
+    cmd->add_flag("--timing", o->timing, "Print the time of each stage on stderr");
     add_global_options(*cmd, o->global);
     return [o]() { return run(*o); };
 }

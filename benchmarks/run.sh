@@ -21,8 +21,11 @@ median() { sort -g | awk '{a[NR] = $1} END {if (NR % 2) print a[(NR + 1) / 2]; e
 # time_cmd FILE CMD...: appends "wall_seconds peak_kb" of one run to FILE
 time_cmd() {
   local file="$1"; shift
-  /usr/bin/time -f "%e %M" -o "$OUT/.time" "$@" >/dev/null 2>"$OUT/.stderr" || { cat "$OUT/.stderr"; exit 1; }
+  /usr/bin/time -f "%e %M" -o "$OUT/.time" "$@" >"$OUT/.stdout" 2>"$OUT/.stderr" || { cat "$OUT/.stderr"; exit 1; }
   cat "$OUT/.time" >>"$file"
+  # the algorithm's own time: molmra --timing (stderr) or the peer's JSON (stdout)
+  sed -n 's/.*decompose \([0-9.]*\) s.*/\1/p' "$OUT/.stderr" >>"${file%.txt}_alg.txt"
+  sed -n 's/.*"decimate_seconds":\([0-9.]*\).*/\1/p' "$OUT/.stdout" >>"${file%.txt}_alg.txt"
 }
 
 "$BIN/molmra" decompose "$MESH" -o "$OUT/blob.mra" --quiet -j1
@@ -33,15 +36,16 @@ MEMBPV=$("$BIN/molmra" info --json "$OUT/blob.mra" | sed -n 's/.*"memory_bytes_p
 
 rm -f "$OUT"/t_*.txt
 for i in $(seq "$RUNS"); do
-  time_cmd "$OUT/t_molmra1.txt" "$BIN/molmra" decompose "$MESH" -o "$OUT/blob.mra" --quiet -j1
-  time_cmd "$OUT/t_molmra2.txt" "$BIN/molmra" decompose "$MESH" -o "$OUT/blob.mra" --quiet -j2
+  time_cmd "$OUT/t_molmra1.txt" "$BIN/molmra" decompose "$MESH" -o "$OUT/blob.mra" --quiet --timing -j1
+  time_cmd "$OUT/t_molmra2.txt" "$BIN/molmra" decompose "$MESH" -o "$OUT/blob.mra" --quiet --timing -j2
   if [ -x "$BIN/openmesh_decimate" ]; then
     time_cmd "$OUT/t_openmesh.txt" "$BIN/openmesh_decimate" "$MESH" --target "$BASE"
-    "$BIN/openmesh_decimate" "$MESH" --target "$BASE" >"$OUT/openmesh.json"
+    cp "$OUT/.stdout" "$OUT/openmesh.json"
   fi
 done
 m1=$(cut -d' ' -f1 "$OUT/t_molmra1.txt" | median); r1=$(cut -d' ' -f2 "$OUT/t_molmra1.txt" | median)
 m2=$(cut -d' ' -f1 "$OUT/t_molmra2.txt" | median); r2=$(cut -d' ' -f2 "$OUT/t_molmra2.txt" | median)
+a1=$(median <"$OUT/t_molmra1_alg.txt"); a2=$(median <"$OUT/t_molmra2_alg.txt")
 {
   echo "# molmra benchmarks ($(date -u +%Y-%m-%d), $(nproc) cores)"
   echo
@@ -51,12 +55,20 @@ m2=$(cut -d' ' -f1 "$OUT/t_molmra2.txt" | median); r2=$(cut -d' ' -f2 "$OUT/t_mo
   echo "|---|---|---|"
   echo "| molmra decompose -j1 | $m1 | $((r1 / 1024)) |"
   echo "| molmra decompose -j2 | $m2 | $((r2 / 1024)) |"
+  echo
+  echo "Decomposition alone (molmra --timing; OpenMesh: initialize + decimate_to + garbage_collection):" \
+       "molmra $a1 s with one thread, $a2 s with two."
   if [ -s "$OUT/t_openmesh.txt" ]; then
     o=$(cut -d' ' -f1 "$OUT/t_openmesh.txt" | median); ro=$(cut -d' ' -f2 "$OUT/t_openmesh.txt" | median)
     echo "| openmesh_decimate --target $BASE (Decimater + ModQuadric) | $o | $((ro / 1024)) |"
     echo
-    echo "Ratio OpenMesh / molmra: $(awk -v a="$o" -v b="$m1" 'BEGIN {printf "%.1f", a / b}')x with one thread," \
-         "$(awk -v a="$o" -v b="$m2" 'BEGIN {printf "%.1f", a / b}')x with two."
+    ao=$(median <"$OUT/t_openmesh_alg.txt")
+    echo "OpenMesh decimation alone: $ao s."
+    echo
+    echo "Ratios OpenMesh / molmra, whole commands: $(awk -v a="$o" -v b="$m1" 'BEGIN {printf "%.1f", a / b}')x with one thread," \
+         "$(awk -v a="$o" -v b="$m2" 'BEGIN {printf "%.1f", a / b}')x with two;" \
+         "decomposition alone: $(awk -v a="$ao" -v b="$a1" 'BEGIN {printf "%.1f", a / b}')x with one thread," \
+         "$(awk -v a="$ao" -v b="$a2" 'BEGIN {printf "%.1f", a / b}')x with two."
     echo "OpenMesh's own report of its last run: $(cat "$OUT/openmesh.json")"
   fi
   echo

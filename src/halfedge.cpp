@@ -1,6 +1,8 @@
 #include <molmra/error.hpp>
 #include <molmra/halfedge.hpp>
 
+#include "edge_map.hpp"
+
 #include <algorithm>
 #include <cstdint>
 
@@ -9,33 +11,23 @@ namespace molmra {
 Connectivity::Connectivity(Index num_vertices, const std::vector<Face>& faces)
     : faces_(faces), opp_(faces.size() * 3, kInvalid), out_(num_vertices, kInvalid) {
     if (faces.size() >= kInvalid / 3) fail<MeshError>("connectivity: too many faces for 32-bit half-edge indices");
-    struct Key {
-        std::uint64_t key;
-        Index h;
-    };
-    std::vector<Key> keys;
-    keys.reserve(faces.size() * 3);
-    for (Index f = 0; f < faces_.size(); ++f) {
+    for (Index f = 0; f < faces_.size(); ++f)
         for (int i = 0; i < 3; ++i) {
             const Index a = faces_[f][i], b = faces_[f][(i + 1) % 3];
             if (a >= num_vertices || b >= num_vertices) fail<MeshError>("connectivity: face ", f, " has an index out of range");
             if (a == b) fail<MeshError>("connectivity: face ", f, " is degenerate");
-            const Index lo = std::min(a, b), hi = std::max(a, b);
-            keys.push_back({(static_cast<std::uint64_t>(lo) << 32) | hi, 3 * f + static_cast<Index>(i)});
         }
-    }
-    std::sort(keys.begin(), keys.end(), [](const Key& x, const Key& y) { return x.key < y.key; });
-    for (std::size_t i = 0; i < keys.size();) {
-        std::size_t j = i + 1;
-        while (j < keys.size() && keys[j].key == keys[i].key) ++j;
-        if (j - i == 2) {
-            const Index h0 = keys[i].h, h1 = keys[i + 1].h;
+    const detail::HalfEdgeOrder order = detail::sort_half_edges(faces_, num_vertices);
+    for (Index g = 0; g < order.num_groups(); ++g) {
+        const Index n = order.count(g);
+        const Index h0 = order.he[order.start[g]];
+        if (n == 2) {
+            const Index h1 = order.he[order.start[g] + 1];
             if (from(h0) == from(h1)) fail<MeshError>("connectivity: inconsistent orientation at edge (", from(h0), ", ", to(h0), ")");
             link(h0, h1);
-        } else if (j - i > 2) {
-            fail<MeshError>("connectivity: non-manifold edge (", keys[i].key >> 32, ", ", keys[i].key & 0xffffffffu, ")");
+        } else if (n > 2) {
+            fail<MeshError>("connectivity: non-manifold edge (", from(h0), ", ", to(h0), ") with ", n, " faces");
         }
-        i = j;
     }
     // One outgoing half-edge per vertex; the border one where it exists.
     for (Index h = 0; h < opp_.size(); ++h) {

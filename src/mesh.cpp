@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "edge_map.hpp"
+#include "union_find.hpp"
 
 namespace molmra {
 
@@ -94,23 +95,7 @@ double Mesh::bbox_diagonal() const {
 
 namespace {
 
-// Union-find over vertices.
-struct DisjointSets {
-    std::vector<Index> parent;
-    explicit DisjointSets(Index n) : parent(n) { std::iota(parent.begin(), parent.end(), Index{0}); }
-    Index find(Index x) {
-        while (parent[x] != x) {
-            parent[x] = parent[parent[x]];
-            x = parent[x];
-        }
-        return x;
-    }
-    void unite(Index a, Index b) {
-        a = find(a);
-        b = find(b);
-        if (a != b) parent[std::max(a, b)] = std::min(a, b);
-    }
-};
+using DisjointSets = detail::UnionFind;
 
 }  // namespace
 

@@ -21,6 +21,7 @@
 #include <vector>
 
 #include "edge_map.hpp"
+#include "union_find.hpp"
 
 namespace molmra {
 
@@ -46,22 +47,7 @@ std::uint64_t hash3(std::uint64_t a, std::uint64_t b, std::uint64_t c) {
 // Hint that *p will be read soon (for gathers through index arrays).
 inline void prefetch(const void* p) { __builtin_prefetch(p); }
 
-struct UnionFind {
-    std::vector<Index> parent;
-    explicit UnionFind(std::size_t n) : parent(n) { std::iota(parent.begin(), parent.end(), Index{0}); }
-    Index find(Index x) {
-        while (parent[x] != x) {
-            parent[x] = parent[parent[x]];
-            x = parent[x];
-        }
-        return x;
-    }
-    void unite(Index a, Index b) {
-        a = find(a);
-        b = find(b);
-        if (a != b) parent[std::max(a, b)] = std::min(a, b);
-    }
-};
+using detail::UnionFind;
 
 // ---------------------------------------------------------------------------------------
 // Half-edges: h = 3 f + i runs from corner i of face f to corner (i + 1) % 3.

@@ -8,17 +8,14 @@
 #include <chrono>
 #include <cmath>
 
+#include "test_util.hpp"
+
 using namespace molmra;
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
-
-double signed_volume(const Mesh& m) {
-    double v = 0.0;
-    for (const Face& f : m.faces()) v += m.position(f[0]).dot(m.position(f[1]).cross(m.position(f[2])));
-    return v / 6.0;
-}
+constexpr double kPi = test::kPi;
+using test::signed_volume;
 
 double area(const Mesh& m) {
     double a = 0.0;

@@ -11,6 +11,15 @@
 
 namespace molmra::test {
 
+constexpr double kPi = 3.14159265358979323846;
+
+/// Signed enclosed volume (positive for a closed outward-oriented mesh).
+inline double signed_volume(const Mesh& m) {
+    double v = 0.0;
+    for (const Face& f : m.faces()) v += m.position(f[0]).dot(m.position(f[1]).cross(m.position(f[2])));
+    return v / 6.0;
+}
+
 /// A face rotated so that its smallest index comes first (orientation kept).
 inline Face canonical(Face f) {
     while (f[0] > f[1] || f[0] > f[2]) f = {f[1], f[2], f[0]};
