@@ -50,6 +50,7 @@ void check_hierarchy(const Mesh& input, const Hierarchy& h, const std::string& w
     EXPECT_EQ(test::face_set(out.faces()), test::face_set(input.faces()));
     // Every level is a valid mesh with the same Euler characteristic and components.
     const TopologyReport r0 = analyze(input);
+    const std::vector<long long> euler0 = test::component_euler(input);
     for (int k = 0; k <= h.num_levels(); ++k) {
         ReconstructOptions o;
         o.level = k;
@@ -58,6 +59,7 @@ void check_hierarchy(const Mesh& input, const Hierarchy& h, const std::string& w
         const TopologyReport rk = analyze(mk);
         EXPECT_EQ(rk.euler(), r0.euler()) << "level " << k;
         EXPECT_EQ(rk.components, r0.components) << "level " << k;
+        EXPECT_EQ(test::component_euler(mk), euler0) << "level " << k;
         EXPECT_EQ(rk.border_edges == 0, r0.border_edges == 0) << "level " << k;
         EXPECT_EQ(mk.num_vertices(), h.level_vertices(k));
     }

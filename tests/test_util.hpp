@@ -59,6 +59,38 @@ inline void add_test_attributes(Mesh& m, unsigned seed = 7) {
     for (auto& x : n.data) x = u(rng);
 }
 
+/// Euler characteristic of every connected component (through shared vertices), sorted.
+inline std::vector<long long> component_euler(const Mesh& m) {
+    const Index n = m.num_vertices();
+    std::vector<Index> parent(n);
+    for (Index v = 0; v < n; ++v) parent[v] = v;
+    auto find = [&](Index x) {
+        while (parent[x] != x) x = parent[x] = parent[parent[x]];
+        return x;
+    };
+    for (const Face& f : m.faces())
+        for (int i = 0; i < 3; ++i) parent[find(f[i])] = find(f[(i + 1) % 3]);
+    std::vector<long long> chi(n, 0);
+    std::vector<std::array<Index, 2>> edges;
+    for (const Face& f : m.faces()) {
+        chi[find(f[0])] += 1;  // F
+        for (int i = 0; i < 3; ++i) edges.push_back({std::min(f[i], f[(i + 1) % 3]), std::max(f[i], f[(i + 1) % 3])});
+    }
+    std::sort(edges.begin(), edges.end());
+    edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
+    for (const auto& e : edges) chi[find(e[0])] -= 1;  // E
+    std::vector<char> used(n, 0);
+    for (const Face& f : m.faces())
+        for (Index c : f) used[c] = 1;
+    for (Index v = 0; v < n; ++v)
+        if (used[v]) chi[find(v)] += 1;  // V
+    std::vector<long long> out;
+    for (Index v = 0; v < n; ++v)
+        if (used[v] && find(v) == v) out.push_back(chi[v]);
+    std::sort(out.begin(), out.end());
+    return out;
+}
+
 /// Umbrella-Laplacian roughness: mean over vertices of |x_i - mean of neighbours|^2.
 inline double roughness(const Mesh& m) {
     std::vector<Vec3> sum(m.num_vertices(), Vec3::Zero());
