@@ -34,6 +34,16 @@ void BM_Decompose(benchmark::State& state) {
     state.counters["vertices/s"] = benchmark::Counter(m.num_vertices(), benchmark::Counter::kIsIterationInvariantRate);
 }
 
+void BM_DecomposeCost(benchmark::State& state) {
+    const Mesh& m = blob(8);
+    DecomposeOptions o;
+    o.threads = 1;
+    o.cost = static_cast<CollapseCost>(state.range(0));
+    state.SetLabel(std::string(to_string(o.cost)));
+    for (auto _ : state) benchmark::DoNotOptimize(decompose(m, o));
+    state.counters["vertices/s"] = benchmark::Counter(m.num_vertices(), benchmark::Counter::kIsIterationInvariantRate);
+}
+
 void BM_Reconstruct(benchmark::State& state) {
     const Hierarchy& h = hierarchy(static_cast<int>(state.range(0)));
     ReconstructOptions o;
@@ -48,5 +58,6 @@ void BM_Reconstruct(benchmark::State& state) {
 }  // namespace
 
 BENCHMARK(BM_Decompose)->Args({6, 1})->Args({8, 1})->Args({8, 2})->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_DecomposeCost)->Arg(0)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_Reconstruct)->Args({6, 1})->Args({8, 1})->Args({8, 2})->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK_MAIN();
