@@ -11,6 +11,7 @@ add_executable(molmra_tests
   test_hierarchy_io.cpp
   test_decompose.cpp
   test_reconstruct.cpp
+  test_readme.cpp
 )
 target_link_libraries(molmra_tests PRIVATE molmra::molmra GTest::gtest molmra_build_flags)
 target_compile_definitions(molmra_tests PRIVATE MOLMRA_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
