@@ -54,7 +54,7 @@ done
 # The exact reconstruction decomposes again to the same hierarchy size.
 expect_ok "info reconstructed" "$BIN" info --json "$TMP/u0.ply"
 grep -q '"valid": true' "$TMP/out" && ok || bad "reconstructed mesh is valid"
-for opt in "--level 4" "--lowpass 3" "--highpass 2" "--band 1:3" "--gains 1,2,2" "--denoise auto" "--denoise 0.1"; do
+for opt in "--level 4" "--level 6" "--lowpass 3" "--highpass 2" "--band 1:3" "--gains 1,2,2" "--denoise auto" "--denoise 0.1"; do
   # shellcheck disable=SC2086
   expect_ok "reconstruct $opt" "$BIN" reconstruct "$TMP/u.mra" -o "$TMP/f.ply" $opt --quiet
 done
