@@ -32,21 +32,15 @@ int run(const DetailsCli& o) {
     if (o.level >= 0) {
         m = detail_map(h, o.level, r);
     } else {
-        // All levels: attributes detail_<attr>_<k>.
+        // All levels on one exact reconstruction: attributes detail_<attr>_<k>.
         ProgressBar bar(o.global);
-        auto progress = bar.callback();
+        r.progress = bar.callback();
+        m = reconstruct(h, r);
         for (int k = 0; k < K; ++k) {
-            Mesh mk = detail_map(h, k, r);
-            if (k == 0) {
-                m = mk;
-                for (const auto& a : h.attributes) m.remove_attribute("detail_" + a.name);
-            }
-            for (const auto& a : h.attributes) {
-                const Attribute& src = mk.attribute("detail_" + a.name);
-                Attribute& dst = m.add_attribute("detail_" + a.name + "_" + std::to_string(k), 1, ScalarType::Float32);
-                dst.data = src.data;
-            }
-            progress(static_cast<double>(k + 1) / K, "details");
+            auto magnitudes = detail_magnitudes(h, k);
+            for (std::size_t a = 0; a < h.attributes.size(); ++a)
+                m.add_attribute("detail_" + h.attributes[a].name + "_" + std::to_string(k), 1, ScalarType::Float32).data =
+                    std::move(magnitudes[a]);
         }
     }
     WriteMeshOptions w;

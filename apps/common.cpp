@@ -49,15 +49,13 @@ void ProgressBar::finish() {
     }
 }
 
-Logger make_logger(const GlobalOptions& g) {
-    const bool quiet = g.quiet;
-    return [quiet](LogLevel level, std::string_view msg) {
-        if (level == LogLevel::Warning) {
-            clear_line();
-            std::fprintf(stderr, "warning: %.*s\n", static_cast<int>(msg.size()), msg.data());
-        } else if (level == LogLevel::Info && !quiet && isatty(STDERR_FILENO)) {
-            // informational messages are for terminals only
-        }
+Logger make_logger(const GlobalOptions&) {
+    // Warnings always reach stderr (every repair of an input is reported); informational and
+    // debug messages are not shown by the tool.
+    return [](LogLevel level, std::string_view msg) {
+        if (level != LogLevel::Warning) return;
+        clear_line();
+        std::fprintf(stderr, "warning: %.*s\n", static_cast<int>(msg.size()), msg.data());
     };
 }
 

@@ -39,7 +39,7 @@ private:
     std::chrono::steady_clock::time_point start_;
 };
 
-/// Logger writing warnings to stderr (always) and info lines (unless quiet).
+/// Logger writing warnings to stderr (always, also with --quiet); other messages are dropped.
 Logger make_logger(const GlobalOptions& g);
 
 /// Reads a mesh file and prepares it (weld, repair, orient) for decomposition, logging

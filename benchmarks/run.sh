@@ -29,10 +29,12 @@ time_cmd() {
 }
 
 "$BIN/molmra" decompose "$MESH" -o "$OUT/blob.mra" --quiet -j1
-BASE=$("$BIN/molmra" info --json "$OUT/blob.mra" | sed -n 's/.*"base_vertices": \([0-9]*\).*/\1/p')
-LEVELS=$("$BIN/molmra" info --json "$OUT/blob.mra" | sed -n 's/.*"levels": \([0-9]*\).*/\1/p')
-FILEBPV=$("$BIN/molmra" info --json "$OUT/blob.mra" | sed -n 's/.*"file_bytes_per_vertex": \([0-9.e+]*\).*/\1/p')
-MEMBPV=$("$BIN/molmra" info --json "$OUT/blob.mra" | sed -n 's/.*"memory_bytes_per_vertex": \([0-9.e+]*\).*/\1/p')
+INFO=$("$BIN/molmra" info --json "$OUT/blob.mra")
+field() { echo "$INFO" | sed -n "s/.*\"$1\": \([0-9.e+]*\).*/\1/p"; }
+BASE=$(field base_vertices)
+LEVELS=$(field levels)
+FILEBPV=$(field file_bytes_per_vertex)
+MEMBPV=$(field memory_bytes_per_vertex)
 
 rm -f "$OUT"/t_*.txt
 for i in $(seq "$RUNS"); do

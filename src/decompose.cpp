@@ -10,7 +10,6 @@
 #include <chrono>
 #include <cstdio>
 #include <memory>
-#include <numeric>
 #include <string>
 
 #include "huge_pages.hpp"
@@ -156,23 +155,24 @@ public:
     }
 
 private:
+    // Components, and per component the minimal vertex count its genus and borders allow.
     void label_components() {
         comp_.assign(n_, kInvalid);
-        border_mark_.assign(n_, 0);
+        std::vector<char> on_loop(n_, 0);
         std::vector<Index> members, nb;
         for (Index s = 0; s < n_; ++s) {
             if (comp_[s] != kInvalid || !C_.is_alive(s)) continue;
             const Index id = static_cast<Index>(comp_count_.size());
+            // A vertex has valence - 1 outgoing half-edges on the border (one of them a border
+            // half-edge) and valence of them inside.
             long long half_edges = 0, border_half = 0;
             members.assign(1, s);
             comp_[s] = id;
             for (std::size_t i = 0; i < members.size(); ++i) {
                 const Index v = members[i];
+                half_edges += C_.valence(v) - border_[v];
+                border_half += border_[v];
                 C_.ring(v, nb);
-                C_.for_each_outgoing(v, [&](Index hh) {
-                    ++half_edges;
-                    if (C_.opposite(hh) == kInvalid) ++border_half;
-                });
                 for (Index w : nb)
                     if (comp_[w] == kInvalid) {
                         comp_[w] = id;
@@ -182,13 +182,13 @@ private:
             // Border loops: follow outgoing border half-edges from vertex to vertex.
             long long loops = 0;
             for (Index v : members) {
-                if (!C_.is_border(v) || border_mark_[v]) continue;
+                if (!border_[v] || on_loop[v]) continue;
                 ++loops;
                 Index w = v;
                 do {
-                    border_mark_[w] = 1;
+                    on_loop[w] = 1;
                     w = C_.to(C_.outgoing(w));
-                } while (!border_mark_[w]);
+                } while (!on_loop[w]);
             }
             const long long F = half_edges / 3;
             const long long E = (half_edges + border_half) / 2;
@@ -197,8 +197,6 @@ private:
             comp_count_.push_back(static_cast<Index>(members.size()));
             comp_min_.push_back(std::max(opt_.min_vertices, min_triangulation_vertices(genus) + static_cast<Index>(2 * loops)));
         }
-        border_mark_.clear();
-        border_mark_.shrink_to_fit();
     }
 
     void init_quadrics() {
@@ -505,8 +503,6 @@ private:
     std::vector<Index> comp_;
     std::vector<Index> comp_count_, comp_min_;
     std::vector<Quadric> Q_;
-    std::vector<Index> pos_;
-    std::vector<char> border_mark_;
 };
 
 }  // namespace

@@ -1,37 +1,35 @@
 #include <molmra/error.hpp>
 #include <molmra/reconstruct.hpp>
 
-#include <cmath>
 
 #include "synthesis.hpp"
 
 namespace molmra {
 
-Mesh detail_map(const Hierarchy& h, int k, const ReconstructOptions& options) {
+std::vector<std::vector<double>> detail_magnitudes(const Hierarchy& h, int k) {
     const int K = h.num_levels();
     if (k < 0 || k >= K) fail<InvalidArgument>("details: level ", k, " is outside 0..", K - 1, " (the hierarchy has ", K, " detail levels)");
-    detail::SynthesisOptions so;
-    so.level = 0;
-    so.threads = options.threads;
-    so.progress = options.progress;
-    std::vector<double> values;
-    detail::synthesize(h, so, values);
-    Mesh m = detail::make_level_mesh(h, 0, values);
     const int nc = h.num_components();
     const Level& L = h.levels[k];
+    std::vector<std::vector<double>> out;
     int off = 0;
     for (const auto& a : h.attributes) {
-        Attribute& out = m.add_attribute("detail_" + a.name, 1, ScalarType::Float32);
-        for (std::size_t i = 0; i < L.rows.size(); ++i) {
-            double s = 0.0;
-            for (int c = 0; c < a.width; ++c) {
-                const double d = L.details[i * nc + off + c];
-                s += d * d;
-            }
-            out.data[L.rows[i]] = std::sqrt(s);  // M^0 vertices are numbered as in the hierarchy
-        }
+        const std::vector<double> norms = detail::detail_norms(L.details, nc, off, a.width);
+        std::vector<double>& full = out.emplace_back(h.num_vertices, 0.0);
+        for (std::size_t i = 0; i < L.rows.size(); ++i) full[L.rows[i]] = norms[i];
         off += a.width;
     }
+    return out;
+}
+
+Mesh detail_map(const Hierarchy& h, int k, const ReconstructOptions& options) {
+    auto magnitudes = detail_magnitudes(h, k);
+    ReconstructOptions exact;
+    exact.threads = options.threads;
+    exact.progress = options.progress;
+    Mesh m = reconstruct(h, exact);  // M^0: vertices numbered as in the hierarchy
+    for (std::size_t a = 0; a < h.attributes.size(); ++a)
+        m.add_attribute("detail_" + h.attributes[a].name, 1, ScalarType::Float32).data = std::move(magnitudes[a]);
     return m;
 }
 

@@ -75,7 +75,6 @@ bool Connectivity::ring(Index v, std::vector<Index>& r) const {
 }
 
 Index Connectivity::find_halfedge(Index v, Index p) const {
-    Index found = kInvalid;
     const Index start = out_[v];
     if (start == kInvalid) return kInvalid;
     Index h = start;
@@ -83,7 +82,7 @@ Index Connectivity::find_halfedge(Index v, Index p) const {
         if (to(h) == p) return h;
         h = rotate_ccw(h);
     } while (h != kInvalid && h != start);
-    return found;
+    return kInvalid;
 }
 
 bool Connectivity::collapse_ok(Index h, const std::vector<Index>* ring_of_v) const {
@@ -168,16 +167,12 @@ Connectivity::Collapse Connectivity::collapse(Index h) {
     const Index a0 = next(h), b0 = prev(h);
     const Index oa0 = opp_[a0], ob0 = opp_[b0];
     link(oa0, ob0);
-    if (oa0 == kInvalid && ob0 != kInvalid) opp_[ob0] = kInvalid;
-    if (ob0 == kInvalid && oa0 != kInvalid) opp_[oa0] = kInvalid;
     Index oa1 = kInvalid, ob1 = kInvalid;
     if (f1 != kInvalid) {
         const Index a1 = next(ho), b1 = prev(ho);
         oa1 = opp_[a1];
         ob1 = opp_[b1];
         link(oa1, ob1);
-        if (oa1 == kInvalid && ob1 != kInvalid) opp_[ob1] = kInvalid;
-        if (ob1 == kInvalid && oa1 != kInvalid) opp_[oa1] = kInvalid;
     }
     for (Index f : {f0, f1}) {
         if (f == kInvalid) continue;

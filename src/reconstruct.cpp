@@ -52,52 +52,47 @@ std::vector<char> filter_mask(const Hierarchy& h, const std::vector<std::string>
     return mask;
 }
 
+std::vector<double> detail_norms(const std::vector<double>& details, int nc, int off, int width) {
+    const std::size_t rows = details.size() / static_cast<std::size_t>(nc);
+    std::vector<double> out(rows);
+    for (std::size_t i = 0; i < rows; ++i) {
+        const double* d = details.data() + i * nc + off;
+        double s = 0.0;
+        for (int c = 0; c < width; ++c) s += d[c] * d[c];
+        out[i] = std::sqrt(s);
+    }
+    return out;
+}
+
+double median(std::vector<double> x) {
+    if (x.empty()) return 0.0;
+    const auto mid = x.begin() + static_cast<std::ptrdiff_t>(x.size() / 2);
+    std::nth_element(x.begin(), mid, x.end());
+    return *mid;
+}
+
 // Soft-threshold of the details of every filtered attribute, in a copy.
 std::vector<std::vector<double>> denoised_details(const Hierarchy& h, const std::vector<char>& mask, double threshold) {
     const int nc = h.num_components();
     std::vector<std::vector<double>> out(h.levels.size());
     for (std::size_t k = 0; k < h.levels.size(); ++k) out[k] = h.levels[k].details;
     if (h.levels.empty()) return out;
+    const bool automatic = threshold < 0.0;
     int off = 0;
     for (const auto& a : h.attributes) {
         const int w = a.width;
-        if (!mask[off]) {
-            off += w;
-            continue;
-        }
-        double T = threshold;
-        if (T < 0.0) {
-            const Level& L0 = h.levels[0];
-            std::vector<double> mags(L0.rows.size());
-            for (std::size_t i = 0; i < L0.rows.size(); ++i) {
-                double s = 0.0;
-                for (int c = 0; c < w; ++c) s += L0.details[i * nc + off + c] * L0.details[i * nc + off + c];
-                mags[i] = std::sqrt(s);
-            }
-            const std::size_t mid = mags.size() / 2;
-            std::nth_element(mags.begin(), mags.begin() + static_cast<std::ptrdiff_t>(mid), mags.end());
-            const double sigma = mags.empty() ? 0.0 : mags[mid] / 0.6745;
-            T = sigma;
-        }
-        for (auto& d : out) {
-            const std::size_t rows = d.size() / nc;
-            std::vector<double> mags(rows);
-            for (std::size_t i = 0; i < rows; ++i) {
-                double s = 0.0;
-                for (int c = 0; c < w; ++c) s += d[i * nc + off + c] * d[i * nc + off + c];
-                mags[i] = std::sqrt(s);
-            }
-            // Only noise-dominated levels (median detail below the threshold) are thresholded;
-            // signal-dominated coarse levels are kept, so soft shrinkage does not bias the shape.
-            std::vector<double> sorted = mags;
-            const std::size_t mid = sorted.size() / 2;
-            std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(mid), sorted.end());
-            if (threshold < 0.0 && !sorted.empty() && sorted[mid] > T) continue;
-            for (std::size_t i = 0; i < rows; ++i) {
-                double* x = d.data() + i * nc + off;
-                const double m = mags[i];
-                const double f = m > T ? (1.0 - T / m) : 0.0;
-                for (int c = 0; c < w; ++c) x[c] *= f;
+        if (mask[off]) {
+            // auto: sigma = median |d| / 0.6745 over the finest level
+            const double T = automatic ? median(detail_norms(out[0], nc, off, w)) / 0.6745 : threshold;
+            for (auto& d : out) {
+                const std::vector<double> mags = detail_norms(d, nc, off, w);
+                // With auto, only noise-dominated levels (median detail below the threshold)
+                // are thresholded: soft shrinkage of the large coarse details would bias the shape.
+                if (automatic && median(mags) > T) continue;
+                for (std::size_t i = 0; i < mags.size(); ++i) {
+                    const double f = mags[i] > T ? (1.0 - T / mags[i]) : 0.0;
+                    for (int c = 0; c < w; ++c) d[i * nc + off + c] *= f;
+                }
             }
         }
         off += w;

@@ -18,6 +18,11 @@ struct SynthesisOptions {
     Progress progress;
 };
 
+/// Per row of @p details (rows x @p nc values), the norm of components [off, off + width).
+std::vector<double> detail_norms(const std::vector<double>& details, int nc, int off, int width);
+/// The median of @p x (the upper one for an even count; 0 for none).
+double median(std::vector<double> x);
+
 /// Component mask of the named attributes ("position" if @p names is empty).
 std::vector<char> filter_mask(const Hierarchy& h, const std::vector<std::string>& names);
 /// Copy of all levels' details, soft-thresholded on the masked attributes.

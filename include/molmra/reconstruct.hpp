@@ -53,6 +53,11 @@ std::vector<double> band_gains(int num_levels, int A, int B);
 /// Throws InvalidArgument for a bad level or attribute name.
 Mesh reconstruct(const Hierarchy& h, const ReconstructOptions& options = {});
 
+/// Detail magnitudes of detail level @p k: per attribute (in the hierarchy's order), one value
+/// per vertex of M^0, |d| of that attribute's components at the vertices of M^k, 0 elsewhere.
+/// Throws InvalidArgument if k is not in 0..num_levels()-1.
+std::vector<std::vector<double>> detail_magnitudes(const Hierarchy& h, int k);
+
 /// Per-vertex detail magnitude of detail level @p k on the full mesh M^0: attribute
 /// "detail_<attr>" (|d| of each attribute's components) for every attribute, 0 at vertices
 /// not in M^k. The mesh is M^0 reconstructed exactly.
