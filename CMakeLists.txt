@@ -30,6 +30,7 @@ if(MOLMRA_SANITIZE)
 endif()
 
 add_library(molmra
+  src/buffer.cpp
   src/mesh.cpp
   src/halfedge.cpp
   src/mesh_io.cpp

@@ -1,18 +1,16 @@
-#include <molmra/decompose.hpp>
-#include <molmra/error.hpp>
-#include <molmra/halfedge.hpp>
-
 #include <omp.h>
 
 #include <algorithm>
 #include <array>
-#include <cmath>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <memory>
+#include <molmra/decompose.hpp>
+#include <molmra/error.hpp>
+#include <molmra/halfedge.hpp>
 #include <string>
 
-#include "huge_pages.hpp"
 #include "weights.hpp"
 
 namespace molmra {
@@ -28,9 +26,16 @@ struct Quadric {
     std::array<double, 10> q{};
     void add_plane(const Vec3& n, double d, double w) {
         const double a = n.x(), b = n.y(), c = n.z();
-        q[0] += w * a * a; q[1] += w * a * b; q[2] += w * a * c; q[3] += w * a * d;
-        q[4] += w * b * b; q[5] += w * b * c; q[6] += w * b * d;
-        q[7] += w * c * c; q[8] += w * c * d; q[9] += w * d * d;
+        q[0] += w * a * a;
+        q[1] += w * a * b;
+        q[2] += w * a * c;
+        q[3] += w * a * d;
+        q[4] += w * b * b;
+        q[5] += w * b * c;
+        q[6] += w * b * d;
+        q[7] += w * c * c;
+        q[8] += w * c * d;
+        q[9] += w * d * d;
     }
     void operator+=(const Quadric& o) {
         for (int i = 0; i < 10; ++i) q[i] += o.q[i];
@@ -61,19 +66,23 @@ struct Candidate {
 class Decomposer {
 public:
     Decomposer(const Mesh& mesh, const DecomposeOptions& opt)
-        : opt_(opt), mesh_(mesh), n_(mesh.num_vertices()), ncomp_(mesh.num_components()),
+        : opt_(opt),
+          mesh_(mesh),
+          n_(mesh.num_vertices()),
+          ncomp_(mesh.num_components()),
           C_(mesh.num_vertices(), mesh.faces()) {
         threads_ = opt.threads > 0 ? opt.threads : omp_get_max_threads();
         const double s = std::sin(opt.min_angle_degrees * kPi / 180.0);
         min_sin2_ = s * s;
-        detail::resize_huge(P_, n_);
+        P_.resize(n_);
         for (Index v = 0; v < n_; ++v) P_[v] = mesh.position(v);
-        detail::resize_huge(values_, static_cast<std::size_t>(n_) * ncomp_);
+        values_.resize(static_cast<std::size_t>(n_) * ncomp_);
         int off = 0;
         for (const auto& a : mesh.attributes()) {
             for (Index v = 0; v < n_; ++v)
                 for (int c = 0; c < a.width; ++c)
-                    values_[static_cast<std::size_t>(v) * ncomp_ + off + c] = a.data[static_cast<std::size_t>(v) * a.width + c];
+                    values_[static_cast<std::size_t>(v) * ncomp_ + off + c] =
+                        a.data[static_cast<std::size_t>(v) * a.width + c];
             off += a.width;
         }
         locked_.assign(n_, 0);
@@ -93,14 +102,18 @@ public:
         for (Index f = 0; f < faces.size(); ++f) {
             const Vec3& a = P_[faces[f][0]];
             if ((P_[faces[f][1]] - a).cross(P_[faces[f][2]] - a).squaredNorm() == 0.0) ++zero;
-            const Index o0 = C_.opposite(3 * f), o1 = C_.opposite(3 * f + 1), o2 = C_.opposite(3 * f + 2);
-            if (o0 != kInvalid && o1 != kInvalid && o2 != kInvalid && o0 / 3 == o1 / 3 && o1 / 3 == o2 / 3) ++pillows;
+            const Index o0 = C_.opposite(3 * f), o1 = C_.opposite(3 * f + 1),
+                        o2 = C_.opposite(3 * f + 2);
+            if (o0 != kInvalid && o1 != kInvalid && o2 != kInvalid && o0 / 3 == o1 / 3 &&
+                o1 / 3 == o2 / 3)
+                ++pillows;
         }
         for (Index v = 0; v < n_; ++v)
             if (!C_.is_alive(v)) ++isolated;
         if (zero || isolated || pillows)
-            fail<MeshError>("decompose: invalid mesh (run prepare() first): ", zero, " degenerate faces, ", pillows,
-                            " duplicate faces, ", isolated, " isolated vertices");
+            fail<MeshError>("decompose: invalid mesh (run prepare() first): ", zero,
+                            " degenerate faces, ", pillows, " duplicate faces, ", isolated,
+                            " isolated vertices");
     }
 
     Hierarchy run() {
@@ -122,11 +135,13 @@ public:
             Level L;
             build_rows(live, L);
             auto t2 = std::chrono::steady_clock::now();
-            const std::vector<Index> removed = collapse_set(cands, L);
+            Buffer<Index> removed = collapse_set(cands, L);
             auto t3 = std::chrono::steady_clock::now();
             if (removed.empty()) break;
-            L.removed = removed;
+
             remove_from_live(live, removed);
+            const std::size_t nremoved = removed.size();
+            L.removed = std::move(removed);
             h.levels.push_back(std::move(L));
             auto t4 = std::chrono::steady_clock::now();
             tm_[0] += std::chrono::duration<double>(t1 - t0).count();
@@ -134,14 +149,18 @@ public:
             tm_[2] += std::chrono::duration<double>(t3 - t2).count();
             tm_[3] += std::chrono::duration<double>(t4 - t3).count();
             log_message(opt_.log, LogLevel::Info,
-                        "level " + std::to_string(level) + ": " + std::to_string(live.size() + removed.size()) +
-                            " vertices, removed " + std::to_string(removed.size()));
-            if (opt_.progress && !opt_.progress(1.0 - static_cast<double>(live.size()) / n_, "decompose"))
+                        "level " + std::to_string(level) + ": " +
+                            std::to_string(live.size() + nremoved) + " vertices, removed " +
+                            std::to_string(nremoved));
+            if (opt_.progress &&
+                !opt_.progress(1.0 - static_cast<double>(live.size()) / n_, "decompose"))
                 fail<Cancelled>("decompose: cancelled");
         }
         if (opt_.log) {
             char buf[160];
-            std::snprintf(buf, sizeof buf, "decompose phases (s): candidates %.3f, weights and details %.3f, collapses %.3f, bookkeeping %.3f",
+            std::snprintf(buf, sizeof buf,
+                          "decompose phases (s): candidates %.3f, weights and details %.3f, "
+                          "collapses %.3f, bookkeeping %.3f",
                           tm_[0], tm_[1], tm_[2], tm_[3]);
             opt_.log(LogLevel::Debug, buf);
         }
@@ -195,7 +214,8 @@ private:
             const long long chi = static_cast<long long>(members.size()) - E + F;
             const long long genus = std::max(0LL, (2 - chi - loops) / 2);
             comp_count_.push_back(static_cast<Index>(members.size()));
-            comp_min_.push_back(std::max(opt_.min_vertices, min_triangulation_vertices(genus) + static_cast<Index>(2 * loops)));
+            comp_min_.push_back(std::max(opt_.min_vertices, min_triangulation_vertices(genus) +
+                                                                static_cast<Index>(2 * loops)));
         }
     }
 
@@ -233,7 +253,8 @@ private:
             const double a2 = n_new.squaredNorm();
             const double l0 = e0.squaredNorm(), l1 = e1.squaredNorm(), l2 = e2.squaredNorm();
             // sin^2 of each corner angle = |n|^2 / (|u|^2 |v|^2)
-            if (a2 < min_sin2_ * l0 * l1 || a2 < min_sin2_ * l0 * l2 || a2 < min_sin2_ * l1 * l2) ok = false;
+            if (a2 < min_sin2_ * l0 * l1 || a2 < min_sin2_ * l0 * l2 || a2 < min_sin2_ * l1 * l2)
+                ok = false;
         });
         return ok;
     }
@@ -291,13 +312,15 @@ private:
 
     double cost(Index v, Index p, const std::vector<FanFace>& faces) const {
         switch (opt_.cost) {
-            case CollapseCost::Edge: return (P_[v] - P_[p]).squaredNorm();  // monotone in |v - p|
+            case CollapseCost::Edge:
+                return (P_[v] - P_[p]).squaredNorm();  // monotone in |v - p|
             case CollapseCost::Quadric: {
                 Quadric q = Q_[v];
                 q += Q_[p];
                 return std::max(0.0, q.eval(P_[p])) + 1e-12 * (P_[v] - P_[p]).squaredNorm();
             }
-            case CollapseCost::Dihedral: return dihedral_cost(v, p, faces);
+            case CollapseCost::Dihedral:
+                return dihedral_cost(v, p, faces);
         }
         return 0.0;
     }
@@ -356,7 +379,9 @@ private:
                 if (!local.empty()) out[i] = local.front();
             }
         }
-        out.erase(std::remove_if(out.begin(), out.end(), [](const Candidate& c) { return c.h == kInvalid; }), out.end());
+        out.erase(std::remove_if(out.begin(), out.end(),
+                                 [](const Candidate& c) { return c.h == kInvalid; }),
+                  out.end());
         std::sort(out.begin(), out.end(), [](const Candidate& a, const Candidate& b) {
             if (a.penalty != b.penalty) return a.penalty < b.penalty;
             if (a.cost != b.cost) return a.cost < b.cost;
@@ -370,24 +395,25 @@ private:
         if (C_.collapse_ok(first, &ring_v) && geometry_ok(v, C_.to(first))) return first;
         parents(v, scratch_);
         for (const Candidate& c : scratch_)
-            if (c.h != first && C_.collapse_ok(c.h, &ring_v) && geometry_ok(v, C_.to(c.h))) return c.h;
+            if (c.h != first && C_.collapse_ok(c.h, &ring_v) && geometry_ok(v, C_.to(c.h)))
+                return c.h;
         return kInvalid;
     }
 
     // Relaxation weights and details of every live vertex (rows in live order).
     void build_rows(const std::vector<Index>& live, Level& L) {
         const std::size_t m = live.size();
-        detail::resize_huge(L.rows, m);
+        L.rows.resize(m);
         std::copy(live.begin(), live.end(), L.rows.begin());
-        detail::resize_huge(L.offsets, m + 1);
+        L.offsets.resize(m + 1);
         L.offsets[0] = 0;
         for (std::size_t i = 0; i < m; ++i) L.offsets[i + 1] = L.offsets[i] + C_.valence(live[i]);
         const std::size_t nnz = L.offsets[m];
-        detail::resize_huge(L.ring, nnz);
-        detail::resize_huge(L.weights, nnz);
-        detail::resize_huge(L.closed, m);
-        detail::resize_huge(L.scheme, m);
-        detail::resize_huge(L.details, m * ncomp_);
+        L.ring.resize(nnz);
+        L.weights.resize(nnz);
+        L.closed.resize(m);
+        L.scheme.resize(m);
+        L.details.resize(m * ncomp_);
         const std::ptrdiff_t sm = static_cast<std::ptrdiff_t>(m);
         const bool cot = opt_.weights == WeightScheme::Cotangent;
         if (cot) face_cotangents();
@@ -408,15 +434,18 @@ private:
                     // Per-face cotangents: the angles opposite edge (v, r_j) are those of the
                     // half-edge v -> r_j and of its opposite (same ccw order as the ring).
                     std::size_t j = 0;
-                    C_.for_each_outgoing(v, [&](Index h) { w[j++] = cot_[h] + cot_[C_.opposite(h)]; });
+                    C_.for_each_outgoing(v,
+                                         [&](Index h) { w[j++] = cot_[h] + cot_[C_.opposite(h)]; });
                     done = detail::normalize_weights(k, w);
                     if (done) L.scheme[i] = static_cast<std::uint8_t>(WeightScheme::Cotangent);
                 }
                 if (!done) {
                     pos.resize(k);
                     for (std::size_t jj = 0; jj < k; ++jj) pos[jj] = P_[nb[jj]];
-                    const WeightScheme asked = cot && closed ? WeightScheme::MeanValue : opt_.weights;
-                    L.scheme[i] = static_cast<std::uint8_t>(detail::relaxation_weights(P_[v], pos.data(), k, closed, asked, w));
+                    const WeightScheme asked =
+                        cot && closed ? WeightScheme::MeanValue : opt_.weights;
+                    L.scheme[i] = static_cast<std::uint8_t>(
+                        detail::relaxation_weights(P_[v], pos.data(), k, closed, asked, w));
                 }
                 L.closed[i] = closed ? 1 : 0;
                 double* d = L.details.data() + static_cast<std::size_t>(i) * ncomp_;
@@ -434,7 +463,7 @@ private:
     // Cotangent of the angle opposite every half-edge of the live faces (NaN if degenerate).
     void face_cotangents() {
         const std::ptrdiff_t nf = static_cast<std::ptrdiff_t>(C_.num_face_slots());
-        detail::resize_huge(cot_, static_cast<std::size_t>(nf) * 3);
+        cot_.resize(static_cast<std::size_t>(nf) * 3);
 #pragma omp parallel for schedule(static) num_threads(threads_) if (nf > kParallelMin)
         for (std::ptrdiff_t f = 0; f < nf; ++f) {
             const Index fi = static_cast<Index>(f);
@@ -450,8 +479,13 @@ private:
     }
 
     // Greedy maximal independent set of collapses; returns removed vertices in collapse order.
-    std::vector<Index> collapse_set(const std::vector<Candidate>& cands, Level& L) {
-        std::vector<Index> removed;
+    Buffer<Index> collapse_set(const std::vector<Candidate>& cands, Level& L) {
+        // Capacity hint: on typical meshes about a quarter of the candidates collapse.
+        Buffer<Index> removed;
+        removed.reserve(cands.size() / 2 + 1);
+        L.parent.reserve(removed.capacity());
+        L.left.reserve(removed.capacity());
+        L.right.reserve(removed.capacity());
         std::vector<Index> nb;
         for (const Candidate& c : cands) {
             const Index v = c.v;
@@ -479,9 +513,11 @@ private:
     }
 
     // Removes the level's removed vertices from the live list (which stays increasing).
-    void remove_from_live(std::vector<Index>& live, const std::vector<Index>& removed) {
+    void remove_from_live(std::vector<Index>& live, const Buffer<Index>& removed) {
         for (Index v : removed) locked_[v] = 2;
-        live.erase(std::remove_if(live.begin(), live.end(), [&](Index v) { return locked_[v] == 2; }), live.end());
+        live.erase(
+            std::remove_if(live.begin(), live.end(), [&](Index v) { return locked_[v] == 2; }),
+            live.end());
         for (Index v : removed) locked_[v] = 0;
     }
 
@@ -492,13 +528,13 @@ private:
     int threads_ = 1;
     double min_sin2_ = 0.0;
     Connectivity C_;
-    std::vector<Vec3> P_;
-    std::vector<double> values_;
+    Buffer<Vec3> P_;
+    Buffer<double> values_;
     std::vector<std::uint8_t> locked_;
     std::vector<std::uint8_t> border_;
     std::vector<Index> touched_;
     std::vector<Candidate> scratch_;
-    std::vector<double> cot_;
+    Buffer<double> cot_;
     double tm_[4] = {0, 0, 0, 0};
     std::vector<Index> comp_;
     std::vector<Index> comp_count_, comp_min_;
@@ -508,15 +544,21 @@ private:
 }  // namespace
 
 Hierarchy decompose(const Mesh& mesh, const DecomposeOptions& options) {
-    if (options.min_vertices < 4) fail<InvalidArgument>("decompose: min_vertices must be >= 4 (got ", options.min_vertices, ")");
-    if (options.max_levels < 0) fail<InvalidArgument>("decompose: max_levels must be >= 0 (got ", options.max_levels, ")");
+    if (options.min_vertices < 4)
+        fail<InvalidArgument>("decompose: min_vertices must be >= 4 (got ", options.min_vertices,
+                              ")");
+    if (options.max_levels < 0)
+        fail<InvalidArgument>("decompose: max_levels must be >= 0 (got ", options.max_levels, ")");
     if (!(options.min_angle_degrees >= 0.0 && options.min_angle_degrees < 60.0))
-        fail<InvalidArgument>("decompose: min_angle_degrees must be in [0, 60) (got ", options.min_angle_degrees, ")");
+        fail<InvalidArgument>("decompose: min_angle_degrees must be in [0, 60) (got ",
+                              options.min_angle_degrees, ")");
     if (options.threads < 0) fail<InvalidArgument>("decompose: threads must be >= 0");
     // The conditions of validate(), checked in linear time: array sizes, finite positions
     // and index ranges here; manifold edges and vertices and consistent orientation by the
     // connectivity; degenerate faces, duplicate faces and isolated vertices below.
-    validate(mesh, ValidateOptions{.require_closed = false, .require_no_isolated = true, .check_topology = false});
+    validate(mesh,
+             ValidateOptions{
+                 .require_closed = false, .require_no_isolated = true, .check_topology = false});
     if (mesh.num_faces() == 0) fail<MeshError>("decompose: the mesh has no faces");
     std::unique_ptr<Decomposer> dp;
     try {

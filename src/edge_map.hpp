@@ -1,21 +1,23 @@
 // Internal: an undirected edge table built by sorting half-edges.
 #pragma once
 
-#include <molmra/mesh.hpp>
-
 #include <algorithm>
 #include <cstdint>
 #include <iterator>
+#include <molmra/buffer.hpp>
+#include <molmra/mesh.hpp>
+#include <span>
 #include <vector>
 
 namespace molmra::detail {
 
 /// Stable sort of @p a by the 64-bit key `key(element)`: LSD radix sort on 8-bit digits
 /// (digits equal in every key are skipped), std::stable_sort for small inputs.
-template <class T, class Key>
-void radix_sort_by_key(std::vector<T>& a, Key&& key) {
+template <class T, class A, class Key>
+void radix_sort_by_key(std::vector<T, A>& a, Key&& key) {
     if (a.size() < 256) {
-        std::stable_sort(a.begin(), a.end(), [&](const T& x, const T& y) { return key(x) < key(y); });
+        std::stable_sort(a.begin(), a.end(),
+                         [&](const T& x, const T& y) { return key(x) < key(y); });
         return;
     }
     std::uint64_t any = 0, all = ~std::uint64_t{0};
@@ -24,7 +26,7 @@ void radix_sort_by_key(std::vector<T>& a, Key&& key) {
         all &= key(x);
     }
     const std::uint64_t varying = any ^ all;
-    std::vector<T> tmp(a.size());
+    std::vector<T, A> tmp(a.size());
     std::size_t count[256];
     for (int shift = 0; shift < 64; shift += 8) {
         if (((varying >> shift) & 0xff) == 0) continue;
@@ -43,8 +45,8 @@ void radix_sort_by_key(std::vector<T>& a, Key&& key) {
 
 /// Half-edges grouped by undirected edge, see sort_half_edges().
 struct HalfEdgeOrder {
-    std::vector<Index> he;     ///< half-edge ids, grouped by edge
-    std::vector<Index> start;  ///< group g is he[start[g] .. start[g + 1])
+    Buffer<Index> he;     ///< half-edge ids, grouped by edge
+    Buffer<Index> start;  ///< group g is he[start[g] .. start[g + 1])
     Index num_groups() const { return static_cast<Index>(start.size() - 1); }
     Index count(Index g) const { return start[g + 1] - start[g]; }
 };
@@ -54,8 +56,8 @@ struct HalfEdgeOrder {
 /// higher end point) and, within an edge, by h. A counting sort on the lower end point
 /// followed by tiny per-vertex sorts: two passes over the data instead of a full sort.
 /// Precondition: every index is below @p num_vertices.
-inline HalfEdgeOrder sort_half_edges(const std::vector<Face>& faces, Index num_vertices) {
-    std::vector<Index> start(static_cast<std::size_t>(num_vertices) + 1, 0);
+inline HalfEdgeOrder sort_half_edges(std::span<const Face> faces, Index num_vertices) {
+    Buffer<Index> start(static_cast<std::size_t>(num_vertices) + 1, 0);
     for (const Face& f : faces)
         for (int i = 0; i < 3; ++i) {
             const Index a = f[i], b = f[(i + 1) % 3];
@@ -65,7 +67,7 @@ inline HalfEdgeOrder sort_half_edges(const std::vector<Face>& faces, Index num_v
     struct Entry {
         Index other, h;
     };
-    std::vector<Entry> bucket(start[num_vertices]);
+    Buffer<Entry> bucket(start[num_vertices]);
     for (Index f = 0; f < faces.size(); ++f)
         for (Index i = 0; i < 3; ++i) {
             const Index a = faces[f][i], b = faces[f][(i + 1) % 3];
@@ -84,7 +86,8 @@ inline HalfEdgeOrder sort_half_edges(const std::vector<Face>& faces, Index num_v
         Entry* first = bucket.data() + start[v];
         Entry* last = bucket.data() + start[v + 1];
         if (last - first > 32) {
-            std::stable_sort(first, last, [](const Entry& x, const Entry& y) { return x.other < y.other; });
+            std::stable_sort(first, last,
+                             [](const Entry& x, const Entry& y) { return x.other < y.other; });
         } else {
             for (Entry* i = first + 1; i < last; ++i) {
                 const Entry e = *i;
@@ -94,7 +97,8 @@ inline HalfEdgeOrder sort_half_edges(const std::vector<Face>& faces, Index num_v
             }
         }
         for (Entry* i = first; i < last; ++i) {
-            if (i == first || i->other != (i - 1)->other) out.start.push_back(static_cast<Index>(out.he.size()));
+            if (i == first || i->other != (i - 1)->other)
+                out.start.push_back(static_cast<Index>(out.he.size()));
             out.he.push_back(i->h);
         }
     }
@@ -138,7 +142,9 @@ public:
     Index count_inconsistent() const {
         Index c = 0;
         for (Index g = 0; g < order_.num_groups(); ++g)
-            if (order_.count(g) == 2 && half_edge(order_.start[g]).forward == half_edge(order_.start[g] + 1).forward) ++c;
+            if (order_.count(g) == 2 &&
+                half_edge(order_.start[g]).forward == half_edge(order_.start[g] + 1).forward)
+                ++c;
         return c;
     }
     /// Calls f(half_edge_0, half_edge_1) for every edge with exactly two faces.

@@ -9,7 +9,7 @@
 namespace molmra {
 
 Connectivity::Connectivity(Index num_vertices, const std::vector<Face>& faces)
-    : faces_(faces), opp_(faces.size() * 3, kInvalid), out_(num_vertices, kInvalid) {
+    : faces_(faces.begin(), faces.end()), opp_(faces.size() * 3, kInvalid), out_(num_vertices, kInvalid) {
     if (faces.size() >= kInvalid / 3) fail<MeshError>("connectivity: too many faces for 32-bit half-edge indices");
     for (Index f = 0; f < faces_.size(); ++f)
         for (int i = 0; i < 3; ++i) {

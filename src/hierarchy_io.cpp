@@ -108,8 +108,8 @@ public:
         out_.append(b, sizeof(T));
     }
     void put_bytes(std::string_view s) { out_.append(s.data(), s.size()); }
-    template <class T>
-    void put_array(const std::vector<T>& v) {
+    template <class T, class A>
+    void put_array(const std::vector<T, A>& v) {
         if constexpr (std::endian::native == std::endian::little) {
             out_.append(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(T));
         } else {
@@ -150,8 +150,8 @@ public:
         return s;
     }
     /// Reads @p count values into @p v (resized); the size is checked before allocating.
-    template <class T>
-    void get_array(std::vector<T>& v, std::size_t count) {
+    template <class T, class A>
+    void get_array(std::vector<T, A>& v, std::size_t count) {
         if (count > remaining() / sizeof(T)) need(std::numeric_limits<std::size_t>::max());
         v.resize(count);
         if constexpr (std::endian::native == std::endian::little) {

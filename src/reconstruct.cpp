@@ -1,33 +1,35 @@
-#include <molmra/error.hpp>
-#include <molmra/reconstruct.hpp>
-
 #include <omp.h>
 
 #include <algorithm>
 #include <cmath>
+#include <molmra/error.hpp>
+#include <molmra/reconstruct.hpp>
+#include <span>
 #include <type_traits>
 
-#include "huge_pages.hpp"
 #include "synthesis.hpp"
 
 namespace molmra {
 
 std::vector<double> lowpass_gains(int num_levels, int L) {
-    if (L < 0 || L > num_levels) fail<InvalidArgument>("low-pass level ", L, " is outside 0..", num_levels);
+    if (L < 0 || L > num_levels)
+        fail<InvalidArgument>("low-pass level ", L, " is outside 0..", num_levels);
     std::vector<double> g(num_levels, 1.0);
     for (int k = 0; k < std::min(L, num_levels); ++k) g[k] = 0.0;
     return g;
 }
 
 std::vector<double> highpass_gains(int num_levels, int L) {
-    if (L < 0 || L > num_levels) fail<InvalidArgument>("high-pass level ", L, " is outside 0..", num_levels);
+    if (L < 0 || L > num_levels)
+        fail<InvalidArgument>("high-pass level ", L, " is outside 0..", num_levels);
     std::vector<double> g(num_levels, 1.0);
     for (int k = L + 1; k < num_levels; ++k) g[k] = 0.0;
     return g;
 }
 
 std::vector<double> band_gains(int num_levels, int A, int B) {
-    if (A < 0 || B < A || B > num_levels) fail<InvalidArgument>("band ", A, ":", B, " is not within 0..", num_levels);
+    if (A < 0 || B < A || B > num_levels)
+        fail<InvalidArgument>("band ", A, ":", B, " is not within 0..", num_levels);
     std::vector<double> g(num_levels, 0.0);
     for (int k = A; k <= std::min(B, num_levels - 1); ++k) g[k] = 1.0;
     return g;
@@ -52,7 +54,7 @@ std::vector<char> filter_mask(const Hierarchy& h, const std::vector<std::string>
     return mask;
 }
 
-std::vector<double> detail_norms(const std::vector<double>& details, int nc, int off, int width) {
+std::vector<double> detail_norms(std::span<const double> details, int nc, int off, int width) {
     const std::size_t rows = details.size() / static_cast<std::size_t>(nc);
     std::vector<double> out(rows);
     for (std::size_t i = 0; i < rows; ++i) {
@@ -72,10 +74,12 @@ double median(std::vector<double> x) {
 }
 
 // Soft-threshold of the details of every filtered attribute, in a copy.
-std::vector<std::vector<double>> denoised_details(const Hierarchy& h, const std::vector<char>& mask, double threshold) {
+std::vector<std::vector<double>> denoised_details(const Hierarchy& h, const std::vector<char>& mask,
+                                                  double threshold) {
     const int nc = h.num_components();
     std::vector<std::vector<double>> out(h.levels.size());
-    for (std::size_t k = 0; k < h.levels.size(); ++k) out[k] = h.levels[k].details;
+    for (std::size_t k = 0; k < h.levels.size(); ++k)
+        out[k].assign(h.levels[k].details.begin(), h.levels[k].details.end());
     if (h.levels.empty()) return out;
     const bool automatic = threshold < 0.0;
     int off = 0;
@@ -83,7 +87,8 @@ std::vector<std::vector<double>> denoised_details(const Hierarchy& h, const std:
         const int w = a.width;
         if (mask[off]) {
             // auto: sigma = median |d| / 0.6745 over the finest level
-            const double T = automatic ? median(detail_norms(out[0], nc, off, w)) / 0.6745 : threshold;
+            const double T =
+                automatic ? median(detail_norms(out[0], nc, off, w)) / 0.6745 : threshold;
             for (auto& d : out) {
                 const std::vector<double> mags = detail_norms(d, nc, off, w);
                 // With auto, only noise-dominated levels (median detail below the threshold)
@@ -103,9 +108,10 @@ std::vector<std::vector<double>> denoised_details(const Hierarchy& h, const std:
 void synthesize(const Hierarchy& h, const SynthesisOptions& opt, std::vector<double>& values) {
     const int nc = h.num_components();
     const int K = h.num_levels();
-    if (opt.level < 0 || opt.level > K) fail<InvalidArgument>("level ", opt.level, " is outside 0..", K);
+    if (opt.level < 0 || opt.level > K)
+        fail<InvalidArgument>("level ", opt.level, " is outside 0..", K);
     const int threads = opt.threads > 0 ? opt.threads : omp_get_max_threads();
-    detail::resize_huge(values, static_cast<std::size_t>(h.num_vertices) * nc);
+    values.resize(static_cast<std::size_t>(h.num_vertices) * nc);
     std::fill(values.begin(), values.end(), 0.0);
     for (std::size_t i = 0; i < h.base_vertices.size(); ++i)
         std::copy_n(h.base_values.begin() + static_cast<std::ptrdiff_t>(i * nc), nc,
@@ -124,7 +130,8 @@ void synthesize(const Hierarchy& h, const SynthesisOptions& opt, std::vector<dou
         for (Index v : L.removed) mark[v] = 1;
         new_rows.clear();
         old_rows.clear();
-        for (std::ptrdiff_t i = 0; i < nrows; ++i) (mark[L.rows[i]] ? new_rows : old_rows).push_back(static_cast<Index>(i));
+        for (std::ptrdiff_t i = 0; i < nrows; ++i)
+            (mark[L.rows[i]] ? new_rows : old_rows).push_back(static_cast<Index>(i));
         for (Index v : L.removed) mark[v] = 0;
         const std::ptrdiff_t nnew = static_cast<std::ptrdiff_t>(new_rows.size());
         const std::ptrdiff_t nold = static_cast<std::ptrdiff_t>(old_rows.size());
@@ -144,11 +151,21 @@ void synthesize(const Hierarchy& h, const SynthesisOptions& opt, std::vector<dou
         };
         auto relax = [&](std::ptrdiff_t i, double* f) {
             switch (nc) {
-                case 3: relax_n(std::integral_constant<int, 3>{}, i, f); break;
-                case 4: relax_n(std::integral_constant<int, 4>{}, i, f); break;
-                case 5: relax_n(std::integral_constant<int, 5>{}, i, f); break;
-                case 6: relax_n(std::integral_constant<int, 6>{}, i, f); break;
-                default: relax_n(std::integral_constant<int, 0>{}, i, f); break;
+                case 3:
+                    relax_n(std::integral_constant<int, 3>{}, i, f);
+                    break;
+                case 4:
+                    relax_n(std::integral_constant<int, 4>{}, i, f);
+                    break;
+                case 5:
+                    relax_n(std::integral_constant<int, 5>{}, i, f);
+                    break;
+                case 6:
+                    relax_n(std::integral_constant<int, 6>{}, i, f);
+                    break;
+                default:
+                    relax_n(std::integral_constant<int, 0>{}, i, f);
+                    break;
             }
         };
         // New vertices first: their rings hold survivors only.
@@ -161,11 +178,14 @@ void synthesize(const Hierarchy& h, const SynthesisOptions& opt, std::vector<dou
         tmp.resize(static_cast<std::size_t>(nold) * nc);
         double* tp = tmp.data();
 #pragma omp parallel for schedule(static) num_threads(threads) if (nrows > kParallelMin)
-        for (std::ptrdiff_t t = 0; t < nold; ++t) relax(old_rows[t], tp + static_cast<std::size_t>(t) * nc);
+        for (std::ptrdiff_t t = 0; t < nold; ++t)
+            relax(old_rows[t], tp + static_cast<std::size_t>(t) * nc);
 #pragma omp parallel for schedule(static) num_threads(threads) if (nrows > kParallelMin)
         for (std::ptrdiff_t t = 0; t < nold; ++t)
-            std::copy_n(tp + static_cast<std::size_t>(t) * nc, nc, val + static_cast<std::size_t>(L.rows[old_rows[t]]) * nc);
-        if (opt.progress && !opt.progress(static_cast<double>(K - k) / std::max(1, K - opt.level), "reconstruct"))
+            std::copy_n(tp + static_cast<std::size_t>(t) * nc, nc,
+                        val + static_cast<std::size_t>(L.rows[old_rows[t]]) * nc);
+        if (opt.progress &&
+            !opt.progress(static_cast<double>(K - k) / std::max(1, K - opt.level), "reconstruct"))
             fail<Cancelled>("reconstruct: cancelled");
     }
 }
@@ -190,8 +210,10 @@ std::vector<Face> level_faces(const Hierarchy& h, int k) {
 
 Mesh make_level_mesh(const Hierarchy& h, int k, const std::vector<double>& values) {
     const int nc = h.num_components();
-    const std::vector<Index>& verts = k == h.num_levels() ? h.base_vertices : h.levels[k].rows;
-    const std::vector<Index>& sorted = verts;  // rows and base vertices are increasing
+    // rows and base vertices are increasing
+    const std::span<const Index> sorted = k == h.num_levels()
+                                              ? std::span<const Index>(h.base_vertices)
+                                              : std::span<const Index>(h.levels[k].rows);
     const bool identity = sorted.size() == h.num_vertices;  // M^0: vertices 0..n-1
     std::vector<Index> map;
     if (!identity) {
@@ -206,7 +228,9 @@ Mesh make_level_mesh(const Hierarchy& h, int k, const std::vector<double>& value
     int off = 0;
     for (auto& a : m.attributes()) {
         for (std::size_t i = 0; i < sorted.size(); ++i)
-            for (int c = 0; c < a.width; ++c) a.data[i * a.width + c] = values[static_cast<std::size_t>(sorted[i]) * nc + off + c];
+            for (int c = 0; c < a.width; ++c)
+                a.data[i * a.width + c] =
+                    values[static_cast<std::size_t>(sorted[i]) * nc + off + c];
         off += a.width;
     }
     std::vector<Face> faces = level_faces(h, k);
@@ -221,7 +245,8 @@ Mesh make_level_mesh(const Hierarchy& h, int k, const std::vector<double>& value
 
 Mesh reconstruct(const Hierarchy& h, const ReconstructOptions& options) {
     const int K = h.num_levels();
-    if (options.level < 0 || options.level > K) fail<InvalidArgument>("reconstruct: level ", options.level, " is outside 0..", K);
+    if (options.level < 0 || options.level > K)
+        fail<InvalidArgument>("reconstruct: level ", options.level, " is outside 0..", K);
     for (double g : options.gains)
         if (!std::isfinite(g)) fail<InvalidArgument>("reconstruct: gains must be finite");
     detail::SynthesisOptions so;

@@ -3,7 +3,7 @@
 
 #include <molmra/callbacks.hpp>
 #include <molmra/hierarchy.hpp>
-
+#include <span>
 #include <string>
 #include <vector>
 
@@ -19,14 +19,15 @@ struct SynthesisOptions {
 };
 
 /// Per row of @p details (rows x @p nc values), the norm of components [off, off + width).
-std::vector<double> detail_norms(const std::vector<double>& details, int nc, int off, int width);
+std::vector<double> detail_norms(std::span<const double> details, int nc, int off, int width);
 /// The median of @p x (the upper one for an even count; 0 for none).
 double median(std::vector<double> x);
 
 /// Component mask of the named attributes ("position" if @p names is empty).
 std::vector<char> filter_mask(const Hierarchy& h, const std::vector<std::string>& names);
 /// Copy of all levels' details, soft-thresholded on the masked attributes.
-std::vector<std::vector<double>> denoised_details(const Hierarchy& h, const std::vector<char>& mask, double threshold);
+std::vector<std::vector<double>> denoised_details(const Hierarchy& h, const std::vector<char>& mask,
+                                                  double threshold);
 /// Values of all components at every vertex of M^level (num_vertices x num_components,
 /// entries of vertices not in M^level are unspecified).
 void synthesize(const Hierarchy& h, const SynthesisOptions& opt, std::vector<double>& values);

@@ -1,10 +1,8 @@
 // Tests of the Hierarchy accessors, validate(), and the .mra file format (docs/format.md):
 // bit-exact round trips and hostile input (every byte flip, every truncation, crafted
 // counts with valid checksums).
-#include <molmra/error.hpp>
-#include <molmra/hierarchy.hpp>
-
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <array>
 #include <bit>
@@ -14,11 +12,12 @@
 #include <filesystem>
 #include <functional>
 #include <limits>
+#include <molmra/error.hpp>
+#include <molmra/hierarchy.hpp>
 #include <numbers>
+#include <span>
 #include <string>
 #include <vector>
-
-#include <unistd.h>
 
 namespace {
 
@@ -30,47 +29,57 @@ using namespace molmra;
 // tetrahedron {0,1,2,3}. Attributes: position (3), charge (1), color (3): 7 components.
 // Rows are strictly increasing; `removed` lists the collapsed vertices in collapse order.
 
-Level make_level(std::vector<Index> rows, std::vector<Index> removed, std::vector<Index> parent, std::vector<Index> left,
-                 std::vector<Index> right, const std::vector<std::vector<Index>>& rings, int nc, double seed) {
+Level make_level(std::vector<Index> rows, std::vector<Index> removed, std::vector<Index> parent,
+                 std::vector<Index> left, std::vector<Index> right,
+                 const std::vector<std::vector<Index>>& rings, int nc, double seed) {
     Level l;
-    l.rows = std::move(rows);
-    l.removed = std::move(removed);
-    l.parent = std::move(parent);
-    l.left = std::move(left);
-    l.right = std::move(right);
+    l.rows.assign(rows.begin(), rows.end());
+    l.removed.assign(removed.begin(), removed.end());
+    l.parent.assign(parent.begin(), parent.end());
+    l.left.assign(left.begin(), left.end());
+    l.right.assign(right.begin(), right.end());
     l.offsets.push_back(0);
     for (std::size_t i = 0; i < rings.size(); ++i) {
         for (const Index w : rings[i]) {
             l.ring.push_back(w);
             // Not uniform on purpose, and with values whose bits must survive exactly.
-            l.weights.push_back(1.0 / static_cast<double>(rings[i].size()) + (w % 2 ? 1e-17 : -1e-17));
+            l.weights.push_back(1.0 / static_cast<double>(rings[i].size()) +
+                                (w % 2 ? 1e-17 : -1e-17));
         }
         l.offsets.push_back(static_cast<std::uint32_t>(l.ring.size()));
         l.closed.push_back(1);
         l.scheme.push_back(static_cast<std::uint8_t>(i % 3));
     }
     for (std::size_t i = 0; i < l.rows.size() * static_cast<std::size_t>(nc); ++i)
-        l.details.push_back(seed * std::sin(static_cast<double>(i) + 0.5) * std::pow(10.0, static_cast<double>(i % 5) - 2));
+        l.details.push_back(seed * std::sin(static_cast<double>(i) + 0.5) *
+                            std::pow(10.0, static_cast<double>(i % 5) - 2));
     return l;
 }
 
 Hierarchy make_hierarchy() {
     Hierarchy h;
     h.num_vertices = 6;
-    h.attributes = {{"position", 3, ScalarType::Float64}, {"charge", 1, ScalarType::Float32}, {"color", 3, ScalarType::UInt8}};
+    h.attributes = {{"position", 3, ScalarType::Float64},
+                    {"charge", 1, ScalarType::Float32},
+                    {"color", 3, ScalarType::UInt8}};
     h.cost = CollapseCost::Quadric;
     h.weights = WeightScheme::MeanValue;
     const int nc = h.num_components();
     // Level 0 (M^0 = octahedron): rings in counter-clockwise order.
-    h.levels.push_back(make_level({0, 1, 2, 3, 4, 5}, {5}, {0}, {3}, {2},
-                                  {{2, 4, 3, 5}, {4, 2, 5, 3}, {4, 0, 5, 1}, {4, 1, 5, 0}, {0, 2, 1, 3}, {0, 3, 1, 2}}, nc, 1.0));
+    h.levels.push_back(make_level(
+        {0, 1, 2, 3, 4, 5}, {5}, {0}, {3}, {2},
+        {{2, 4, 3, 5}, {4, 2, 5, 3}, {4, 0, 5, 1}, {4, 1, 5, 0}, {0, 2, 1, 3}, {0, 3, 1, 2}}, nc,
+        1.0));
     // Level 1 (M^1 = square pyramid with apex 4).
-    h.levels.push_back(make_level({0, 1, 2, 3, 4}, {4}, {2}, {1}, {0}, {{2, 4, 3, 1}, {4, 2, 0, 3}, {4, 0, 1}, {4, 1, 0}, {0, 2, 1, 3}},
+    h.levels.push_back(make_level({0, 1, 2, 3, 4}, {4}, {2}, {1}, {0},
+                                  {{2, 4, 3, 1}, {4, 2, 0, 3}, {4, 0, 1}, {4, 1, 0}, {0, 2, 1, 3}},
                                   nc, -3.0));
     h.levels[1].closed[2] = 0;  // some open rows too
     h.base_vertices = {0, 1, 2, 3};
     h.base_faces = {{1, 3, 2}, {3, 0, 2}, {1, 2, 0}, {3, 1, 0}};
-    const double special[] = {0.0, -0.0, std::numeric_limits<double>::denorm_min(), 1e300, -1e-300, std::numbers::pi, 1.0 / 3.0};
+    const double special[] = {0.0,      -0.0,    std::numeric_limits<double>::denorm_min(),
+                              1e300,    -1e-300, std::numbers::pi,
+                              1.0 / 3.0};
     for (std::size_t i = 0; i < h.base_vertices.size() * static_cast<std::size_t>(nc); ++i)
         h.base_values.push_back(special[i % 7] + static_cast<double>(i / 7));
     return h;
@@ -82,13 +91,15 @@ Hierarchy make_one_level_hierarchy() {
     Hierarchy h = make_hierarchy();
     const int nc = h.num_components();
     h.levels.pop_back();
-    h.levels[0] = make_level({0, 1, 2, 3, 4, 5}, {5, 4}, {0, 2}, {3, 1}, {2, kInvalid},
-                             {{2, 4, 3, 5}, {4, 2, 5, 3}, {4, 0, 5, 1}, {4, 1, 5, 0}, {0, 2, 1, 3}, {0, 3, 1, 2}}, nc, 2.0);
+    h.levels[0] = make_level(
+        {0, 1, 2, 3, 4, 5}, {5, 4}, {0, 2}, {3, 1}, {2, kInvalid},
+        {{2, 4, 3, 5}, {4, 2, 5, 3}, {4, 0, 5, 1}, {4, 1, 5, 0}, {0, 2, 1, 3}, {0, 3, 1, 2}}, nc,
+        2.0);
     return h;
 }
 
 // Bit-exact equality of two double arrays (distinguishes -0.0 from 0.0).
-bool same_bits(const std::vector<double>& a, const std::vector<double>& b) {
+bool same_bits(std::span<const double> a, std::span<const double> b) {
     if (a.size() != b.size()) return false;
     for (std::size_t i = 0; i < a.size(); ++i)
         if (std::bit_cast<std::uint64_t>(a[i]) != std::bit_cast<std::uint64_t>(b[i])) return false;
@@ -244,7 +255,8 @@ TEST(HierarchyAccessors, CountsOffsetsAndMemory) {
     auto level_bytes = [](std::size_t rows, std::size_t removed, std::size_t nnz) {
         return rows * 4 + removed * 16 + rows * 2 + (rows + 1) * 4 + nnz * (4 + 8) + rows * 7 * 8;
     };
-    const std::size_t expected = 4 * 4 + 4 * 12 + 4 * 7 * 8 + level_bytes(6, 1, 24) + level_bytes(5, 1, 18);
+    const std::size_t expected =
+        4 * 4 + 4 * 12 + 4 * 7 * 8 + level_bytes(6, 1, 24) + level_bytes(5, 1, 18);
     EXPECT_EQ(h.memory_bytes(), expected);
 
     Hierarchy empty;
@@ -279,7 +291,8 @@ TEST(HierarchyValidate, CatchesEachStructuralProblem) {
     const double inf = std::numeric_limits<double>::infinity();
     const std::vector<Case> cases = {
         {"no attributes", [](Hierarchy& h) { h.attributes.clear(); }, "no attributes"},
-        {"attribute 0 not position", [](Hierarchy& h) { std::swap(h.attributes[0], h.attributes[2]); }, "attribute 0"},
+        {"attribute 0 not position",
+         [](Hierarchy& h) { std::swap(h.attributes[0], h.attributes[2]); }, "attribute 0"},
         {"position width", [](Hierarchy& h) { h.attributes[0].width = 2; }, "attribute 0"},
         {"empty name", [](Hierarchy& h) { h.attributes[1].name.clear(); }, "empty name"},
         {"duplicate name", [](Hierarchy& h) { h.attributes[2].name = "charge"; }, "twice"},
@@ -289,9 +302,12 @@ TEST(HierarchyValidate, CatchesEachStructuralProblem) {
         {"num_vertices", [](Hierarchy& h) { h.num_vertices = 7; }, "rows but the hierarchy has"},
         {"removed > rows", [](Hierarchy& h) { h.levels[1].removed.assign(9, 4); }, "removes 9"},
         {"split sizes", [](Hierarchy& h) { h.levels[0].left.push_back(1); }, "split records"},
-        {"split sizes vs removed", [](Hierarchy& h) { h.levels[0].removed.push_back(4); }, "expected 2"},
-        {"removed not a row", [](Hierarchy& h) { h.levels[1].removed[0] = 5; }, "removed entry 0 is vertex 5, which is not a row"},
-        {"removed out of range", [](Hierarchy& h) { h.levels[0].removed[0] = 6; }, "removed entry 0 is vertex 6"},
+        {"split sizes vs removed", [](Hierarchy& h) { h.levels[0].removed.push_back(4); },
+         "expected 2"},
+        {"removed not a row", [](Hierarchy& h) { h.levels[1].removed[0] = 5; },
+         "removed entry 0 is vertex 5, which is not a row"},
+        {"removed out of range", [](Hierarchy& h) { h.levels[0].removed[0] = 6; },
+         "removed entry 0 is vertex 6"},
         {"removed twice",
          [](Hierarchy& h) {
              Level& l = h.levels[0];
@@ -310,52 +326,77 @@ TEST(HierarchyValidate, CatchesEachStructuralProblem) {
              l.right = {2, 0};
          },
          "removed vertex 4 has parent 5, which is not a surviving vertex"},
-        {"left is removed", [](Hierarchy& h) { h.levels[0].left[0] = 5; }, "left vertex 5, which is not a surviving"},
+        {"left is removed", [](Hierarchy& h) { h.levels[0].left[0] = 5; },
+         "left vertex 5, which is not a surviving"},
         {"parent not survivor", [](Hierarchy& h) { h.levels[0].parent[0] = 5; }, "parent 5"},
         {"parent out of range", [](Hierarchy& h) { h.levels[0].parent[0] = 100; }, "parent 100"},
         {"left out of range", [](Hierarchy& h) { h.levels[1].left[0] = 6; }, "left vertex 6"},
         {"left is parent", [](Hierarchy& h) { h.levels[1].left[0] = 2; }, "equal to its parent"},
-        {"right out of range", [](Hierarchy& h) { h.levels[1].right[0] = 1000; }, "right vertex 1000"},
+        {"right out of range", [](Hierarchy& h) { h.levels[1].right[0] = 1000; },
+         "right vertex 1000"},
         {"right is left", [](Hierarchy& h) { h.levels[1].right[0] = 1; }, "right vertex 1"},
-        {"right is itself", [](Hierarchy& h) { h.levels[1].right[0] = 4; }, "right vertex 4 equal to itself"},
-        {"right not in M^k", [](Hierarchy& h) { h.levels[1].right[0] = 5; }, "right vertex 5, which is not a vertex of M^1"},
+        {"right is itself", [](Hierarchy& h) { h.levels[1].right[0] = 4; },
+         "right vertex 4 equal to itself"},
+        {"right not in M^k", [](Hierarchy& h) { h.levels[1].right[0] = 5; },
+         "right vertex 5, which is not a vertex of M^1"},
         {"closed sizes", [](Hierarchy& h) { h.levels[0].closed.pop_back(); }, "closed flags"},
         {"closed value", [](Hierarchy& h) { h.levels[0].closed[1] = 2; }, "closed flag 2"},
         {"scheme sizes", [](Hierarchy& h) { h.levels[1].scheme.push_back(0); }, "weight schemes"},
         {"scheme value", [](Hierarchy& h) { h.levels[1].scheme[2] = 3; }, "weight scheme 3"},
         {"offsets size", [](Hierarchy& h) { h.levels[0].offsets.pop_back(); }, "ring offsets for"},
         {"offsets start", [](Hierarchy& h) { h.levels[0].offsets[0] = 1; }, "start at 1"},
-        {"offsets non-monotone", [](Hierarchy& h) { std::swap(h.levels[0].offsets[2], h.levels[0].offsets[3]); }, "decrease"},
-        {"offsets end", [](Hierarchy& h) { h.levels[1].ring.push_back(0); h.levels[1].weights.push_back(0); }, "end at"},
+        {"offsets non-monotone",
+         [](Hierarchy& h) { std::swap(h.levels[0].offsets[2], h.levels[0].offsets[3]); },
+         "decrease"},
+        {"offsets end",
+         [](Hierarchy& h) {
+             h.levels[1].ring.push_back(0);
+             h.levels[1].weights.push_back(0);
+         },
+         "end at"},
         {"weights size", [](Hierarchy& h) { h.levels[1].weights.pop_back(); }, "weights for"},
         {"ring entry out of range", [](Hierarchy& h) { h.levels[0].ring[3] = 6; }, "out of range"},
-        {"ring entry not in M^k", [](Hierarchy& h) { h.levels[1].ring[0] = 5; }, "not a vertex of M^1"},
+        {"ring entry not in M^k", [](Hierarchy& h) { h.levels[1].ring[0] = 5; },
+         "not a vertex of M^1"},
         {"ring entry self", [](Hierarchy& h) { h.levels[1].ring[0] = 0; }, "the vertex itself"},
         {"NaN weight", [nan](Hierarchy& h) { h.levels[0].weights[7] = nan; }, "weight 7"},
         {"Inf detail", [inf](Hierarchy& h) { h.levels[1].details[10] = -inf; }, "not finite"},
-        {"NaN detail", [nan](Hierarchy& h) { h.levels[0].details[5 * 7 + 2] = nan; }, "detail of vertex 5 component 2"},
+        {"NaN detail", [nan](Hierarchy& h) { h.levels[0].details[5 * 7 + 2] = nan; },
+         "detail of vertex 5 component 2"},
         {"details size", [](Hierarchy& h) { h.levels[0].details.pop_back(); }, "detail values"},
         {"row out of range", [](Hierarchy& h) { h.levels[1].rows[4] = 6; }, "vertex 6"},
-        {"level 0 row out of range", [](Hierarchy& h) { h.levels[0].rows[5] = 60; }, "row 5 is vertex 60, out of range"},
-        {"duplicate row", [](Hierarchy& h) { h.levels[0].rows[1] = 0; }, "rows are not strictly increasing (row 0 is 0, row 1 is 0)"},
-        {"rows not increasing", [](Hierarchy& h) { std::swap(h.levels[0].rows[2], h.levels[0].rows[3]); }, "strictly increasing"},
+        {"level 0 row out of range", [](Hierarchy& h) { h.levels[0].rows[5] = 60; },
+         "row 5 is vertex 60, out of range"},
+        {"duplicate row", [](Hierarchy& h) { h.levels[0].rows[1] = 0; },
+         "rows are not strictly increasing (row 0 is 0, row 1 is 0)"},
+        {"rows not increasing",
+         [](Hierarchy& h) { std::swap(h.levels[0].rows[2], h.levels[0].rows[3]); },
+         "strictly increasing"},
         {"removed row at the end not increasing",
-         [](Hierarchy& h) { std::swap(h.levels[0].rows[4], h.levels[0].rows[5]); }, "row 4 is 5, row 5 is 4"},
+         [](Hierarchy& h) { std::swap(h.levels[0].rows[4], h.levels[0].rows[5]); },
+         "row 4 is 5, row 5 is 4"},
         {"survivors mismatch",
          [](Hierarchy& h) {
              h.levels[1].rows[4] = 5;
              h.levels[1].removed[0] = 5;
          },
          "level 1 has vertex 5, which is not a survivor of level 0"},
-        {"survivors count", [](Hierarchy& h) { h.levels[1].rows.pop_back(); }, "5 survivors but level 1 has 4 rows"},
+        {"survivors count", [](Hierarchy& h) { h.levels[1].rows.pop_back(); },
+         "5 survivors but level 1 has 4 rows"},
         {"removed set differs from the rows dropped",
          [](Hierarchy& h) {
-             // Level 0 removes 4 (a row, parent/left/right valid) but level 1 still has 4 and lacks 5.
+             // Level 0 removes 4 (a row, parent/left/right valid) but level 1 still has 4 and
+             // lacks 5.
              h.levels[0].removed[0] = 4;
              h.levels[0].right[0] = 5;
          },
          "level 1 has vertex 4, which is not a survivor of level 0"},
-        {"base mismatch", [](Hierarchy& h) { h.base_vertices = {0, 1, 2, 4}; h.base_faces = {{0, 1, 2}}; }, "not the base vertices"},
+        {"base mismatch",
+         [](Hierarchy& h) {
+             h.base_vertices = {0, 1, 2, 4};
+             h.base_faces = {{0, 1, 2}};
+         },
+         "not the base vertices"},
         {"base size", [](Hierarchy& h) { h.base_vertices.pop_back(); }, "base has 3"},
         {"last level removes a base vertex",
          [](Hierarchy& h) {
@@ -364,12 +405,19 @@ TEST(HierarchyValidate, CatchesEachStructuralProblem) {
          },
          "not the base vertices"},
         {"base values size", [](Hierarchy& h) { h.base_values.pop_back(); }, "base values"},
-        {"NaN base value", [nan](Hierarchy& h) { h.base_values[5] = nan; }, "base value of vertex 0 component 5"},
+        {"NaN base value", [nan](Hierarchy& h) { h.base_values[5] = nan; },
+         "base value of vertex 0 component 5"},
         {"base face not base vertex", [](Hierarchy& h) { h.base_faces[1][2] = 4; }, "base face 1"},
-        {"base face out of range", [](Hierarchy& h) { h.base_faces[0][0] = kInvalid; }, "base face 0"},
-        {"base face degenerate", [](Hierarchy& h) { h.base_faces[3] = {3, 3, 0}; }, "repeats"},
+        {"base face out of range", [](Hierarchy& h) { h.base_faces[0][0] = kInvalid; },
+         "base face 0"},
+        {"base face degenerate",
+         [](Hierarchy& h) {
+             h.base_faces[3] = {3, 3, 0};
+         },
+         "repeats"},
         {"bad cost", [](Hierarchy& h) { h.cost = static_cast<CollapseCost>(7); }, "collapse cost"},
-        {"bad weights", [](Hierarchy& h) { h.weights = static_cast<WeightScheme>(3); }, "weight scheme"},
+        {"bad weights", [](Hierarchy& h) { h.weights = static_cast<WeightScheme>(3); },
+         "weight scheme"},
     };
     for (const Case& c : cases) {
         SCOPED_TRACE(c.what);
@@ -417,13 +465,14 @@ TEST(HierarchyIo, RoundTripIsBitExact) {
     const std::string& splt = section(secs, "SPLT").data;
     ASSERT_EQ(splt.size(), 32u);
     const std::uint32_t expected[8] = {5, 0, 3, 0xffffffffu, 4, 2, 1, 0};
-    for (std::size_t i = 0; i < 8; ++i) EXPECT_EQ(get_le<std::uint32_t>(splt, 4 * i), expected[i]) << i;
+    for (std::size_t i = 0; i < 8; ++i)
+        EXPECT_EQ(get_le<std::uint32_t>(splt, 4 * i), expected[i]) << i;
 
     // Several removed vertices in one level, in an order that is not the row order.
     const Hierarchy one = make_one_level_hierarchy();
     const Hierarchy back = parse_hierarchy(serialize_hierarchy(one), "one");
     expect_equal(one, back);
-    EXPECT_EQ(back.levels[0].removed, (std::vector<Index>{5, 4}));
+    EXPECT_EQ(back.levels[0].removed, (Buffer<Index>{5, 4}));
 }
 
 TEST(HierarchyIo, RoundTripSmallCases) {
@@ -454,7 +503,9 @@ TEST(HierarchyIo, ChecksumsMatchZlibCrc32) {
     for (std::size_t i = 0; i < 10; ++i) {
         const std::size_t e = 24 + 28 * i;
         const auto off = get_le<std::uint64_t>(f, e + 4), size = get_le<std::uint64_t>(f, e + 12);
-        EXPECT_EQ(get_le<std::uint32_t>(f, e + 20), crc32_ref(std::string_view(f).substr(off, size))) << f.substr(e, 4);
+        EXPECT_EQ(get_le<std::uint32_t>(f, e + 20),
+                  crc32_ref(std::string_view(f).substr(off, size)))
+            << f.substr(e, 4);
     }
     // The independent re-encoder reproduces the writer's bytes exactly.
     EXPECT_EQ(join_file(split_file(f)), f);
@@ -488,7 +539,8 @@ TEST(HierarchyIo, EveryTruncationIsDetected) {
             parse_hierarchy(good.substr(0, n), "cut");
             ADD_FAILURE() << "truncation at " << n << " not detected";
         } catch (const IoError& e) {
-            EXPECT_NE(std::string(e.what()).find("truncated"), std::string::npos) << n << ": " << e.what();
+            EXPECT_NE(std::string(e.what()).find("truncated"), std::string::npos)
+                << n << ": " << e.what();
         } catch (const std::exception& e) {
             ADD_FAILURE() << "truncation at " << n << ": non-IoError " << e.what();
         }
@@ -501,7 +553,8 @@ TEST(HierarchyIo, HeaderErrors) {
     std::string f = good;
     f[1] = 'X';
     expect_parse_error(f, "not a molmra hierarchy file");
-    expect_parse_error("ply\nformat ascii 1.0\nelement vertex 0\nend_header\n", "not a molmra hierarchy file");
+    expect_parse_error("ply\nformat ascii 1.0\nelement vertex 0\nend_header\n",
+                       "not a molmra hierarchy file");
     expect_parse_error(std::string("\x89MRA\n\x1a\n", 7) + good.substr(8), "line endings");
 
     f = good;
@@ -545,7 +598,8 @@ TEST(HierarchyIo, SectionTableErrors) {
     // A corrupt byte inside the details section.
     std::size_t detl_off = 0;
     for (std::size_t i = 0; i < 10; ++i)
-        if (good.substr(24 + 28 * i, 4) == "DETL") detl_off = get_le<std::uint64_t>(good, 24 + 28 * i + 4);
+        if (good.substr(24 + 28 * i, 4) == "DETL")
+            detl_off = get_le<std::uint64_t>(good, 24 + 28 * i + 4);
     ASSERT_GT(detl_off, 0u);
     f = good;
     f[detl_off + 5] = static_cast<char>(f[detl_off + 5] ^ 0x10);
@@ -577,20 +631,20 @@ TEST(HierarchyIo, AbsurdCountsWithValidChecksums) {
         return join_file(secs);
     };
     const std::uint32_t huge = 0xfffffff0u;
-    expect_parse_error(patched("META", 4, huge), "LEVL is truncated");        // levels
-    expect_parse_error(patched("META", 8, huge), "components");               // components
-    expect_parse_error(patched("META", 20, huge), "META is truncated");       // attributes
-    expect_parse_error(patched("META", 24, huge), "width");                   // attribute 0 width
-    expect_parse_error(patched("META", 28, huge), "storage type");            // attribute 0 type
-    expect_parse_error(patched("META", 32, huge), "META is truncated");       // name length
+    expect_parse_error(patched("META", 4, huge), "LEVL is truncated");   // levels
+    expect_parse_error(patched("META", 8, huge), "components");          // components
+    expect_parse_error(patched("META", 20, huge), "META is truncated");  // attributes
+    expect_parse_error(patched("META", 24, huge), "width");              // attribute 0 width
+    expect_parse_error(patched("META", 28, huge), "storage type");       // attribute 0 type
+    expect_parse_error(patched("META", 32, huge), "META is truncated");  // name length
     expect_parse_error(patched("META", 12, 3), "collapse cost");
-    expect_parse_error(patched("META", 0, huge), "level 0 has 6 rows");      // num_vertices
-    expect_parse_error(patched("BASE", 0, huge), "BASE is truncated");        // base vertices
-    expect_parse_error(patched("BASE", 4, huge), "BASE is truncated");        // base faces
-    expect_parse_error(patched("LEVL", 0, huge), "ROWS is truncated");        // rows of level 0
-    expect_parse_error(patched("LEVL", 16, huge), "removes");                 // removed of level 1
-    expect_parse_error(patched("LEVL", 12, huge), "ROWS is truncated");       // rows of level 1
-    expect_parse_error(patched("LEVL", 8, huge), "RING is truncated");        // nnz of level 0
+    expect_parse_error(patched("META", 0, huge), "level 0 has 6 rows");  // num_vertices
+    expect_parse_error(patched("BASE", 0, huge), "BASE is truncated");   // base vertices
+    expect_parse_error(patched("BASE", 4, huge), "BASE is truncated");   // base faces
+    expect_parse_error(patched("LEVL", 0, huge), "ROWS is truncated");   // rows of level 0
+    expect_parse_error(patched("LEVL", 16, huge), "removes");            // removed of level 1
+    expect_parse_error(patched("LEVL", 12, huge), "ROWS is truncated");  // rows of level 1
+    expect_parse_error(patched("LEVL", 8, huge), "RING is truncated");   // nnz of level 0
     // All rows counts huge: total overflows 32 bits but stays checked in 64.
     {
         auto secs = split_file(good);
@@ -632,16 +686,19 @@ TEST(HierarchyIo, StructuralErrorsWithValidChecksums) {
 
     secs = split_file(good);
     set_le<std::uint32_t>(section(secs, "SPLT").data, 0, 9);  // level 0 removed vertex: 5 -> 9
-    expect_parse_error(join_file(secs), "crafted.mra: level 0: removed entry 0 is vertex 9, which is not a row");
+    expect_parse_error(join_file(secs),
+                       "crafted.mra: level 0: removed entry 0 is vertex 9, which is not a row");
 
     secs = split_file(good);
-    set_le<std::uint32_t>(section(secs, "SPLT").data, 16 + 4, 4);  // level 1 parent: 2 -> 4 (itself)
+    set_le<std::uint32_t>(section(secs, "SPLT").data, 16 + 4,
+                          4);  // level 1 parent: 2 -> 4 (itself)
     expect_parse_error(join_file(secs), "has parent 4, which is not a surviving vertex");
 }
 
 TEST(HierarchyIo, FileRoundTrip) {
     const Hierarchy h = make_hierarchy();
-    const auto dir = std::filesystem::temp_directory_path() / ("molmra_hio_" + std::to_string(::getpid()));
+    const auto dir =
+        std::filesystem::temp_directory_path() / ("molmra_hio_" + std::to_string(::getpid()));
     std::filesystem::create_directories(dir);
     const std::string path = (dir / "h.mra").string();
     write_hierarchy(path, h);

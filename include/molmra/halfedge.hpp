@@ -6,8 +6,8 @@
 /// structure is a class because its state is reused across many operations.
 #pragma once
 
+#include <molmra/buffer.hpp>
 #include <molmra/mesh.hpp>
-
 #include <vector>
 
 namespace molmra {
@@ -89,10 +89,10 @@ private:
         if (a != kInvalid) opp_[a] = b;
         if (b != kInvalid) opp_[b] = a;
     }
-    std::vector<Face> faces_;
-    std::vector<Index> opp_;
-    std::vector<Index> out_;
-    std::vector<Index> val_;
+    Buffer<Face> faces_;
+    Buffer<Index> opp_;
+    Buffer<Index> out_;
+    Buffer<Index> val_;
     std::vector<Index> free_faces_;
 };
 

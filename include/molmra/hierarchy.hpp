@@ -8,10 +8,10 @@
 /// Vertices keep their M^0 indices at every level (half-edge collapse sub-samples).
 #pragma once
 
+#include <cstdint>
+#include <molmra/buffer.hpp>
 #include <molmra/callbacks.hpp>
 #include <molmra/mesh.hpp>
-
-#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -49,25 +49,25 @@ struct AttributeInfo {
 /// One detail level k: everything needed to go from M^{k+1} to M^k.
 struct Level {
     /// Vertices of M^k, strictly increasing. Every per-row array below follows this order.
-    std::vector<Index> rows;
+    Buffer<Index> rows;
     /// The vertices removed by this level (a subset of rows, no two adjacent in M^k), in
     /// collapse order; the other rows are the vertices of M^{k+1}.
-    std::vector<Index> removed;
+    Buffer<Index> removed;
     /// Per removed vertex (same order as `removed`): the vertex-split record, i.e. the
     /// parent p it was collapsed into and the left and right vertices of the collapsed
     /// edge (faces (v, p, left) and (p, v, right) of M^k); right is kInvalid for a border edge.
-    std::vector<Index> parent, left, right;
+    Buffer<Index> parent, left, right;
     /// Per row: 1 if the row's ring is closed (interior vertex), 0 if open (border vertex).
-    std::vector<std::uint8_t> closed;
+    Buffer<std::uint8_t> closed;
     /// CSR over rows: the ordered (counter-clockwise) 1-ring of rows[i] in M^k is
     /// ring[offsets[i] .. offsets[i+1]) with relaxation weights weights[...] (sum 1).
-    std::vector<std::uint32_t> offsets;  ///< rows.size() + 1 entries, offsets[0] == 0
-    std::vector<Index> ring;
-    std::vector<double> weights;
+    Buffer<std::uint32_t> offsets;  ///< rows.size() + 1 entries, offsets[0] == 0
+    Buffer<Index> ring;
+    Buffer<double> weights;
     /// Per row: the WeightScheme actually used (a fallback may replace the requested one).
-    std::vector<std::uint8_t> scheme;
+    Buffer<std::uint8_t> scheme;
     /// Details, rows.size() * num_components values, row-major.
-    std::vector<double> details;
+    Buffer<double> details;
 };
 
 /// The complete multiresolution hierarchy.
