@@ -2,15 +2,18 @@
 
 #include <algorithm>
 #include <array>
+#include <bit>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <memory>
 #include <molmra/decompose.hpp>
 #include <molmra/error.hpp>
 #include <molmra/halfedge.hpp>
 #include <string>
 
+#include "edge_map.hpp"
 #include "weights.hpp"
 
 namespace molmra {
@@ -20,6 +23,8 @@ namespace {
 constexpr double kPi = 3.14159265358979323846;
 // Loops shorter than this run on one thread: spawning threads costs more than it saves.
 constexpr std::ptrdiff_t kParallelMin = 16384;
+// A cost bound that never stops a cost evaluation early.
+constexpr double kNoBound = std::numeric_limits<double>::infinity();
 
 // Symmetric 4x4 quadric (a11 a12 a13 a14 a22 a23 a24 a33 a34 a44).
 struct Quadric {
@@ -129,11 +134,10 @@ public:
         std::vector<Candidate> cands;
         for (int level = 0; opt_.max_levels == 0 || level < opt_.max_levels; ++level) {
             auto t0 = std::chrono::steady_clock::now();
-            find_candidates(live, cands);
+            Level L;
+            analyze_level(live, L, cands);
             auto t1 = std::chrono::steady_clock::now();
             if (cands.empty()) break;
-            Level L;
-            build_rows(live, L);
             auto t2 = std::chrono::steady_clock::now();
             Buffer<Index> removed = collapse_set(cands, L);
             auto t3 = std::chrono::steady_clock::now();
@@ -263,54 +267,119 @@ private:
     // and shared by all its candidate parents.
     struct FanFace {
         Index a, b;
-        Vec3 n_old;    // unit normal of (v, a, b)
-        Vec3 n_outer;  // unit normal of the face across (a, b), or zero
-        double len_ab;
+        Vec3 pa, pb;    // positions of a and b
+        Vec3 n_old;     // unit normal of (v, a, b)
+        Vec3 n_outer;   // unit normal of the face across (a, b), or zero
+        double len_ab;  // |a - b| if the face across (a, b) exists and is not degenerate, else 0
     };
-    void fan(Index v, std::vector<FanFace>& out) const {
-        out.clear();
+    // Everything one traversal of v's fan gathers.
+    struct Fan {
+        std::vector<Index> ring;     // ordered ccw 1-ring (as Connectivity::ring), k entries
+        std::vector<Vec3> pos;       // positions of ring
+        std::vector<Index> out;      // outgoing half-edges, out[j] points to ring[j]
+        std::vector<FanFace> faces;  // face (v, ring[j], ring[j+1]) of out[j] (dihedral cost only)
+        std::vector<double> cot;     // cotangent weights (closed fans, Cotangent scheme only)
+        std::size_t nout = 0;        // k for a closed fan, k - 1 for a border fan
+        bool closed = true;
+        bool cot_ok = false;  // cot holds usable, unnormalized cotangent weights
+    };
+
+    // Gathers v's fan; with @p rows, also its unnormalized cotangent weights (closed fans).
+    void gather(Index v, Fan& f, bool rows) const {
+        const std::size_t cap = C_.valence(v) + 1;
+        if (f.ring.size() < cap) {
+            f.ring.resize(cap);
+            f.pos.resize(cap);
+            f.out.resize(cap);
+            f.faces.resize(cap);
+            f.cot.resize(cap);
+        }
+        const Index start = C_.outgoing(v);
+        Index h = start, last = start;
+        std::size_t k = 0;
+        do {
+            f.out[k] = h;
+            f.ring[k++] = C_.to(h);
+            last = h;
+            h = C_.rotate_ccw(h);
+        } while (h != kInvalid && h != start);
+        f.nout = k;
+        f.closed = h != kInvalid;
+        if (!f.closed) f.ring[k++] = C_.from(Connectivity::prev(last));
+        for (std::size_t j = 0; j < k; ++j) f.pos[j] = P_[f.ring[j]];
+        const bool dihedral = opt_.cost == CollapseCost::Dihedral;
+        const bool cot = rows && f.closed && opt_.weights == WeightScheme::Cotangent;
+        f.cot_ok = cot;
+        if (!dihedral && !cot) return;
+        if (cot) std::fill_n(f.cot.begin(), k, 0.0);
         const Vec3& xv = P_[v];
-        C_.for_each_outgoing(v, [&](Index h) {
-            FanFace f;
-            f.a = C_.to(h);
-            f.b = C_.to(Connectivity::next(h));
-            const Vec3& pa = P_[f.a];
-            const Vec3& pb = P_[f.b];
-            f.n_old = (pa - xv).cross(pb - xv);
-            const double no = f.n_old.norm();
-            f.n_old = no > 0.0 ? Vec3(f.n_old / no) : Vec3::Zero();
-            f.n_outer = Vec3::Zero();
-            const Index o = C_.opposite(Connectivity::next(h));
+        for (std::size_t j = 0; j < f.nout; ++j) {
+            const std::size_t jb = j + 1 == k ? 0 : j + 1;
+            const Vec3& pa = f.pos[j];
+            const Vec3& pb = f.pos[jb];
+            const Vec3 u = pa - xv, w = pb - xv;
+            const Vec3 n = u.cross(w);
+            const double area2 = n.squaredNorm();
+            if (cot) {
+                // Triangle (v, a, b): the angle at b is opposite edge (v, a), the angle at a
+                // is opposite edge (v, b); degenerate when a corner's sine is below 1e-10.
+                const Vec3 e = pb - pa;
+                const double lu = u.squaredNorm(), lw = w.squaredNorm(), le = e.squaredNorm();
+                if (!(area2 > 1e-20 * lu * lw) || !(area2 > 1e-20 * lu * le) ||
+                    !(area2 > 1e-20 * lw * le)) {
+                    f.cot_ok = false;
+                } else {
+                    const double inv = 1.0 / std::sqrt(area2);
+                    f.cot[j] += w.dot(e) * inv;
+                    f.cot[jb] -= u.dot(e) * inv;
+                }
+            }
+            if (!dihedral) continue;
+            FanFace& F = f.faces[j];
+            F.a = f.ring[j];
+            F.b = f.ring[jb];
+            F.pa = pa;
+            F.pb = pb;
+            const double nn = std::sqrt(area2);
+            F.n_old = nn > 0.0 ? Vec3(n * (1.0 / nn)) : Vec3::Zero();
+            F.n_outer = Vec3::Zero();
+            F.len_ab = 0.0;
+            const Index o = C_.opposite(Connectivity::next(f.out[j]));
             if (o != kInvalid) {
                 const Vec3& q = P_[C_.from(o)];
-                Vec3 n = (P_[C_.to(o)] - q).cross(P_[C_.to(Connectivity::next(o))] - q);
-                const double nn = n.norm();
-                if (nn > 0.0) f.n_outer = n / nn;
+                const Vec3 no = (P_[C_.to(o)] - q).cross(P_[C_.to(Connectivity::next(o))] - q);
+                const double nno = no.norm();
+                if (nno > 0.0) {
+                    F.n_outer = no * (1.0 / nno);
+                    F.len_ab = (pa - pb).norm();
+                }
             }
-            f.len_ab = (pa - pb).norm();
-            out.push_back(f);
-        });
+        }
     }
 
     // Integrated bending of the re-triangulated neighbourhood of p after v -> p: for every
     // new face (p, a, b), (1 - n_new . n_outer) |a - b| across the ring edge plus
-    // (1 - n_new . n_old) |p - a| against the face it replaces.
-    double dihedral_cost(Index v, Index p, const std::vector<FanFace>& faces) const {
+    // (1 - n_new . n_old) |p - a| against the face it replaces. Every term is non-negative,
+    // so the sum stops early (returning a value above @p bound) once it exceeds @p bound.
+    double dihedral_cost(Index v, Index p, const Fan& fan, double bound) const {
         const Vec3& x = P_[p];
         double cost = 0.0;
-        for (const FanFace& f : faces) {
+        for (std::size_t j = 0; j < fan.nout; ++j) {
+            const FanFace& f = fan.faces[j];
             if (f.a == p || f.b == p) continue;
-            Vec3 n_new = (P_[f.a] - x).cross(P_[f.b] - x);
+            const Vec3 da = f.pa - x;
+            const Vec3 n_new = da.cross(f.pb - x);
             const double nn = n_new.norm();
             if (!(nn > 0.0)) return 1e30;
-            n_new /= nn;
-            if (f.n_outer.squaredNorm() > 0.0) cost += (1.0 - n_new.dot(f.n_outer)) * f.len_ab;
-            cost += (1.0 - n_new.dot(f.n_old)) * (x - P_[f.a]).norm();
+            const double inv = 1.0 / nn;
+            cost += (1.0 - inv * n_new.dot(f.n_outer)) * f.len_ab +
+                    (1.0 - inv * n_new.dot(f.n_old)) * da.norm();
+            if (cost > bound) return cost;
         }
         return cost + 1e-9 * (P_[v] - x).norm();
     }
 
-    double cost(Index v, Index p, const std::vector<FanFace>& faces) const {
+    double cost(Index v, Index p, const Fan& fan, double bound) const {
         switch (opt_.cost) {
             case CollapseCost::Edge:
                 return (P_[v] - P_[p]).squaredNorm();  // monotone in |v - p|
@@ -320,7 +389,7 @@ private:
                 return std::max(0.0, q.eval(P_[p])) + 1e-12 * (P_[v] - P_[p]).squaredNorm();
             }
             case CollapseCost::Dihedral:
-                return dihedral_cost(v, p, faces);
+                return dihedral_cost(v, p, fan, bound);
         }
         return 0.0;
     }
@@ -339,53 +408,106 @@ private:
         return 0;
     }
 
-    // The parents of v ordered by (penalty, cost), into out; with sorted == false only
-    // out.front() is meaningful (the cheapest).
-    void parents(Index v, std::vector<Candidate>& out, bool sorted = true) const {
+    // All parents of v in the current mesh ordered by (penalty, cost), into out.
+    void parents(Index v, std::vector<Candidate>& out) const {
         out.clear();
-        const bool border = border_[v] != 0;
-        thread_local std::vector<FanFace> faces;
-        faces.clear();
-        if (opt_.cost == CollapseCost::Dihedral) fan(v, faces);
-        C_.for_each_outgoing(v, [&](Index h) {
-            if (border && C_.opposite(h) != kInvalid) return;
-            out.push_back({cost(v, C_.to(h), faces), v, h, penalty(v, h)});
-        });
-        auto less = [](const Candidate& a, const Candidate& b) {
-            return a.penalty < b.penalty || (a.penalty == b.penalty && a.cost < b.cost);
-        };
-        if (sorted) {
-            std::sort(out.begin(), out.end(), less);
-        } else if (!out.empty()) {
-            std::iter_swap(out.begin(), std::min_element(out.begin(), out.end(), less));
+        thread_local Fan fan;
+        gather(v, fan, false);
+        const bool border = !fan.closed;
+        for (std::size_t j = 0; j < fan.nout; ++j) {
+            const Index h = fan.out[j];
+            if (border && C_.opposite(h) != kInvalid) continue;
+            out.push_back({cost(v, C_.to(h), fan, kNoBound), v, h, penalty(v, h)});
         }
+        std::sort(out.begin(), out.end(), [](const Candidate& a, const Candidate& b) {
+            return a.penalty < b.penalty || (a.penalty == b.penalty && a.cost < b.cost);
+        });
     }
 
-    // Every live vertex with its cheapest collapse, ordered by (penalty, cost, index).
-    // Validity is checked when a candidate is visited (collapse_set), which skips the
-    // checks of the many candidates that a neighbour's collapse locks first.
-    void find_candidates(const std::vector<Index>& live, std::vector<Candidate>& out) {
-        const std::ptrdiff_t m = static_cast<std::ptrdiff_t>(live.size());
-        out.resize(live.size());
-#pragma omp parallel num_threads(threads_) if (m > kParallelMin)
+    // The cheapest parent of v by (penalty, cost) given its gathered fan, the first in ccw
+    // order among equals (h == kInvalid if v has none). Costs stop early once they exceed
+    // the best so far.
+    Candidate best_parent(Index v, const Fan& fan) const {
+        const bool border = !fan.closed;
+        Candidate best{kNoBound, v, kInvalid, 255};
+        for (std::size_t j = 0; j < fan.nout; ++j) {
+            const Index h = fan.out[j];
+            if (border && C_.opposite(h) != kInvalid) continue;
+            const std::uint8_t pen = penalty(v, h);
+            if (pen > best.penalty) continue;
+            const double bound = pen == best.penalty ? best.cost : kNoBound;
+            const double c = cost(v, C_.to(h), fan, bound);
+            if (pen < best.penalty || c < best.cost) best = {std::max(c, 0.0), v, h, pen};
+        }
+        return best;
+    }
+
+    // One pass over the live vertices (rows in live order): relaxation weights and details
+    // of every row, and every live vertex's cheapest collapse into @p cands, ordered by
+    // (penalty, cost, index). Validity is checked when a candidate is visited
+    // (collapse_set), which skips the checks of the many candidates that a neighbour's
+    // collapse locks first.
+    void analyze_level(const std::vector<Index>& live, Level& L, std::vector<Candidate>& cands) {
+        const std::size_t m = live.size();
+        L.rows.assign(live.begin(), live.end());
+        L.offsets.resize(m + 1);
+        L.offsets[0] = 0;
+        for (std::size_t i = 0; i < m; ++i) L.offsets[i + 1] = L.offsets[i] + C_.valence(live[i]);
+        const std::size_t nnz = L.offsets[m];
+        L.ring.resize(nnz);
+        L.weights.resize(nnz);
+        L.closed.resize(m);
+        L.scheme.resize(m);
+        L.details.resize(m * ncomp_);
+        cands.resize(m);
+        const std::ptrdiff_t sm = static_cast<std::ptrdiff_t>(m);
+#pragma omp parallel num_threads(threads_) if (sm > kParallelMin)
         {
-            std::vector<Candidate> local;
-#pragma omp for schedule(dynamic, 4096)
-            for (std::ptrdiff_t i = 0; i < m; ++i) {
+            Fan fan;
+#pragma omp for schedule(dynamic, 2048)
+            for (std::ptrdiff_t i = 0; i < sm; ++i) {
                 const Index v = live[i];
-                out[i] = {0.0, v, kInvalid, 0};
-                if (comp_count_[comp_[v]] <= comp_min_[comp_[v]]) continue;
-                parents(v, local, false);
-                if (!local.empty()) out[i] = local.front();
+                gather(v, fan, true);
+                const std::size_t k = L.offsets[i + 1] - L.offsets[i];
+                const std::size_t o = L.offsets[i];
+                std::copy_n(fan.ring.begin(), k, L.ring.begin() + static_cast<std::ptrdiff_t>(o));
+                double* w = L.weights.data() + o;
+                bool done = false;
+                if (fan.cot_ok) {
+                    std::copy_n(fan.cot.begin(), k, w);
+                    done = detail::normalize_weights(k, w);
+                    if (done) L.scheme[i] = static_cast<std::uint8_t>(WeightScheme::Cotangent);
+                }
+                if (!done) {
+                    // The fallbacks (docs/algorithms.md): mean-value for unusable cotangent
+                    // weights, chord length on borders.
+                    const bool cot = fan.closed && opt_.weights == WeightScheme::Cotangent;
+                    const WeightScheme asked = cot ? WeightScheme::MeanValue : opt_.weights;
+                    L.scheme[i] = static_cast<std::uint8_t>(
+                        detail::relaxation_weights(P_[v], fan.pos.data(), k, fan.closed, asked, w));
+                }
+                L.closed[i] = fan.closed ? 1 : 0;
+                double* d = L.details.data() + static_cast<std::size_t>(i) * ncomp_;
+                const double* fv = values_.data() + static_cast<std::size_t>(v) * ncomp_;
+                for (int c = 0; c < ncomp_; ++c) d[c] = fv[c];
+                for (std::size_t j = 0; j < k; ++j) {
+                    const double* fj =
+                        values_.data() + static_cast<std::size_t>(fan.ring[j]) * ncomp_;
+                    const double wj = w[j];
+                    for (int c = 0; c < ncomp_; ++c) d[c] -= wj * fj[c];
+                }
+                cands[i] = {0.0, v, kInvalid, 0};
+                if (comp_count_[comp_[v]] > comp_min_[comp_[v]]) cands[i] = best_parent(v, fan);
             }
         }
-        out.erase(std::remove_if(out.begin(), out.end(),
-                                 [](const Candidate& c) { return c.h == kInvalid; }),
-                  out.end());
-        std::sort(out.begin(), out.end(), [](const Candidate& a, const Candidate& b) {
-            if (a.penalty != b.penalty) return a.penalty < b.penalty;
-            if (a.cost != b.cost) return a.cost < b.cost;
-            return a.v < b.v;
+        cands.erase(std::remove_if(cands.begin(), cands.end(),
+                                   [](const Candidate& c) { return c.h == kInvalid; }),
+                    cands.end());
+        // Stable radix sort on (penalty, cost): costs are non-negative, so their bit patterns
+        // order like their values and the sign bit is free for the penalty; stability keeps
+        // index order among equal keys.
+        detail::radix_sort_by_key(cands, [](const Candidate& c) {
+            return (std::uint64_t{c.penalty} << 63) | std::bit_cast<std::uint64_t>(c.cost);
         });
     }
 
@@ -398,84 +520,6 @@ private:
             if (c.h != first && C_.collapse_ok(c.h, &ring_v) && geometry_ok(v, C_.to(c.h)))
                 return c.h;
         return kInvalid;
-    }
-
-    // Relaxation weights and details of every live vertex (rows in live order).
-    void build_rows(const std::vector<Index>& live, Level& L) {
-        const std::size_t m = live.size();
-        L.rows.resize(m);
-        std::copy(live.begin(), live.end(), L.rows.begin());
-        L.offsets.resize(m + 1);
-        L.offsets[0] = 0;
-        for (std::size_t i = 0; i < m; ++i) L.offsets[i + 1] = L.offsets[i] + C_.valence(live[i]);
-        const std::size_t nnz = L.offsets[m];
-        L.ring.resize(nnz);
-        L.weights.resize(nnz);
-        L.closed.resize(m);
-        L.scheme.resize(m);
-        L.details.resize(m * ncomp_);
-        const std::ptrdiff_t sm = static_cast<std::ptrdiff_t>(m);
-        const bool cot = opt_.weights == WeightScheme::Cotangent;
-        if (cot) face_cotangents();
-#pragma omp parallel num_threads(threads_) if (sm > kParallelMin)
-        {
-            std::vector<Index> nb;
-            std::vector<Vec3> pos;
-#pragma omp for schedule(dynamic, 2048)
-            for (std::ptrdiff_t i = 0; i < sm; ++i) {
-                const Index v = live[i];
-                const bool closed = C_.ring(v, nb);
-                const std::size_t k = nb.size();
-                const std::size_t o = L.offsets[i];
-                std::copy(nb.begin(), nb.end(), L.ring.begin() + static_cast<std::ptrdiff_t>(o));
-                double* w = L.weights.data() + o;
-                bool done = false;
-                if (cot && closed) {
-                    // Per-face cotangents: the angles opposite edge (v, r_j) are those of the
-                    // half-edge v -> r_j and of its opposite (same ccw order as the ring).
-                    std::size_t j = 0;
-                    C_.for_each_outgoing(v,
-                                         [&](Index h) { w[j++] = cot_[h] + cot_[C_.opposite(h)]; });
-                    done = detail::normalize_weights(k, w);
-                    if (done) L.scheme[i] = static_cast<std::uint8_t>(WeightScheme::Cotangent);
-                }
-                if (!done) {
-                    pos.resize(k);
-                    for (std::size_t jj = 0; jj < k; ++jj) pos[jj] = P_[nb[jj]];
-                    const WeightScheme asked =
-                        cot && closed ? WeightScheme::MeanValue : opt_.weights;
-                    L.scheme[i] = static_cast<std::uint8_t>(
-                        detail::relaxation_weights(P_[v], pos.data(), k, closed, asked, w));
-                }
-                L.closed[i] = closed ? 1 : 0;
-                double* d = L.details.data() + static_cast<std::size_t>(i) * ncomp_;
-                const double* fv = values_.data() + static_cast<std::size_t>(v) * ncomp_;
-                for (int c = 0; c < ncomp_; ++c) d[c] = fv[c];
-                for (std::size_t j = 0; j < k; ++j) {
-                    const double* fj = values_.data() + static_cast<std::size_t>(nb[j]) * ncomp_;
-                    const double wj = w[j];
-                    for (int c = 0; c < ncomp_; ++c) d[c] -= wj * fj[c];
-                }
-            }
-        }
-    }
-
-    // Cotangent of the angle opposite every half-edge of the live faces (NaN if degenerate).
-    void face_cotangents() {
-        const std::ptrdiff_t nf = static_cast<std::ptrdiff_t>(C_.num_face_slots());
-        cot_.resize(static_cast<std::size_t>(nf) * 3);
-#pragma omp parallel for schedule(static) num_threads(threads_) if (nf > kParallelMin)
-        for (std::ptrdiff_t f = 0; f < nf; ++f) {
-            const Index fi = static_cast<Index>(f);
-            if (!C_.face_alive(fi)) continue;
-            const Face& F = C_.face(fi);
-            double c[3];
-            detail::face_cotangents(P_[F[0]], P_[F[1]], P_[F[2]], c);
-            // half-edge i runs from corner i to corner i+1; its opposite angle is at corner i+2
-            cot_[3 * f + 0] = c[2];
-            cot_[3 * f + 1] = c[0];
-            cot_[3 * f + 2] = c[1];
-        }
     }
 
     // Greedy maximal independent set of collapses; returns removed vertices in collapse order.
@@ -534,7 +578,6 @@ private:
     std::vector<std::uint8_t> border_;
     std::vector<Index> touched_;
     std::vector<Candidate> scratch_;
-    Buffer<double> cot_;
     double tm_[4] = {0, 0, 0, 0};
     std::vector<Index> comp_;
     std::vector<Index> comp_count_, comp_min_;
