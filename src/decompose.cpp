@@ -138,6 +138,7 @@ public:
             analyze_level(live, L, cands);
             auto t1 = std::chrono::steady_clock::now();
             if (cands.empty()) break;
+            sort_candidates(cands);
             auto t2 = std::chrono::steady_clock::now();
             Buffer<Index> removed = collapse_set(cands, L);
             auto t3 = std::chrono::steady_clock::now();
@@ -163,7 +164,7 @@ public:
         if (opt_.log) {
             char buf[160];
             std::snprintf(buf, sizeof buf,
-                          "decompose phases (s): candidates %.3f, weights and details %.3f, "
+                          "decompose phases (s): rows and candidates %.3f, sorting %.3f, "
                           "collapses %.3f, bookkeeping %.3f",
                           tm_[0], tm_[1], tm_[2], tm_[3]);
             opt_.log(LogLevel::Debug, buf);
@@ -443,10 +444,9 @@ private:
     }
 
     // One pass over the live vertices (rows in live order): relaxation weights and details
-    // of every row, and every live vertex's cheapest collapse into @p cands, ordered by
-    // (penalty, cost, index). Validity is checked when a candidate is visited
-    // (collapse_set), which skips the checks of the many candidates that a neighbour's
-    // collapse locks first.
+    // of every row, and every live vertex's cheapest collapse into @p cands. Validity is checked
+    // when a candidate is visited (collapse_set), which skips the checks of the many candidates
+    // that a neighbour's collapse locks first.
     void analyze_level(const std::vector<Index>& live, Level& L, std::vector<Candidate>& cands) {
         const std::size_t m = live.size();
         L.rows.assign(live.begin(), live.end());
@@ -503,12 +503,6 @@ private:
         cands.erase(std::remove_if(cands.begin(), cands.end(),
                                    [](const Candidate& c) { return c.h == kInvalid; }),
                     cands.end());
-        // Stable radix sort on (penalty, cost): costs are non-negative, so their bit patterns
-        // order like their values and the sign bit is free for the penalty; stability keeps
-        // index order among equal keys.
-        detail::radix_sort_by_key(cands, [](const Candidate& c) {
-            return (std::uint64_t{c.penalty} << 63) | std::bit_cast<std::uint64_t>(c.cost);
-        });
     }
 
     // The best valid collapse of v (kInvalid if none), given v's ring; @p first is the
@@ -520,6 +514,16 @@ private:
             if (c.h != first && C_.collapse_ok(c.h, &ring_v) && geometry_ok(v, C_.to(c.h)))
                 return c.h;
         return kInvalid;
+    }
+
+    // Orders the candidates by (penalty, cost, index).
+    static void sort_candidates(std::vector<Candidate>& cands) {
+        // Stable radix sort on (penalty, cost): costs are non-negative, so their bit patterns
+        // order like their values and the sign bit is free for the penalty; stability keeps
+        // index order among equal keys.
+        detail::radix_sort_by_key(cands, [](const Candidate& c) {
+            return (std::uint64_t{c.penalty} << 63) | std::bit_cast<std::uint64_t>(c.cost);
+        });
     }
 
     // Greedy maximal independent set of collapses; returns removed vertices in collapse order.
