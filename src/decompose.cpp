@@ -25,6 +25,8 @@ constexpr double kPi = 3.14159265358979323846;
 constexpr std::ptrdiff_t kParallelMin = 16384;
 // A cost bound that never stops a cost evaluation early.
 constexpr double kNoBound = std::numeric_limits<double>::infinity();
+// Live vertices per spatial block of the collapse pass (collapse_blocks()).
+constexpr std::size_t kBlockSize = 8192;
 
 // Symmetric 4x4 quadric (a11 a12 a13 a14 a22 a23 a24 a33 a34 a44).
 struct Quadric {
@@ -97,6 +99,7 @@ public:
         for (Index v = 0; v < n_; ++v) border_[v] = C_.is_border(v) ? 1 : 0;
         label_components();
         if (opt.cost == CollapseCost::Quadric) init_quadrics();
+        init_morton();
     }
 
     // Zero-area faces, isolated vertices and duplicate faces of opposite orientation (the
@@ -135,12 +138,13 @@ public:
         for (int level = 0; opt_.max_levels == 0 || level < opt_.max_levels; ++level) {
             auto t0 = std::chrono::steady_clock::now();
             Level L;
+            assign_blocks();
             analyze_level(live, L, cands);
             auto t1 = std::chrono::steady_clock::now();
             if (cands.empty()) break;
             sort_candidates(cands);
             auto t2 = std::chrono::steady_clock::now();
-            Buffer<Index> removed = collapse_set(cands, L);
+            Buffer<Index> removed = collapse_blocks(cands, L);
             auto t3 = std::chrono::steady_clock::now();
             if (removed.empty()) break;
 
@@ -469,6 +473,10 @@ private:
                 const Index v = live[i];
                 gather(v, fan, true);
                 const std::size_t k = L.offsets[i + 1] - L.offsets[i];
+                std::uint8_t inside = 1;
+                for (std::size_t j = 0; j < k; ++j)
+                    inside = static_cast<std::uint8_t>(inside & (blk_[fan.ring[j]] == blk_[v]));
+                uni1_[v] = inside;
                 const std::size_t o = L.offsets[i];
                 std::copy_n(fan.ring.begin(), k, L.ring.begin() + static_cast<std::ptrdiff_t>(o));
                 double* w = L.weights.data() + o;
@@ -509,8 +517,9 @@ private:
     // cheapest candidate found when the level started (v's fan has not changed since).
     Index best_valid(Index v, Index first, const std::vector<Index>& ring_v) {
         if (C_.collapse_ok(first, &ring_v) && geometry_ok(v, C_.to(first))) return first;
-        parents(v, scratch_);
-        for (const Candidate& c : scratch_)
+        thread_local std::vector<Candidate> others;
+        parents(v, others);
+        for (const Candidate& c : others)
             if (c.h != first && C_.collapse_ok(c.h, &ring_v) && geometry_ok(v, C_.to(c.h)))
                 return c.h;
         return kInvalid;
@@ -547,7 +556,7 @@ private:
             for (Index w : nb) locked_[w] = 1;
             touched_.push_back(v);
             touched_.insert(touched_.end(), nb.begin(), nb.end());
-            const Connectivity::Collapse rec = C_.collapse(h);
+            const Connectivity::Collapse rec = C_.collapse(h, false);
             if (opt_.cost == CollapseCost::Quadric) Q_[rec.p] += Q_[v];
             L.parent.push_back(rec.p);
             L.left.push_back(rec.left);
@@ -557,6 +566,145 @@ private:
         }
         for (Index w : touched_) locked_[w] = 0;
         touched_.clear();
+        return removed;
+    }
+
+    // Morton order of the vertices (21 bits per axis over the bounding box), computed once.
+    void init_morton() {
+        Vec3 lo = Vec3::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
+        order_.clear();
+        for (Index v = 0; v < n_; ++v) {
+            if (!C_.is_alive(v)) continue;
+            lo = lo.cwiseMin(P_[v]);
+            hi = hi.cwiseMax(P_[v]);
+            order_.push_back(v);
+        }
+        if (order_.empty()) return;
+        const Vec3 ext = (hi - lo).cwiseMax(Vec3::Constant(1e-300));
+        auto spread = [](std::uint64_t x) {
+            x &= 0x1fffff;
+            x = (x | x << 32) & 0x1f00000000ffffULL;
+            x = (x | x << 16) & 0x1f0000ff0000ffULL;
+            x = (x | x << 8) & 0x100f00f00f00f00fULL;
+            x = (x | x << 4) & 0x10c30c30c30c30c3ULL;
+            x = (x | x << 2) & 0x1249249249249249ULL;
+            return x;
+        };
+        std::vector<std::uint64_t> key(n_, 0);
+        for (const Index v : order_) {
+            const Vec3 q = (P_[v] - lo).cwiseQuotient(ext) * 2097151.0;
+            key[v] = spread(static_cast<std::uint64_t>(q.x())) |
+                     spread(static_cast<std::uint64_t>(q.y())) << 1 |
+                     spread(static_cast<std::uint64_t>(q.z())) << 2;
+        }
+        detail::radix_sort_by_key(order_, [&](Index v) { return key[v]; });
+        blk_.assign(n_, 0);
+        uni1_.assign(n_, 0);
+    }
+
+    // Cuts the live vertices, in Morton order, into blocks of kBlockSize.
+    void assign_blocks() {
+        order_.erase(
+            std::remove_if(order_.begin(), order_.end(), [&](Index v) { return !C_.is_alive(v); }),
+            order_.end());
+        for (std::size_t i = 0; i < order_.size(); ++i)
+            blk_[order_[i]] = static_cast<Index>(i / kBlockSize);
+        nblocks_ = (order_.size() + kBlockSize - 1) / kBlockSize;
+    }
+
+    // True if no component can reach its minimal size during this level, whatever
+    // collapses: the vertices collapsed in one level are pairwise non-adjacent, so no two
+    // share a face, and each has at least three faces, so a component with F faces loses
+    // at most F / 3 vertices.
+    bool far_from_minimum(const std::vector<Candidate>& cands) const {
+        const std::size_t nc = comp_count_.size();
+        std::vector<Index> n(nc, 0), faces(nc, 0);
+        for (const Candidate& c : cands) ++n[comp_[c.v]];
+        for (Index f = 0; f < C_.num_face_slots(); ++f)
+            if (C_.face_alive(f)) ++faces[comp_[C_.face(f)[0]]];
+        for (std::size_t k = 0; k < nc; ++k) {
+            const Index most = std::min({n[k], faces[k] / 3, comp_count_[k]});
+            if (n[k] > 0 && comp_count_[k] - most < comp_min_[k]) return false;
+        }
+        return true;
+    }
+
+    // The collapse pass over spatial blocks (docs/algorithms.md): the candidates whose
+    // closed 2-ring lies in one block are visited block by block, each block in cost order
+    // and the blocks concurrently; the others, in cost order, after all blocks. A
+    // candidate's outcome depends only on the mesh within distance 2 of it, and a collapse
+    // changes the mesh only within distance 1 and locks that 1-ring, so blocks do not
+    // interact: the result depends on the blocks (fixed by the geometry), never on the
+    // thread count. Levels where a component may reach its minimal size use the plain
+    // sequential pass (collapse_set()).
+    Buffer<Index> collapse_blocks(const std::vector<Candidate>& cands, Level& L) {
+        if (nblocks_ <= 1 || !far_from_minimum(cands)) return collapse_set(cands, L);
+        const std::size_t nc = cands.size();
+        std::vector<Index> start(nblocks_ + 1, 0), idx(nc);
+        for (const Candidate& c : cands) ++start[blk_[c.v] + 1];
+        for (std::size_t b = 0; b < nblocks_; ++b) start[b + 1] += start[b];
+        {
+            std::vector<Index> fill(start.begin(), start.end() - 1);
+            for (std::size_t r = 0; r < nc; ++r)
+                idx[fill[blk_[cands[r].v]]++] = static_cast<Index>(r);
+        }
+        // Per candidate: 0 skipped, 1 collapsed in its block, 2 deferred.
+        std::vector<std::uint8_t> state(nc, 0);
+        std::vector<Connectivity::Collapse> rec(nc);
+        const std::ptrdiff_t nb_blocks = static_cast<std::ptrdiff_t>(nblocks_);
+#pragma omp parallel num_threads(threads_)
+        {
+            std::vector<Index> nb;
+#pragma omp for schedule(dynamic, 1)
+            for (std::ptrdiff_t b = 0; b < nb_blocks; ++b) {
+                for (Index t = start[b]; t < start[b + 1]; ++t) {
+                    const Index r = idx[t];
+                    const Index v = cands[r].v;
+                    if (locked_[v]) continue;
+                    C_.ring(v, nb);
+                    bool inside = uni1_[v] != 0;
+                    for (std::size_t j = 0; inside && j < nb.size(); ++j)
+                        inside = uni1_[nb[j]] != 0 && blk_[nb[j]] == static_cast<Index>(b);
+                    if (!inside) {
+                        state[r] = 2;
+                        continue;
+                    }
+                    const Index h = best_valid(v, cands[r].h, nb);
+                    if (h == kInvalid) continue;
+                    locked_[v] = 1;
+                    for (const Index w : nb) locked_[w] = 1;
+                    rec[r] = C_.collapse(h, false);
+                    if (opt_.cost == CollapseCost::Quadric) Q_[rec[r].p] += Q_[v];
+                    state[r] = 1;
+                }
+            }
+        }
+        Buffer<Index> removed;
+        removed.reserve(nc / 2 + 1);
+        auto record = [&](Index v, const Connectivity::Collapse& c) {
+            removed.push_back(v);
+            L.parent.push_back(c.p);
+            L.left.push_back(c.left);
+            L.right.push_back(c.right);
+            --comp_count_[comp_[v]];
+        };
+        for (std::size_t t = 0; t < nc; ++t)
+            if (state[idx[t]] == 1) record(cands[idx[t]].v, rec[idx[t]]);
+        std::vector<Index> nb;
+        for (std::size_t r = 0; r < nc; ++r) {
+            if (state[r] != 2) continue;
+            const Index v = cands[r].v;
+            if (locked_[v]) continue;
+            C_.ring(v, nb);
+            const Index h = best_valid(v, cands[r].h, nb);
+            if (h == kInvalid) continue;
+            locked_[v] = 1;
+            for (const Index w : nb) locked_[w] = 1;
+            const Connectivity::Collapse c = C_.collapse(h, false);
+            if (opt_.cost == CollapseCost::Quadric) Q_[c.p] += Q_[v];
+            record(v, c);
+        }
+        for (const Index v : L.rows) locked_[v] = 0;
         return removed;
     }
 
@@ -581,7 +729,10 @@ private:
     std::vector<std::uint8_t> locked_;
     std::vector<std::uint8_t> border_;
     std::vector<Index> touched_;
-    std::vector<Candidate> scratch_;
+    std::vector<Index> order_;        // live vertices in Morton order of their positions
+    std::vector<Index> blk_;          // spatial block of every live vertex
+    std::vector<std::uint8_t> uni1_;  // 1 if the vertex's 1-ring lies in its block
+    std::size_t nblocks_ = 0;
     double tm_[4] = {0, 0, 0, 0};
     std::vector<Index> comp_;
     std::vector<Index> comp_count_, comp_min_;

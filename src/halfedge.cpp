@@ -142,7 +142,7 @@ void Connectivity::set_outgoing(Index v, Index hint) {
     }
 }
 
-Connectivity::Collapse Connectivity::collapse(Index h) {
+Connectivity::Collapse Connectivity::collapse(Index h, bool recycle) {
     const Index v = from(h), p = to(h);
     const Index ho = opp_[h];
     const Index f0 = face_of(h);
@@ -180,7 +180,7 @@ Connectivity::Collapse Connectivity::collapse(Index h) {
             faces_[f][i] = kInvalid;
             opp_[3 * f + i] = kInvalid;
         }
-        free_faces_.push_back(f);
+        if (recycle) free_faces_.push_back(f);
     }
     out_[v] = kInvalid;
     val_[p] = val_[p] + val_[v] - (f1 == kInvalid ? 3 : 4);

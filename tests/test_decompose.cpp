@@ -190,17 +190,18 @@ TEST(Decompose, ProgressCanCancel) {
 }
 
 TEST(Decompose, ThreadsGiveIdenticalHierarchies) {
-    const Mesh m = make_noisy_sphere(4, 0.05);
-    DecomposeOptions a, b;
-    a.threads = 1;
-    b.threads = 2;
-    const Hierarchy ha = decompose(m, a), hb = decompose(m, b);
-    ASSERT_EQ(ha.num_levels(), hb.num_levels());
-    for (int k = 0; k < ha.num_levels(); ++k) {
-        EXPECT_EQ(ha.levels[k].rows, hb.levels[k].rows);
-        EXPECT_EQ(ha.levels[k].weights, hb.levels[k].weights);
-        EXPECT_EQ(ha.levels[k].details, hb.levels[k].details);
-    }
+    // 40,962 vertices: several spatial blocks in the first levels (collapse_blocks), the
+    // plain sequential pass in the last ones; with every attribute kind.
+    Mesh m = make_blob(6);
+    test::add_test_attributes(m);
+    DecomposeOptions one, two;
+    one.threads = 1;
+    two.threads = 2;
+    const Hierarchy ha = decompose(m, one), hb = decompose(m, two);
+    EXPECT_EQ(serialize_hierarchy(ha), serialize_hierarchy(hb));
+    check_hierarchy(m, hb, "blob(6), two threads");
+    const Mesh s = make_noisy_sphere(4, 0.05);
+    EXPECT_EQ(serialize_hierarchy(decompose(s, one)), serialize_hierarchy(decompose(s, two)));
 }
 
 #include <molmra/mesh_io.hpp>

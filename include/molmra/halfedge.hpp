@@ -76,7 +76,9 @@ public:
     };
     /// Collapses from(h) into to(h). Precondition: collapse_ok(h). Faces (v, p, left) and
     /// (p, v, right) die; every other face of v now uses p.
-    Collapse collapse(Index h);
+    /// With @p recycle false the dead faces are not queued for reuse by split(), so that
+    /// collapses whose 1-rings are far apart may run concurrently (decompose() does this).
+    Collapse collapse(Index h, bool recycle = true);
 
     /// Inverse of collapse(): re-inserts the removed vertex c.v, given its ordered ccw ring
     /// in the fine mesh (closed or not) as recorded before the collapse. Throws MeshError
