@@ -166,11 +166,12 @@ public:
                 fail<Cancelled>("decompose: cancelled");
         }
         if (opt_.log) {
-            char buf[160];
-            std::snprintf(buf, sizeof buf,
-                          "decompose phases (s): rows and candidates %.3f, sorting %.3f, "
-                          "collapses %.3f, bookkeeping %.3f",
-                          tm_[0], tm_[1], tm_[2], tm_[3]);
+            char buf[256];
+            std::snprintf(
+                buf, sizeof buf,
+                "decompose phases (s): rows and candidates %.3f, sorting %.3f, "
+                "collapses %.3f (%lld of %lld block candidates deferred), bookkeeping %.3f",
+                tm_[0], tm_[1], tm_[2], deferred_, blocked_, tm_[3]);
             opt_.log(LogLevel::Debug, buf);
         }
         h.base_vertices = live;
@@ -690,6 +691,8 @@ private:
         };
         for (std::size_t t = 0; t < nc; ++t)
             if (state[idx[t]] == 1) record(cands[idx[t]].v, rec[idx[t]]);
+        blocked_ += static_cast<long long>(nc);
+        for (std::size_t r = 0; r < nc; ++r) deferred_ += state[r] == 2 ? 1 : 0;
         std::vector<Index> nb;
         for (std::size_t r = 0; r < nc; ++r) {
             if (state[r] != 2) continue;
@@ -733,6 +736,7 @@ private:
     std::vector<Index> blk_;          // spatial block of every live vertex
     std::vector<std::uint8_t> uni1_;  // 1 if the vertex's 1-ring lies in its block
     std::size_t nblocks_ = 0;
+    long long blocked_ = 0, deferred_ = 0;  // candidates of block passes, deferred ones (Debug log)
     double tm_[4] = {0, 0, 0, 0};
     std::vector<Index> comp_;
     std::vector<Index> comp_count_, comp_min_;
