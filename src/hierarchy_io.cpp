@@ -1,10 +1,6 @@
 // The .mra hierarchy file format (docs/format.md): a fixed header, a section table with a
 // CRC-32 per section, and little-endian sections. The reader checks every count against
 // the bytes actually present before allocating, then runs validate().
-#include <molmra/error.hpp>
-#include <molmra/hierarchy.hpp>
-#include <molmra/mesh_io.hpp>
-
 #include <zlib.h>
 
 #include <algorithm>
@@ -14,6 +10,9 @@
 #include <cstdint>
 #include <cstring>
 #include <limits>
+#include <molmra/error.hpp>
+#include <molmra/hierarchy.hpp>
+#include <molmra/mesh_io.hpp>
 #include <string>
 #include <string_view>
 #include <utility>
@@ -23,7 +22,8 @@ namespace molmra {
 
 namespace {
 
-static_assert(sizeof(double) == 8 && std::numeric_limits<double>::is_iec559, "the .mra format stores IEEE doubles");
+static_assert(sizeof(double) == 8 && std::numeric_limits<double>::is_iec559,
+              "the .mra format stores IEEE doubles");
 
 constexpr char kMagic[8] = {'\x89', 'M', 'R', 'A', '\r', '\n', '\x1a', '\n'};
 constexpr std::uint32_t kVersion = 1;
@@ -39,8 +39,16 @@ constexpr std::uint64_t kMaxComponents = 1 << 16;  // same bound as validate()
 // they start 8-byte aligned: the header plus a 10-entry table is 304 bytes).
 enum Sec { kWght, kDetl, kBase, kRows, kSplt, kOffs, kRing, kLevl, kFlag, kMeta, kNumSections };
 constexpr std::array<std::array<char, 4>, kNumSections> kTags = {{
-    {'W', 'G', 'H', 'T'}, {'D', 'E', 'T', 'L'}, {'B', 'A', 'S', 'E'}, {'R', 'O', 'W', 'S'}, {'S', 'P', 'L', 'T'},
-    {'O', 'F', 'F', 'S'}, {'R', 'I', 'N', 'G'}, {'L', 'E', 'V', 'L'}, {'F', 'L', 'A', 'G'}, {'M', 'E', 'T', 'A'},
+    {'W', 'G', 'H', 'T'},
+    {'D', 'E', 'T', 'L'},
+    {'B', 'A', 'S', 'E'},
+    {'R', 'O', 'W', 'S'},
+    {'S', 'P', 'L', 'T'},
+    {'O', 'F', 'F', 'S'},
+    {'R', 'I', 'N', 'G'},
+    {'L', 'E', 'V', 'L'},
+    {'F', 'L', 'A', 'G'},
+    {'M', 'E', 'T', 'A'},
 }};
 
 std::string tag_name(const char* t) {
@@ -59,7 +67,9 @@ std::string tag_name(const char* t) {
     return s;
 }
 
-std::string tag_name(Sec s) { return tag_name(kTags[s].data()); }
+std::string tag_name(Sec s) {
+    return tag_name(kTags[s].data());
+}
 
 // zlib's crc32() takes 32-bit lengths: feed large buffers in chunks.
 std::uint32_t crc_of(const char* data, std::size_t size) {
@@ -79,8 +89,10 @@ std::uint32_t crc_of(const char* data, std::size_t size) {
 
 template <class T>
 void store_le(char* out, T v) {
-    using U = std::conditional_t<sizeof(T) == 8, std::uint64_t, std::conditional_t<sizeof(T) == 4, std::uint32_t,
-                                 std::conditional_t<sizeof(T) == 2, std::uint16_t, std::uint8_t>>>;
+    using U = std::conditional_t<
+        sizeof(T) == 8, std::uint64_t,
+        std::conditional_t<sizeof(T) == 4, std::uint32_t,
+                           std::conditional_t<sizeof(T) == 2, std::uint16_t, std::uint8_t>>>;
     U u = std::bit_cast<U>(v);
     for (std::size_t i = 0; i < sizeof(T); ++i) {
         out[i] = static_cast<char>(static_cast<unsigned char>(u & 0xffu));
@@ -90,35 +102,39 @@ void store_le(char* out, T v) {
 
 template <class T>
 T load_le(const char* in) {
-    using U = std::conditional_t<sizeof(T) == 8, std::uint64_t, std::conditional_t<sizeof(T) == 4, std::uint32_t,
-                                 std::conditional_t<sizeof(T) == 2, std::uint16_t, std::uint8_t>>>;
+    using U = std::conditional_t<
+        sizeof(T) == 8, std::uint64_t,
+        std::conditional_t<sizeof(T) == 4, std::uint32_t,
+                           std::conditional_t<sizeof(T) == 2, std::uint16_t, std::uint8_t>>>;
     U u = 0;
-    for (std::size_t i = sizeof(T); i-- > 0;) u = static_cast<U>((u << 8) | static_cast<unsigned char>(in[i]));
+    for (std::size_t i = sizeof(T); i-- > 0;)
+        u = static_cast<U>((u << 8) | static_cast<unsigned char>(in[i]));
     return std::bit_cast<T>(u);
 }
 
 /// Appends little-endian values to a byte string.
 class Writer {
 public:
-    explicit Writer(std::string& out) : out_(out) {}
+    explicit Writer(Buffer<char>& out) : out_(out) {}
+    void append(const char* p, std::size_t n) { out_.insert(out_.end(), p, p + n); }
     template <class T>
     void put(T v) {
         char b[sizeof(T)];
         store_le(b, v);
-        out_.append(b, sizeof(T));
+        append(b, sizeof(T));
     }
-    void put_bytes(std::string_view s) { out_.append(s.data(), s.size()); }
+    void put_bytes(std::string_view s) { append(s.data(), s.size()); }
     template <class T, class A>
     void put_array(const std::vector<T, A>& v) {
         if constexpr (std::endian::native == std::endian::little) {
-            out_.append(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(T));
+            append(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(T));
         } else {
             for (const T& x : v) put(x);
         }
     }
 
 private:
-    std::string& out_;
+    Buffer<char>& out_;
 };
 
 /// Reads little-endian values from one section; every read is bounds-checked (the counts
@@ -133,8 +149,8 @@ public:
 
     void need(std::size_t bytes) const {
         if (bytes > remaining())
-            fail<IoError>(source_, ": section ", tag_, " is truncated (needs ", bytes, " more bytes at offset ", pos_,
-                          ", has ", remaining(), ")");
+            fail<IoError>(source_, ": section ", tag_, " is truncated (needs ", bytes,
+                          " more bytes at offset ", pos_, ", has ", remaining(), ")");
     }
     template <class T>
     T get() {
@@ -163,7 +179,8 @@ public:
     }
     void expect_end() const {
         if (remaining() != 0)
-            fail<IoError>(source_, ": section ", tag_, " has ", remaining(), " unexpected trailing bytes (file corrupt)");
+            fail<IoError>(source_, ": section ", tag_, " has ", remaining(),
+                          " unexpected trailing bytes (file corrupt)");
     }
 
 private:
@@ -187,52 +204,57 @@ struct SizeCalc {
         if (__builtin_add_overflow(a, b, &r)) overflow();
         return r;
     }
-    [[noreturn]] void overflow() const { fail<IoError>(source, ": section ", what, ": counts overflow (file corrupt)"); }
+    [[noreturn]] void overflow() const {
+        fail<IoError>(source, ": section ", what, ": counts overflow (file corrupt)");
+    }
 };
 
 void expect_size(const std::string& source, Sec s, std::uint64_t actual, std::uint64_t expected) {
     if (actual < expected)
-        fail<IoError>(source, ": section ", tag_name(s), " is truncated: its counts need ", expected, " bytes, it has ",
-                      actual);
+        fail<IoError>(source, ": section ", tag_name(s), " is truncated: its counts need ",
+                      expected, " bytes, it has ", actual);
     if (actual > expected)
-        fail<IoError>(source, ": section ", tag_name(s), " has ", actual, " bytes, its counts need ", expected,
-                      " (file corrupt)");
+        fail<IoError>(source, ": section ", tag_name(s), " has ", actual,
+                      " bytes, its counts need ", expected, " (file corrupt)");
 }
 
 template <class T>
 std::uint32_t to_u32(const std::string& what, T v) {
     if (static_cast<std::uint64_t>(v) > std::numeric_limits<std::uint32_t>::max())
-        fail<IoError>("serialize_hierarchy: ", what, " (", v, ") does not fit the 32-bit field of the file format");
+        fail<IoError>("serialize_hierarchy: ", what, " (", v,
+                      ") does not fit the 32-bit field of the file format");
     return static_cast<std::uint32_t>(v);
 }
 
 // ---------------------------------------------------------------------------------------
 // Writing. Precondition: validate(h) passed (so rows, ring sizes etc. fit 32 bits).
 
-std::string serialize_valid(const Hierarchy& h) {
+// The file image in a Buffer: large images are mapped with huge pages (buffer.hpp).
+Buffer<char> serialize_valid(const Hierarchy& h) {
     const std::size_t nc = static_cast<std::size_t>(h.num_components());
 
-    std::string out;
+    Buffer<char> out;
     {
         // Reserve the exact size: header + table + sections.
         std::size_t size = kHeaderSize + kNumSections * kEntrySize;
         size += kMetaFixedSize;
         for (const auto& a : h.attributes) size += kAttributeFixedSize + a.name.size();
-        size += 8 + h.base_values.size() * 8 + h.base_vertices.size() * 4 + h.base_faces.size() * 12;
+        size +=
+            8 + h.base_values.size() * 8 + h.base_vertices.size() * 4 + h.base_faces.size() * 12;
         size += h.levels.size() * 12;
         for (const Level& l : h.levels)
-            size += l.rows.size() * 4 + l.removed.size() * 16 + l.rows.size() * 2 + l.offsets.size() * 4 + l.ring.size() * 12 +
-                    l.details.size() * 8;
+            size += l.rows.size() * 4 + l.removed.size() * 16 + l.rows.size() * 2 +
+                    l.offsets.size() * 4 + l.ring.size() * 12 + l.details.size() * 8;
         out.reserve(size);
     }
     Writer w(out);
-    out.append(kMagic, sizeof kMagic);
+    w.append(kMagic, sizeof kMagic);
     w.put<std::uint32_t>(kVersion);
     w.put<std::uint32_t>(kEndianMarker);
     w.put<std::uint32_t>(kNumSections);
     w.put<std::uint32_t>(0);  // flags
     const std::size_t table = out.size();
-    out.append(kNumSections * kEntrySize, '\0');
+    out.insert(out.end(), kNumSections * kEntrySize, '\0');
 
     for (int s = 0; s < kNumSections; ++s) {
         const std::size_t start = out.size();
@@ -281,8 +303,8 @@ std::string serialize_valid(const Hierarchy& h) {
             case kFlag:
                 for (const Level& l : h.levels)
                     for (std::size_t i = 0; i < l.rows.size(); ++i) {
-                        out += static_cast<char>(l.closed[i]);
-                        out += static_cast<char>(l.scheme[i]);
+                        out.push_back(static_cast<char>(l.closed[i]));
+                        out.push_back(static_cast<char>(l.scheme[i]));
                     }
                 break;
             case kOffs:
@@ -297,7 +319,8 @@ std::string serialize_valid(const Hierarchy& h) {
             case kDetl:
                 for (const Level& l : h.levels) w.put_array(l.details);
                 break;
-            case kNumSections: break;
+            case kNumSections:
+                break;
         }
         const std::size_t size = out.size() - start;
         char* e = out.data() + table + static_cast<std::size_t>(s) * kEntrySize;
@@ -314,12 +337,14 @@ std::string serialize_valid(const Hierarchy& h) {
 
 std::string serialize_hierarchy(const Hierarchy& h) {
     validate(h, "serialize_hierarchy");
-    return serialize_valid(h);
+    const Buffer<char> out = serialize_valid(h);
+    return std::string(out.begin(), out.end());
 }
 
 void write_hierarchy(const std::string& path, const Hierarchy& h) {
     validate(h, path);
-    write_file_atomic(path, serialize_valid(h));
+    const Buffer<char> out = serialize_valid(h);
+    write_file_atomic(path, std::string_view(out.data(), out.size()));
 }
 
 // ---------------------------------------------------------------------------------------
@@ -334,27 +359,33 @@ Hierarchy parse_hierarchy(const std::string& bytes, const std::string& source) {
         const std::size_t m = std::min(file_size, sizeof kMagic);
         if (std::memcmp(base, kMagic, m) != 0) {
             if (file_size >= 5 && std::memcmp(base, "\x89MRA\n", 5) == 0)
-                fail<IoError>(source, ": not a valid molmra hierarchy file: its line endings were converted "
-                                      "(text-mode transfer?)");
+                fail<IoError>(
+                    source,
+                    ": not a valid molmra hierarchy file: its line endings were converted "
+                    "(text-mode transfer?)");
             fail<IoError>(source, ": not a molmra hierarchy file (bad magic bytes)");
         }
     }
     if (file_size < kHeaderSize)
-        fail<IoError>(source, ": truncated: ", file_size, " bytes, shorter than the ", kHeaderSize, "-byte header");
+        fail<IoError>(source, ": truncated: ", file_size, " bytes, shorter than the ", kHeaderSize,
+                      "-byte header");
     const std::uint32_t marker = load_le<std::uint32_t>(base + 12);
-    if (marker == kSwappedEndianMarker) fail<IoError>(source, ": written big-endian, not supported");
+    if (marker == kSwappedEndianMarker)
+        fail<IoError>(source, ": written big-endian, not supported");
     if (marker != kEndianMarker) fail<IoError>(source, ": bad endianness marker (file corrupt)");
     const std::uint32_t version = load_le<std::uint32_t>(base + 8);
     if (version > kVersion)
-        fail<IoError>(source, ": version ", version, " is newer than this molmra supports (", kVersion, ")");
+        fail<IoError>(source, ": version ", version, " is newer than this molmra supports (",
+                      kVersion, ")");
     if (version == 0) fail<IoError>(source, ": invalid version 0 (file corrupt)");
     const std::uint32_t nsections = load_le<std::uint32_t>(base + 16);
     const std::uint32_t flags = load_le<std::uint32_t>(base + 20);
-    if (flags != 0) fail<IoError>(source, ": unsupported header flags 0x", std::hex, flags, " (file corrupt?)");
+    if (flags != 0)
+        fail<IoError>(source, ": unsupported header flags 0x", std::hex, flags, " (file corrupt?)");
     const std::uint64_t table_end = kHeaderSize + std::uint64_t{nsections} * kEntrySize;
     if (table_end > file_size)
-        fail<IoError>(source, ": truncated: the section table of ", nsections, " entries ends at byte ", table_end,
-                      ", the file has ", file_size);
+        fail<IoError>(source, ": truncated: the section table of ", nsections,
+                      " entries ends at byte ", table_end, ", the file has ", file_size);
 
     // Section table.
     std::array<std::string_view, kNumSections> sec{};
@@ -366,25 +397,32 @@ Hierarchy parse_hierarchy(const std::string& bytes, const std::string& source) {
         const std::uint64_t size = load_le<std::uint64_t>(e + 12);
         const std::uint32_t crc = load_le<std::uint32_t>(e + 20);
         const std::uint32_t reserved = load_le<std::uint32_t>(e + 24);
-        if (reserved != 0) fail<IoError>(source, ": section table entry ", i, " (", name, "): reserved field is not zero (file corrupt)");
+        if (reserved != 0)
+            fail<IoError>(source, ": section table entry ", i, " (", name,
+                          "): reserved field is not zero (file corrupt)");
         if (offset < table_end && size > 0)
-            fail<IoError>(source, ": section ", name, " at offset ", offset, " overlaps the header or section table (file corrupt)");
+            fail<IoError>(source, ": section ", name, " at offset ", offset,
+                          " overlaps the header or section table (file corrupt)");
         if (offset > file_size || size > file_size - offset)
-            fail<IoError>(source, ": section ", name, " (offset ", offset, ", ", size, " bytes) extends past the end of the ",
-                          file_size, "-byte file (truncated)");
+            fail<IoError>(source, ": section ", name, " (offset ", offset, ", ", size,
+                          " bytes) extends past the end of the ", file_size,
+                          "-byte file (truncated)");
         const char* data = base + offset;
         if (crc_of(data, static_cast<std::size_t>(size)) != crc)
             fail<IoError>(source, ": section ", name, " checksum mismatch (file corrupt)");
         for (int s = 0; s < kNumSections; ++s)
             if (std::memcmp(e, kTags[s].data(), 4) == 0) {
-                if (found[s]) fail<IoError>(source, ": duplicate section ", name, " (file corrupt)");
+                if (found[s])
+                    fail<IoError>(source, ": duplicate section ", name, " (file corrupt)");
                 found[s] = true;
                 sec[s] = std::string_view(data, static_cast<std::size_t>(size));
             }
         // Unknown sections are skipped (written by a newer molmra; still checksummed).
     }
     for (int s = 0; s < kNumSections; ++s)
-        if (!found[s]) fail<IoError>(source, ": missing section ", tag_name(static_cast<Sec>(s)), " (file corrupt)");
+        if (!found[s])
+            fail<IoError>(source, ": missing section ", tag_name(static_cast<Sec>(s)),
+                          " (file corrupt)");
 
     Hierarchy h;
 
@@ -407,8 +445,9 @@ Hierarchy parse_hierarchy(const std::string& bytes, const std::string& source) {
         h.cost = static_cast<CollapseCost>(cost);
         h.weights = static_cast<WeightScheme>(weights);
         if (nattr > r.remaining() / kAttributeFixedSize)
-            fail<IoError>(source, ": section META is truncated: ", nattr, " attributes need at least ",
-                          std::uint64_t{nattr} * kAttributeFixedSize, " bytes, ", r.remaining(), " remain");
+            fail<IoError>(source, ": section META is truncated: ", nattr,
+                          " attributes need at least ", std::uint64_t{nattr} * kAttributeFixedSize,
+                          " bytes, ", r.remaining(), " remain");
         h.attributes.reserve(nattr);
         std::uint64_t sum = 0;
         for (std::uint32_t a = 0; a < nattr; ++a) {
@@ -416,7 +455,8 @@ Hierarchy parse_hierarchy(const std::string& bytes, const std::string& source) {
             const std::uint32_t width = r.get<std::uint32_t>();
             const std::uint32_t type = r.get<std::uint32_t>();
             const std::uint32_t len = r.get<std::uint32_t>();
-            if (width < 1 || width > 64) fail<IoError>(source, ": attribute ", a, " has width ", width, " (must be 1..64)");
+            if (width < 1 || width > 64)
+                fail<IoError>(source, ": attribute ", a, " has width ", width, " (must be 1..64)");
             if (type > static_cast<std::uint32_t>(ScalarType::Float64))
                 fail<IoError>(source, ": attribute ", a, " has an invalid storage type ", type);
             info.width = static_cast<int>(width);
@@ -427,9 +467,11 @@ Hierarchy parse_hierarchy(const std::string& bytes, const std::string& source) {
         }
         r.expect_end();
         if (sum != ncomp)
-            fail<IoError>(source, ": META says ", ncomp, " components but the attribute widths add up to ", sum,
+            fail<IoError>(source, ": META says ", ncomp,
+                          " components but the attribute widths add up to ", sum,
                           " (file corrupt)");
-        if (sum > kMaxComponents) fail<IoError>(source, ": more than ", kMaxComponents, " components");
+        if (sum > kMaxComponents)
+            fail<IoError>(source, ": more than ", kMaxComponents, " components");
         nc = static_cast<std::size_t>(sum);
     }
 
@@ -448,8 +490,8 @@ Hierarchy parse_hierarchy(const std::string& bytes, const std::string& source) {
             cnt.removed = r.get<std::uint32_t>();
             cnt.nnz = r.get<std::uint32_t>();
             if (cnt.removed > cnt.rows)
-                fail<IoError>(source, ": level ", &cnt - counts.data(), " removes ", cnt.removed, " vertices but has only ",
-                              cnt.rows, " rows (file corrupt)");
+                fail<IoError>(source, ": level ", &cnt - counts.data(), " removes ", cnt.removed,
+                              " vertices but has only ", cnt.rows, " rows (file corrupt)");
             total_rows = c.add(total_rows, cnt.rows);
             total_removed = c.add(total_removed, cnt.removed);
             total_nnz = c.add(total_nnz, cnt.nnz);
@@ -475,21 +517,24 @@ Hierarchy parse_hierarchy(const std::string& bytes, const std::string& source) {
         const std::uint32_t nbv = r.get<std::uint32_t>();
         const std::uint32_t nbf = r.get<std::uint32_t>();
         const SizeCalc c{source, "BASE"};
-        const std::uint64_t need = c.add(c.add(8, c.mul(c.mul(nbv, nc), 8)), c.add(c.mul(nbv, 4), c.mul(nbf, 12)));
+        const std::uint64_t need =
+            c.add(c.add(8, c.mul(c.mul(nbv, nc), 8)), c.add(c.mul(nbv, 4), c.mul(nbf, 12)));
         expect_size(source, kBase, sec[kBase].size(), need);
         r.get_array(h.base_values, static_cast<std::size_t>(nbv) * nc);
         r.get_array(h.base_vertices, nbv);
         std::vector<std::uint32_t> faces;
         r.get_array(faces, std::size_t{nbf} * 3);
         h.base_faces.resize(nbf);
-        for (std::size_t f = 0; f < nbf; ++f) h.base_faces[f] = {faces[3 * f], faces[3 * f + 1], faces[3 * f + 2]};
+        for (std::size_t f = 0; f < nbf; ++f)
+            h.base_faces[f] = {faces[3 * f], faces[3 * f + 1], faces[3 * f + 2]};
         r.expect_end();
     }
 
     // Level data, concatenated over levels in each section.
     h.levels.resize(nlevels);
-    Reader rows(source, "ROWS", sec[kRows]), splt(source, "SPLT", sec[kSplt]), flag(source, "FLAG", sec[kFlag]),
-        offs(source, "OFFS", sec[kOffs]), ring(source, "RING", sec[kRing]), wght(source, "WGHT", sec[kWght]),
+    Reader rows(source, "ROWS", sec[kRows]), splt(source, "SPLT", sec[kSplt]),
+        flag(source, "FLAG", sec[kFlag]), offs(source, "OFFS", sec[kOffs]),
+        ring(source, "RING", sec[kRing]), wght(source, "WGHT", sec[kWght]),
         detl(source, "DETL", sec[kDetl]);
     for (std::size_t k = 0; k < nlevels; ++k) {
         Level& l = h.levels[k];
@@ -526,6 +571,8 @@ Hierarchy parse_hierarchy(const std::string& bytes, const std::string& source) {
     return h;
 }
 
-Hierarchy read_hierarchy(const std::string& path) { return parse_hierarchy(read_file_bytes(path), path); }
+Hierarchy read_hierarchy(const std::string& path) {
+    return parse_hierarchy(read_file_bytes(path), path);
+}
 
 }  // namespace molmra

@@ -319,7 +319,7 @@ std::string read_file_bytes(const std::string& path) {
     return load_file<StringBuffer>(path).take();
 }
 
-void write_file_atomic(const std::string& path, const std::string& bytes) {
+void write_file_atomic(const std::string& path, std::string_view bytes) {
     if (path.empty()) fail<IoError>("write: empty file name");
     std::vector<char> name(path.begin(), path.end());
     const std::string_view suffix = ".tmp.XXXXXX";

@@ -10,8 +10,8 @@
 
 #include <molmra/callbacks.hpp>
 #include <molmra/mesh.hpp>
-
 #include <string>
+#include <string_view>
 
 namespace molmra {
 
@@ -94,6 +94,6 @@ std::string read_file_bytes(const std::string& path);
 /// folder, then rename; no fsync). The file gets the permissions of the file it replaces,
 /// else 0666 minus the umask. On failure the temporary file is removed. Throws IoError
 /// naming the file.
-void write_file_atomic(const std::string& path, const std::string& bytes);
+void write_file_atomic(const std::string& path, std::string_view bytes);
 
 }  // namespace molmra
