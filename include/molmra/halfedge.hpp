@@ -28,10 +28,14 @@ public:
 
     // Half-edge navigation.
     static Index face_of(Index h) { return h / 3; }
-    static Index next(Index h) { return h - h % 3 + (h % 3 + 1) % 3; }
-    static Index prev(Index h) { return h - h % 3 + (h % 3 + 2) % 3; }
+    // (one remainder and a select: these run billions of times in a decomposition)
+    static Index next(Index h) { return h % 3 == 2 ? h - 2 : h + 1; }
+    static Index prev(Index h) { return h % 3 == 0 ? h + 2 : h - 1; }
     Index from(Index h) const { return faces_[h / 3][h % 3]; }
-    Index to(Index h) const { return faces_[h / 3][(h % 3 + 1) % 3]; }
+    Index to(Index h) const {
+        const Index r = h % 3;
+        return faces_[h / 3][r == 2 ? 0 : r + 1];
+    }
     Index opposite(Index h) const { return opp_[h]; }
 
     /// One outgoing half-edge of @p v (kInvalid for an isolated or removed vertex). For a
