@@ -15,6 +15,20 @@ include(GNUInstallDirs)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(ZLIB REQUIRED)
 find_package(OpenMP REQUIRED COMPONENTS CXX)
+# gemmi (Debian 12 gemmi-dev 0.5.7) is header-only, ships no CMake package and needs the
+# PEGTL headers (tao-pegtl-dev, not a declared dependency of gemmi-dev) for mmCIF and zlib
+# for its gz.hpp. Used privately by src/structure_gemmi.cpp only.
+find_path(GEMMI_INCLUDE_DIR gemmi/version.hpp)
+find_path(PEGTL_INCLUDE_DIR tao/pegtl.hpp)
+if(NOT GEMMI_INCLUDE_DIR OR NOT PEGTL_INCLUDE_DIR)
+  message(FATAL_ERROR "gemmi headers not found: install gemmi-dev and tao-pegtl-dev (scripts/install-deps.sh)")
+endif()
+file(STRINGS "${GEMMI_INCLUDE_DIR}/gemmi/version.hpp" _gemmi_version REGEX "define GEMMI_VERSION ")
+string(REGEX REPLACE ".*\"([0-9.]+)\".*" "\\1" GEMMI_VERSION "${_gemmi_version}")
+if(GEMMI_VERSION VERSION_LESS 0.5)
+  message(FATAL_ERROR "gemmi ${GEMMI_VERSION} found, 0.5 or later needed")
+endif()
+message(STATUS "gemmi ${GEMMI_VERSION} (header-only): ${GEMMI_INCLUDE_DIR}")
 
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 
@@ -44,6 +58,14 @@ add_library(molmra
   src/decompose.cpp
   src/reconstruct.cpp
   src/details.cpp
+  src/curvature.cpp
+  src/structure.cpp
+  src/structure_gemmi.cpp
+  src/structure_pqr.cpp
+  src/structure_radii.cpp
+  src/surface.cpp
+  src/surface_geometry.cpp
+  src/surface_mesh_edit.cpp
 )
 add_library(molmra::molmra ALIAS molmra)
 target_compile_features(molmra PUBLIC cxx_std_20)
@@ -52,6 +74,7 @@ target_include_directories(molmra
   PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
   PRIVATE ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(molmra PUBLIC Eigen3::Eigen PRIVATE ZLIB::ZLIB OpenMP::OpenMP_CXX $<BUILD_INTERFACE:molmra_build_flags>)
+target_include_directories(molmra SYSTEM PRIVATE $<BUILD_INTERFACE:${GEMMI_INCLUDE_DIR}> $<BUILD_INTERFACE:${PEGTL_INCLUDE_DIR}>)
 
 if(MOLMRA_BUILD_APPS)
   find_package(CLI11 REQUIRED)
@@ -62,6 +85,8 @@ if(MOLMRA_BUILD_APPS)
     apps/cmd_decompose.cpp
     apps/cmd_reconstruct.cpp
     apps/cmd_details.cpp
+    apps/cmd_surface.cpp
+    apps/cmd_properties.cpp
   )
   set_target_properties(molmra_cli PROPERTIES OUTPUT_NAME molmra)
   target_link_libraries(molmra_cli PRIVATE molmra::molmra CLI11::CLI11 molmra_build_flags)

@@ -1,11 +1,10 @@
 // molmra details IN.mra -o OUT.ply: per-vertex detail magnitudes on the full mesh.
+#include <cstdio>
+#include <memory>
 #include <molmra/error.hpp>
 #include <molmra/hierarchy.hpp>
 #include <molmra/mesh_io.hpp>
 #include <molmra/reconstruct.hpp>
-
-#include <cstdio>
-#include <memory>
 
 #include "common.hpp"
 
@@ -21,7 +20,9 @@ struct DetailsCli {
 };
 
 int run(const DetailsCli& o) {
-    if (mesh_extension(o.output) != "ply") fail<InvalidArgument>(o.output, ": detail maps are vertex properties and need a .ply output");
+    if (mesh_extension(o.output) != "ply")
+        fail<InvalidArgument>(o.output,
+                              ": detail maps are vertex properties and need a .ply output");
     const Hierarchy h = read_hierarchy(o.input);
     const int K = h.num_levels();
     if (K == 0) fail<InvalidArgument>(o.input, ": the hierarchy has no detail levels");
@@ -39,8 +40,9 @@ int run(const DetailsCli& o) {
         for (int k = 0; k < K; ++k) {
             auto magnitudes = detail_magnitudes(h, k);
             for (std::size_t a = 0; a < h.attributes.size(); ++a)
-                m.add_attribute("detail_" + h.attributes[a].name + "_" + std::to_string(k), 1, ScalarType::Float32).data =
-                    std::move(magnitudes[a]);
+                m.add_attribute("detail_" + h.attributes[a].name + "_" + std::to_string(k), 1,
+                                ScalarType::Float32)
+                    .data = std::move(magnitudes[a]);
         }
     }
     WriteMeshOptions w;
@@ -49,8 +51,10 @@ int run(const DetailsCli& o) {
     write_mesh(o.output, m, w);
     if (!o.global.quiet) {
         char buf[256];
-        std::snprintf(buf, sizeof buf, "%s: detail magnitudes of %s on %u vertices", o.output.c_str(),
-                      o.level >= 0 ? ("level " + std::to_string(o.level)).c_str() : "all levels", m.num_vertices());
+        std::snprintf(buf, sizeof buf, "%s: detail magnitudes of %s on %u vertices",
+                      o.output.c_str(),
+                      o.level >= 0 ? ("level " + std::to_string(o.level)).c_str() : "all levels",
+                      m.num_vertices());
         out(buf);
     }
     return 0;
@@ -60,7 +64,8 @@ int run(const DetailsCli& o) {
 
 std::function<int()> register_details(CLI::App& app) {
     auto o = std::make_shared<DetailsCli>();
-    CLI::App* cmd = app.add_subcommand("details", "Write detail magnitudes as vertex properties of the full mesh (PLY)");
+    CLI::App* cmd = app.add_subcommand(
+        "details", "Write detail magnitudes as vertex properties of the full mesh (PLY)");
     cmd->add_option("IN", o->input, "Hierarchy (.mra)")->required();
     cmd->add_option("-o,--output", o->output, "Output mesh (.ply)")->required();
     cmd->add_option("--level", o->level, "Detail level (default: all levels, one property each)");

@@ -1,12 +1,11 @@
 // molmra info FILE [--json]: what a mesh or a hierarchy file holds.
+#include <cstdio>
+#include <filesystem>
+#include <memory>
 #include <molmra/error.hpp>
 #include <molmra/hierarchy.hpp>
 #include <molmra/mesh_io.hpp>
 #include <molmra/reconstruct.hpp>
-
-#include <cstdio>
-#include <filesystem>
-#include <memory>
 #include <sstream>
 
 #include "common.hpp"
@@ -26,7 +25,8 @@ std::string attributes_json(const std::vector<AttributeInfo>& attrs) {
     std::string s = "[";
     for (std::size_t i = 0; i < attrs.size(); ++i) {
         if (i) s += ", ";
-        s += "{\"name\": " + json_string(attrs[i].name) + ", \"width\": " + std::to_string(attrs[i].width) +
+        s += "{\"name\": " + json_string(attrs[i].name) +
+             ", \"width\": " + std::to_string(attrs[i].width) +
              ", \"type\": " + json_string(ply_type_name(attrs[i].type)) + "}";
     }
     return s + "]";
@@ -40,18 +40,23 @@ int info_hierarchy(const InfoOptions& o) {
     const double per_vertex_mem = static_cast<double>(h.memory_bytes()) / h.num_vertices;
     if (o.json) {
         std::ostringstream s;
-        s << "{\"file\": " << json_string(o.input) << ", \"kind\": \"hierarchy\", \"vertices\": " << h.num_vertices
+        s << "{\"file\": " << json_string(o.input)
+          << ", \"kind\": \"hierarchy\", \"vertices\": " << h.num_vertices
           << ", \"levels\": " << h.num_levels() << ", \"base_vertices\": " << h.base_vertices.size()
-          << ", \"base_faces\": " << h.base_faces.size() << ", \"cost\": " << json_string(to_string(h.cost))
-          << ", \"weights\": " << json_string(to_string(h.weights)) << ", \"attributes\": " << attributes_json(h.attributes)
+          << ", \"base_faces\": " << h.base_faces.size()
+          << ", \"cost\": " << json_string(to_string(h.cost))
+          << ", \"weights\": " << json_string(to_string(h.weights))
+          << ", \"attributes\": " << attributes_json(h.attributes)
           << ", \"file_bytes\": " << file_size << ", \"memory_bytes\": " << h.memory_bytes()
           << ", \"file_bytes_per_vertex\": " << json_number(per_vertex_file)
-          << ", \"memory_bytes_per_vertex\": " << json_number(per_vertex_mem) << ", \"level_stats\": [";
+          << ", \"memory_bytes_per_vertex\": " << json_number(per_vertex_mem)
+          << ", \"level_stats\": [";
         for (std::size_t i = 0; i < stats.size(); ++i) {
             const auto& st = stats[i];
             if (i) s << ", ";
-            s << "{\"level\": " << st.level << ", \"vertices\": " << st.vertices << ", \"removed\": " << st.removed
-              << ", \"fallback_rows\": " << st.fallback_rows << ", \"energy\": {";
+            s << "{\"level\": " << st.level << ", \"vertices\": " << st.vertices
+              << ", \"removed\": " << st.removed << ", \"fallback_rows\": " << st.fallback_rows
+              << ", \"energy\": {";
             for (std::size_t a = 0; a < h.attributes.size(); ++a) {
                 if (a) s << ", ";
                 s << json_string(h.attributes[a].name) << ": " << json_number(st.energy[a]);
@@ -64,14 +69,16 @@ int info_hierarchy(const InfoOptions& o) {
     }
     char buf[256];
     out(o.input + ": molmra hierarchy");
-    std::snprintf(buf, sizeof buf, "  vertices %u, detail levels %d, base %zu vertices / %zu faces", h.num_vertices,
-                  h.num_levels(), h.base_vertices.size(), h.base_faces.size());
+    std::snprintf(buf, sizeof buf, "  vertices %u, detail levels %d, base %zu vertices / %zu faces",
+                  h.num_vertices, h.num_levels(), h.base_vertices.size(), h.base_faces.size());
     out(buf);
-    out("  cost " + std::string(to_string(h.cost)) + ", weights " + std::string(to_string(h.weights)));
+    out("  cost " + std::string(to_string(h.cost)) + ", weights " +
+        std::string(to_string(h.weights)));
     std::string attrs = "  attributes:";
     for (const auto& a : h.attributes) attrs += " " + a.name + "[" + std::to_string(a.width) + "]";
     out(attrs);
-    std::snprintf(buf, sizeof buf, "  file %.1f bytes/vertex, memory %.1f bytes/vertex", per_vertex_file, per_vertex_mem);
+    std::snprintf(buf, sizeof buf, "  file %.1f bytes/vertex, memory %.1f bytes/vertex",
+                  per_vertex_file, per_vertex_mem);
     out(buf);
     std::string head = "  level  vertices   removed  fallback";
     for (const auto& a : h.attributes) {
@@ -80,7 +87,8 @@ int info_hierarchy(const InfoOptions& o) {
     }
     out(head);
     for (const auto& st : stats) {
-        std::snprintf(buf, sizeof buf, "  %5d %9u %9u %9u", st.level, st.vertices, st.removed, st.fallback_rows);
+        std::snprintf(buf, sizeof buf, "  %5d %9u %9u %9u", st.level, st.vertices, st.removed,
+                      st.fallback_rows);
         std::string line = buf;
         for (double e : st.energy) {
             std::snprintf(buf, sizeof buf, " %14.6g", e);
@@ -108,33 +116,45 @@ int info_mesh(const InfoOptions& o) {
     }
     if (o.json) {
         std::ostringstream s;
-        s << "{\"file\": " << json_string(o.input) << ", \"kind\": \"mesh\", \"vertices\": " << r.vertices
-          << ", \"faces\": " << r.faces << ", \"edges\": " << r.edges << ", \"border_edges\": " << r.border_edges
-          << ", \"nonmanifold_edges\": " << r.nonmanifold_edges << ", \"inconsistent_edges\": " << r.inconsistent_edges
-          << ", \"nonmanifold_vertices\": " << r.nonmanifold_vertices << ", \"degenerate_faces\": " << r.degenerate_faces
-          << ", \"duplicate_faces\": " << r.duplicate_faces << ", \"isolated_vertices\": " << r.isolated_vertices
+        s << "{\"file\": " << json_string(o.input)
+          << ", \"kind\": \"mesh\", \"vertices\": " << r.vertices << ", \"faces\": " << r.faces
+          << ", \"edges\": " << r.edges << ", \"border_edges\": " << r.border_edges
+          << ", \"nonmanifold_edges\": " << r.nonmanifold_edges
+          << ", \"inconsistent_edges\": " << r.inconsistent_edges
+          << ", \"nonmanifold_vertices\": " << r.nonmanifold_vertices
+          << ", \"degenerate_faces\": " << r.degenerate_faces
+          << ", \"duplicate_faces\": " << r.duplicate_faces
+          << ", \"isolated_vertices\": " << r.isolated_vertices
           << ", \"components\": " << r.components << ", \"euler\": " << r.euler()
-          << ", \"bbox_diagonal\": " << json_number(m.bbox_diagonal()) << ", \"valid\": " << (valid ? "true" : "false")
+          << ", \"bbox_diagonal\": " << json_number(m.bbox_diagonal())
+          << ", \"valid\": " << (valid ? "true" : "false")
           << ", \"attributes\": " << attributes_json(attrs) << "}";
         out(s.str());
         return 0;
     }
     char buf[512];
     out(o.input + ": mesh");
-    std::snprintf(buf, sizeof buf, "  vertices %u, faces %u, edges %u, components %u, Euler characteristic %lld",
+    std::snprintf(buf, sizeof buf,
+                  "  vertices %u, faces %u, edges %u, components %u, Euler characteristic %lld",
                   r.vertices, r.faces, r.edges, r.components, r.euler());
     out(buf);
-    std::snprintf(buf, sizeof buf,
-                  "  border edges %u, non-manifold edges %u, inconsistent edges %u, non-manifold vertices %u",
-                  r.border_edges, r.nonmanifold_edges, r.inconsistent_edges, r.nonmanifold_vertices);
+    std::snprintf(
+        buf, sizeof buf,
+        "  border edges %u, non-manifold edges %u, inconsistent edges %u, non-manifold vertices %u",
+        r.border_edges, r.nonmanifold_edges, r.inconsistent_edges, r.nonmanifold_vertices);
     out(buf);
-    std::snprintf(buf, sizeof buf, "  degenerate faces %u, duplicate faces %u, isolated vertices %u, bbox diagonal %.6g",
-                  r.degenerate_faces, r.duplicate_faces, r.isolated_vertices, m.bbox_diagonal());
+    std::snprintf(
+        buf, sizeof buf,
+        "  degenerate faces %u, duplicate faces %u, isolated vertices %u, bbox diagonal %.6g",
+        r.degenerate_faces, r.duplicate_faces, r.isolated_vertices, m.bbox_diagonal());
     out(buf);
     std::string a = "  attributes:";
-    for (const auto& x : attrs) a += " " + x.name + "[" + std::to_string(x.width) + "," + std::string(ply_type_name(x.type)) + "]";
+    for (const auto& x : attrs)
+        a += " " + x.name + "[" + std::to_string(x.width) + "," +
+             std::string(ply_type_name(x.type)) + "]";
     out(a);
-    out(valid ? "  valid 2-manifold: yes" : "  valid 2-manifold: no (" + problem + "); decompose repairs it");
+    out(valid ? "  valid 2-manifold: yes"
+              : "  valid 2-manifold: no (" + problem + "); decompose repairs it");
     return 0;
 }
 
@@ -142,7 +162,8 @@ int info_mesh(const InfoOptions& o) {
 
 std::function<int()> register_info(CLI::App& app) {
     auto o = std::make_shared<InfoOptions>();
-    CLI::App* cmd = app.add_subcommand("info", "Describe a mesh (.ply/.obj/.off[.gz]) or a hierarchy (.mra)");
+    CLI::App* cmd =
+        app.add_subcommand("info", "Describe a mesh (.ply/.obj/.off[.gz]) or a hierarchy (.mra)");
     cmd->add_option("FILE", o->input, "Mesh or hierarchy file")->required();
     cmd->add_flag("--json", o->json, "Print one JSON object instead of text");
     add_global_options(*cmd, o->global);

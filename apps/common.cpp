@@ -1,25 +1,28 @@
 #include "common.hpp"
 
-#include <molmra/error.hpp>
-#include <molmra/mesh_io.hpp>
 #include <unistd.h>
 
 #include <algorithm>
 #include <cstdio>
 #include <fstream>
 #include <iostream>
+#include <molmra/error.hpp>
+#include <molmra/mesh_io.hpp>
 
 namespace molmra::app {
 
 void add_global_options(CLI::App& cmd, GlobalOptions& g) {
     cmd.add_flag("-q,--quiet", g.quiet, "No progress bar and no informational messages");
-    cmd.add_option("-j,--threads", g.threads, "Threads (0: all cores)")->check(CLI::NonNegativeNumber);
+    cmd.add_option("-j,--threads", g.threads, "Threads (0: all cores)")
+        ->check(CLI::NonNegativeNumber);
 }
 
 ProgressBar::ProgressBar(const GlobalOptions& g)
     : enabled_(!g.quiet && isatty(STDERR_FILENO)), start_(std::chrono::steady_clock::now()) {}
 
-ProgressBar::~ProgressBar() { finish(); }
+ProgressBar::~ProgressBar() {
+    finish();
+}
 
 Progress ProgressBar::callback() {
     return [this](double fraction, std::string_view stage) {
@@ -31,10 +34,12 @@ Progress ProgressBar::callback() {
         last_stage_ = std::string(stage);
         constexpr int width = 40;
         const int filled = static_cast<int>(fraction * width);
-        const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+        const double secs =
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
         std::string bar(static_cast<std::size_t>(filled), '#');
         bar.resize(width, '-');
-        std::fprintf(stderr, "\r%-12s [%s] %5.1f%% %6.1fs", last_stage_.c_str(), bar.c_str(), fraction * 100.0, secs);
+        std::fprintf(stderr, "\r%-12s [%s] %5.1f%% %6.1fs", last_stage_.c_str(), bar.c_str(),
+                     fraction * 100.0, secs);
         std::fflush(stderr);
         drawn_ = true;
         return true;
@@ -59,7 +64,8 @@ Logger make_logger(const GlobalOptions&) {
     };
 }
 
-Mesh load_prepared_mesh(const std::string& path, const GlobalOptions& g, const PrepareOptions& prep) {
+Mesh load_prepared_mesh(const std::string& path, const GlobalOptions& g,
+                        const PrepareOptions& prep) {
     ReadMeshOptions ro;
     ro.log = make_logger(g);
     Mesh m = read_mesh(path, ro);
@@ -80,7 +86,8 @@ bool is_hierarchy_file(const std::string& path) {
 
 std::string mesh_extension(const std::string& path) {
     std::string p = path;
-    std::transform(p.begin(), p.end(), p.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+    std::transform(p.begin(), p.end(), p.begin(),
+                   [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
     if (p.size() > 3 && p.compare(p.size() - 3, 3, ".gz") == 0) p.resize(p.size() - 3);
     const auto dot = p.find_last_of('.');
     const auto slash = p.find_last_of('/');
@@ -92,6 +99,8 @@ void clear_line() {
     if (isatty(STDERR_FILENO)) std::fprintf(stderr, "\r\033[K");
 }
 
-void out(const std::string& line) { std::cout << line << '\n'; }
+void out(const std::string& line) {
+    std::cout << line << '\n';
+}
 
 }  // namespace molmra::app

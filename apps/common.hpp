@@ -2,12 +2,11 @@
 #pragma once
 
 #include <CLI/CLI.hpp>
+#include <chrono>
+#include <functional>
 #include <molmra/callbacks.hpp>
 #include <molmra/mesh.hpp>
 #include <molmra/prepare.hpp>
-
-#include <chrono>
-#include <functional>
 #include <string>
 #include <vector>
 
@@ -44,7 +43,8 @@ Logger make_logger(const GlobalOptions& g);
 
 /// Reads a mesh file and prepares it (weld, repair, orient) for decomposition, logging
 /// every repair as a warning.
-Mesh load_prepared_mesh(const std::string& path, const GlobalOptions& g, const PrepareOptions& prep);
+Mesh load_prepared_mesh(const std::string& path, const GlobalOptions& g,
+                        const PrepareOptions& prep);
 
 /// True if the file starts with the .mra magic.
 bool is_hierarchy_file(const std::string& path);
@@ -66,5 +66,7 @@ std::function<int()> register_info(CLI::App& app);
 std::function<int()> register_decompose(CLI::App& app);
 std::function<int()> register_reconstruct(CLI::App& app);
 std::function<int()> register_details(CLI::App& app);
+std::function<int()> register_surface(CLI::App& app);
+std::function<int()> register_properties(CLI::App& app);
 
 }  // namespace molmra::app

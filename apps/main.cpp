@@ -1,8 +1,7 @@
 // molmra: multiresolution analysis of macromolecular surfaces (command-line tool).
-#include <molmra/error.hpp>
-
 #include <cstdio>
 #include <exception>
+#include <molmra/error.hpp>
 
 #include "common.hpp"
 
@@ -15,6 +14,8 @@ struct Subcommand {
 
 // The table of subcommands, in pipeline order.
 const Subcommand kSubcommands[] = {
+    {"surface", molmra::app::register_surface},
+    {"properties", molmra::app::register_properties},
     {"info", molmra::app::register_info},
     {"decompose", molmra::app::register_decompose},
     {"reconstruct", molmra::app::register_reconstruct},

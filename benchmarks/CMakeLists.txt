@@ -18,3 +18,7 @@ endif()
 # Quality of the collapse costs (docs/algorithms.md).
 add_executable(molmra_cost_quality cost_quality.cpp)
 target_link_libraries(molmra_cost_quality PRIVATE molmra::molmra OpenMP::OpenMP_CXX molmra_build_flags)
+
+# Molecular surface timing (benchmarks/surface_bench.sh).
+add_executable(molmra_bench_surface bench_surface.cpp)
+target_link_libraries(molmra_bench_surface PRIVATE molmra::molmra molmra_build_flags)

@@ -1,11 +1,11 @@
 // Micro benchmarks of the multiresolution engine (Google Benchmark).
 // Whole-command comparisons with the peer (OpenMesh) are in benchmarks/run.sh.
 #include <benchmark/benchmark.h>
+
+#include <map>
 #include <molmra/decompose.hpp>
 #include <molmra/reconstruct.hpp>
 #include <molmra/shapes.hpp>
-
-#include <map>
 
 using namespace molmra;
 
@@ -31,7 +31,8 @@ void BM_Decompose(benchmark::State& state) {
     o.threads = static_cast<int>(state.range(1));
     for (auto _ : state) benchmark::DoNotOptimize(decompose(m, o));
     state.counters["vertices"] = m.num_vertices();
-    state.counters["vertices/s"] = benchmark::Counter(m.num_vertices(), benchmark::Counter::kIsIterationInvariantRate);
+    state.counters["vertices/s"] =
+        benchmark::Counter(m.num_vertices(), benchmark::Counter::kIsIterationInvariantRate);
 }
 
 void BM_DecomposeCost(benchmark::State& state) {
@@ -41,7 +42,8 @@ void BM_DecomposeCost(benchmark::State& state) {
     o.cost = static_cast<CollapseCost>(state.range(0));
     state.SetLabel(std::string(to_string(o.cost)));
     for (auto _ : state) benchmark::DoNotOptimize(decompose(m, o));
-    state.counters["vertices/s"] = benchmark::Counter(m.num_vertices(), benchmark::Counter::kIsIterationInvariantRate);
+    state.counters["vertices/s"] =
+        benchmark::Counter(m.num_vertices(), benchmark::Counter::kIsIterationInvariantRate);
 }
 
 void BM_Reconstruct(benchmark::State& state) {
@@ -51,13 +53,24 @@ void BM_Reconstruct(benchmark::State& state) {
     double updates = 0;
     for (int k = 0; k < h.num_levels(); ++k) updates += h.level_vertices(k);
     for (auto _ : state) benchmark::DoNotOptimize(reconstruct(h, o));
-    state.counters["vertex_updates/s"] = benchmark::Counter(updates, benchmark::Counter::kIsIterationInvariantRate);
+    state.counters["vertex_updates/s"] =
+        benchmark::Counter(updates, benchmark::Counter::kIsIterationInvariantRate);
     state.counters["bytes/vertex"] = static_cast<double>(h.memory_bytes()) / h.num_vertices;
 }
 
 }  // namespace
 
-BENCHMARK(BM_Decompose)->Args({6, 1})->Args({8, 1})->Args({8, 2})->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Decompose)
+    ->Args({6, 1})
+    ->Args({8, 1})
+    ->Args({8, 2})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 BENCHMARK(BM_DecomposeCost)->Arg(0)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_Reconstruct)->Args({6, 1})->Args({8, 1})->Args({8, 2})->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Reconstruct)
+    ->Args({6, 1})
+    ->Args({8, 1})
+    ->Args({8, 2})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 BENCHMARK_MAIN();

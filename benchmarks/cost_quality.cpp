@@ -4,14 +4,13 @@
 // (Hausdorff) distance, sampled at the vertices of M^0 (to M^k) and at the face centroids of
 // M^k (to M^0), relative to the bounding-box diagonal; values are interpolated in log(V) to
 // equal vertex counts V0/2, V0/4, ... so that the costs are compared at the same size.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
 #include <molmra/decompose.hpp>
 #include <molmra/mesh_io.hpp>
 #include <molmra/prepare.hpp>
 #include <molmra/reconstruct.hpp>
-
-#include <algorithm>
-#include <cmath>
-#include <cstdio>
 #include <string>
 #include <vector>
 
@@ -49,7 +48,8 @@ std::vector<double> distances(const std::vector<Vec3>& pts, const Mesh& m) {
     for (long long i = 0; i < n; ++i) {
         double best = INFINITY;
         for (const Face& f : m.faces())
-            best = std::min(best, point_triangle(pts[i], m.position(f[0]), m.position(f[1]), m.position(f[2])));
+            best = std::min(
+                best, point_triangle(pts[i], m.position(f[0]), m.position(f[1]), m.position(f[2])));
         d[i] = best;
     }
     return d;
@@ -75,7 +75,8 @@ int main(int argc, char** argv) {
             for (Index v = 0; v < m0.num_vertices(); ++v) verts0[v] = m0.position(v);
             std::printf("%s: %u vertices\n", argv[a], m0.num_vertices());
             std::printf("%-9s %9s %12s %12s\n", "cost", "vertices", "mean/diag", "hausdorff/diag");
-            for (CollapseCost c : {CollapseCost::Edge, CollapseCost::Quadric, CollapseCost::Dihedral}) {
+            for (CollapseCost c :
+                 {CollapseCost::Edge, CollapseCost::Quadric, CollapseCost::Dihedral}) {
                 DecomposeOptions o;
                 o.cost = c;
                 const Hierarchy h = decompose(m0, o);
@@ -88,21 +89,30 @@ int main(int argc, char** argv) {
                     const std::vector<double> d0 = distances(verts0, mk);
                     std::vector<Vec3> centroids;
                     for (const Face& f : mk.faces())
-                        centroids.push_back((mk.position(f[0]) + mk.position(f[1]) + mk.position(f[2])) / 3.0);
+                        centroids.push_back(
+                            (mk.position(f[0]) + mk.position(f[1]) + mk.position(f[2])) / 3.0);
                     const std::vector<double> d1 = distances(centroids, m0);
                     double sum = 0, mx = 0;
                     for (double x : d0) sum += x, mx = std::max(mx, x);
                     for (double x : d1) sum += x, mx = std::max(mx, x);
-                    samples.push_back({static_cast<double>(mk.num_vertices()), sum / static_cast<double>(d0.size() + d1.size()) / diag, mx / diag});
+                    samples.push_back({static_cast<double>(mk.num_vertices()),
+                                       sum / static_cast<double>(d0.size() + d1.size()) / diag,
+                                       mx / diag});
                 }
                 for (int t = 1; t <= 5; ++t) {
                     const double target = m0.num_vertices() / std::pow(2.0, t);
                     for (std::size_t i = 1; i < samples.size(); ++i) {
                         if (samples[i].vertices <= target && samples[i - 1].vertices >= target) {
-                            const double u = std::log(samples[i - 1].vertices / target) / std::log(samples[i - 1].vertices / samples[i].vertices);
-                            const double mean = samples[i - 1].mean + u * (samples[i].mean - samples[i - 1].mean);
-                            const double haus = samples[i - 1].hausdorff + u * (samples[i].hausdorff - samples[i - 1].hausdorff);
-                            std::printf("%-9s %9.0f %12.3e %12.3e\n", std::string(to_string(c)).c_str(), target, mean, haus);
+                            const double u =
+                                std::log(samples[i - 1].vertices / target) /
+                                std::log(samples[i - 1].vertices / samples[i].vertices);
+                            const double mean =
+                                samples[i - 1].mean + u * (samples[i].mean - samples[i - 1].mean);
+                            const double haus =
+                                samples[i - 1].hausdorff +
+                                u * (samples[i].hausdorff - samples[i - 1].hausdorff);
+                            std::printf("%-9s %9.0f %12.3e %12.3e\n",
+                                        std::string(to_string(c)).c_str(), target, mean, haus);
                             break;
                         }
                     }

@@ -1,15 +1,20 @@
 #!/usr/bin/env bash
-# The main job on a bundled protein surface: decompose, levels, filters and detail maps.
+# The main job from a bundled structure: molecular surface, decomposition, levels, filters
+# and detail maps.
 #   demo.sh MOLMRA_BINARY OUTPUT_DIR
 set -euo pipefail
 BIN="${1:-build/bin/molmra}"
 OUT="${2:-demo-out}"
-MESH="examples/1a0q_pymol_q0.obj.gz"   # PyMOL surface of PDB 1A0Q (see examples/README.md)
+PDB="examples/1a0q.pdb"                 # PDB entry 1A0Q, a Fab fragment (see examples/README.md)
+PYMOL_MESH="examples/1a0q_pymol_q0.obj.gz" # PyMOL's surface of the same entry, for comparison
 mkdir -p "$OUT"
-echo "== input"
-"$BIN" info "$MESH"
+echo "== surface (solvent-excluded, probe 1.4 A, ProtOr radii, FreeSASA's atom selection)"
+"$BIN" surface "$PDB" -o "$OUT/1a0q_ses.ply" | tee "$OUT/surface.txt"
+"$BIN" info "$OUT/1a0q_ses.ply"
+echo "== the PyMOL surface of the same structure, for comparison"
+"$BIN" info "$PYMOL_MESH"
 echo "== decompose"
-"$BIN" decompose "$MESH" -o "$OUT/1a0q.mra"
+"$BIN" decompose "$OUT/1a0q_ses.ply" -o "$OUT/1a0q.mra"
 "$BIN" info "$OUT/1a0q.mra" | tee "$OUT/levels.txt"
 "$BIN" info --json "$OUT/1a0q.mra" >"$OUT/levels.json"
 echo "== levels (thesis fig. 6.1)"

@@ -12,6 +12,11 @@ PACKAGES=(
   libgtest-dev googletest   # unit tests
   libbenchmark-dev    # micro benchmarks
   libopenmesh-dev     # peer for the decimation benchmark only
+  gemmi-dev           # PDB and mmCIF reading (molmra surface, read_structure); header-only
+  tao-pegtl-dev       # PEGTL headers that gemmi's mmCIF parser includes (not a declared dependency)
+  gemmi               # the gemmi tool: regenerates tests/data/structures/1ubq.cif (see its README)
+  freesasa            # reference radii, atom selection and areas in the tests
+  pymol               # peer of the surface benchmark only
 )
 
 missing=()

@@ -1,14 +1,15 @@
 #include <molmra/error.hpp>
 #include <molmra/reconstruct.hpp>
 
-
 #include "synthesis.hpp"
 
 namespace molmra {
 
 std::vector<std::vector<double>> detail_magnitudes(const Hierarchy& h, int k) {
     const int K = h.num_levels();
-    if (k < 0 || k >= K) fail<InvalidArgument>("details: level ", k, " is outside 0..", K - 1, " (the hierarchy has ", K, " detail levels)");
+    if (k < 0 || k >= K)
+        fail<InvalidArgument>("details: level ", k, " is outside 0..", K - 1,
+                              " (the hierarchy has ", K, " detail levels)");
     const int nc = h.num_components();
     const Level& L = h.levels[k];
     std::vector<std::vector<double>> out;
@@ -29,7 +30,8 @@ Mesh detail_map(const Hierarchy& h, int k, const ReconstructOptions& options) {
     exact.progress = options.progress;
     Mesh m = reconstruct(h, exact);  // M^0: vertices numbered as in the hierarchy
     for (std::size_t a = 0; a < h.attributes.size(); ++a)
-        m.add_attribute("detail_" + h.attributes[a].name, 1, ScalarType::Float32).data = std::move(magnitudes[a]);
+        m.add_attribute("detail_" + h.attributes[a].name, 1, ScalarType::Float32).data =
+            std::move(magnitudes[a]);
     return m;
 }
 

@@ -1,20 +1,23 @@
+#include <algorithm>
+#include <cstdint>
 #include <molmra/error.hpp>
 #include <molmra/halfedge.hpp>
 
 #include "edge_map.hpp"
 
-#include <algorithm>
-#include <cstdint>
-
 namespace molmra {
 
 Connectivity::Connectivity(Index num_vertices, const std::vector<Face>& faces)
-    : faces_(faces.begin(), faces.end()), opp_(faces.size() * 3, kInvalid), out_(num_vertices, kInvalid) {
-    if (faces.size() >= kInvalid / 3) fail<MeshError>("connectivity: too many faces for 32-bit half-edge indices");
+    : faces_(faces.begin(), faces.end()),
+      opp_(faces.size() * 3, kInvalid),
+      out_(num_vertices, kInvalid) {
+    if (faces.size() >= kInvalid / 3)
+        fail<MeshError>("connectivity: too many faces for 32-bit half-edge indices");
     for (Index f = 0; f < faces_.size(); ++f)
         for (int i = 0; i < 3; ++i) {
             const Index a = faces_[f][i], b = faces_[f][(i + 1) % 3];
-            if (a >= num_vertices || b >= num_vertices) fail<MeshError>("connectivity: face ", f, " has an index out of range");
+            if (a >= num_vertices || b >= num_vertices)
+                fail<MeshError>("connectivity: face ", f, " has an index out of range");
             if (a == b) fail<MeshError>("connectivity: face ", f, " is degenerate");
         }
     const detail::HalfEdgeOrder order = detail::sort_half_edges(faces_, num_vertices);
@@ -23,10 +26,13 @@ Connectivity::Connectivity(Index num_vertices, const std::vector<Face>& faces)
         const Index h0 = order.he[order.start[g]];
         if (n == 2) {
             const Index h1 = order.he[order.start[g] + 1];
-            if (from(h0) == from(h1)) fail<MeshError>("connectivity: inconsistent orientation at edge (", from(h0), ", ", to(h0), ")");
+            if (from(h0) == from(h1))
+                fail<MeshError>("connectivity: inconsistent orientation at edge (", from(h0), ", ",
+                                to(h0), ")");
             link(h0, h1);
         } else if (n > 2) {
-            fail<MeshError>("connectivity: non-manifold edge (", from(h0), ", ", to(h0), ") with ", n, " faces");
+            fail<MeshError>("connectivity: non-manifold edge (", from(h0), ", ", to(h0), ") with ",
+                            n, " faces");
         }
     }
     // One outgoing half-edge per vertex; the border one where it exists.
@@ -42,7 +48,9 @@ Connectivity::Connectivity(Index num_vertices, const std::vector<Face>& faces)
         if (out_[v] == kInvalid) continue;
         Index n = 0;
         for_each_outgoing(v, [&](Index) { ++n; });
-        if (n != corners[v]) fail<MeshError>("connectivity: non-manifold vertex ", v, " (", corners[v], " faces, ", n, " in its first fan)");
+        if (n != corners[v])
+            fail<MeshError>("connectivity: non-manifold vertex ", v, " (", corners[v], " faces, ",
+                            n, " in its first fan)");
     }
     val_.assign(num_vertices, 0);
     for (Index v = 0; v < num_vertices; ++v)
@@ -190,13 +198,18 @@ Connectivity::Collapse Connectivity::collapse(Index h, bool recycle) {
     // New outgoing half-edges for p, left and right.
     // left: oa0 is left->p (outgoing from left) if it exists, else next(ob0).
     set_outgoing(c.left, oa0 != kInvalid ? oa0 : (ob0 != kInvalid ? next(ob0) : kInvalid));
-    if (c.right != kInvalid) set_outgoing(c.right, oa1 != kInvalid ? oa1 : (ob1 != kInvalid ? next(ob1) : kInvalid));
+    if (c.right != kInvalid)
+        set_outgoing(c.right, oa1 != kInvalid ? oa1 : (ob1 != kInvalid ? next(ob1) : kInvalid));
     // p: ob0 was v->left, renamed p->left.
     Index hp = kInvalid;
-    if (ob0 != kInvalid) hp = ob0;
-    else if (ob1 != kInvalid) hp = ob1;
-    else if (oa0 != kInvalid) hp = next(oa0);
-    else if (oa1 != kInvalid) hp = next(oa1);
+    if (ob0 != kInvalid)
+        hp = ob0;
+    else if (ob1 != kInvalid)
+        hp = ob1;
+    else if (oa0 != kInvalid)
+        hp = next(oa0);
+    else if (oa1 != kInvalid)
+        hp = next(oa1);
     set_outgoing(p, hp);
     return c;
 }
@@ -213,8 +226,10 @@ void Connectivity::split(const Collapse& c, const std::vector<Index>& ring, bool
     if (ip == n || n < 2) fail<MeshError>("vertex split: parent ", p, " is not in the ring of ", v);
     const Index l = ring[(ip + 1) % n];
     if (l != c.left) fail<MeshError>("vertex split: left vertex mismatch for ", v);
-    if (closed && ring[(ip + n - 1) % n] != c.right) fail<MeshError>("vertex split: right vertex mismatch for ", v);
-    if (!closed && (ip != 0 || c.right != kInvalid)) fail<MeshError>("vertex split: border record mismatch for ", v);
+    if (closed && ring[(ip + n - 1) % n] != c.right)
+        fail<MeshError>("vertex split: right vertex mismatch for ", v);
+    if (!closed && (ip != 0 || c.right != kInvalid))
+        fail<MeshError>("vertex split: border record mismatch for ", v);
 
     // Faces (p, a, b) for ring pairs (a, b) not containing p become (v, a, b).
     const std::size_t npairs = closed ? n : n - 1;
@@ -227,11 +242,12 @@ void Connectivity::split(const Collapse& c, const std::vector<Index>& ring, bool
         const Index hab = find_halfedge(a, b);
         if (hab == kInvalid) fail<MeshError>("vertex split: edge (", a, ", ", b, ") not found");
         const Index hc = next(hab);  // b -> third
-        if (to(hc) != p) fail<MeshError>("vertex split: face (", a, ", ", b, ") does not contain ", p);
+        if (to(hc) != p)
+            fail<MeshError>("vertex split: face (", a, ", ", b, ") does not contain ", p);
         const Index hpv = prev(hab);  // third -> a, from p
         renamed.push_back(hpv);
-        if (a == l) first_vl = hpv;        // v -> l
-        if (b == c.right) last_rv = hc;    // r -> v
+        if (a == l) first_vl = hpv;      // v -> l
+        if (b == c.right) last_rv = hc;  // r -> v
     }
     for (Index hpv : renamed) faces_[face_of(hpv)][hpv % 3] = v;
 
@@ -269,7 +285,8 @@ void Connectivity::split(const Collapse& c, const std::vector<Index>& ring, bool
         const Index f1 = new_face(p, v, r);
         const Index g0 = 3 * f1, g1 = g0 + 1, g2 = g0 + 2;  // p->v, v->r, r->p
         link(e0, g0);
-        if (last_rv == kInvalid) fail<MeshError>("vertex split: no face before the right vertex of ", v);
+        if (last_rv == kInvalid)
+            fail<MeshError>("vertex split: no face before the right vertex of ", v);
         const Index opr = opp_[last_rv];
         link(g1, last_rv);
         if (opr != kInvalid) link(g2, opr);

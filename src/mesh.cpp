@@ -1,10 +1,8 @@
-#include <molmra/error.hpp>
-#include <molmra/mesh.hpp>
-
 #include <Eigen/Geometry>  // cross()
-
 #include <algorithm>
 #include <cmath>
+#include <molmra/error.hpp>
+#include <molmra/mesh.hpp>
 #include <numeric>
 #include <sstream>
 
@@ -15,22 +13,33 @@ namespace molmra {
 
 std::string_view ply_type_name(ScalarType t) {
     switch (t) {
-        case ScalarType::Int8: return "char";
-        case ScalarType::UInt8: return "uchar";
-        case ScalarType::Int16: return "short";
-        case ScalarType::UInt16: return "ushort";
-        case ScalarType::Int32: return "int";
-        case ScalarType::UInt32: return "uint";
-        case ScalarType::Float32: return "float";
-        case ScalarType::Float64: return "double";
+        case ScalarType::Int8:
+            return "char";
+        case ScalarType::UInt8:
+            return "uchar";
+        case ScalarType::Int16:
+            return "short";
+        case ScalarType::UInt16:
+            return "ushort";
+        case ScalarType::Int32:
+            return "int";
+        case ScalarType::UInt32:
+            return "uint";
+        case ScalarType::Float32:
+            return "float";
+        case ScalarType::Float64:
+            return "double";
     }
     return "double";
 }
 
-Mesh::Mesh() { attributes_.push_back(Attribute{"position", 3, ScalarType::Float64, {}}); }
+Mesh::Mesh() {
+    attributes_.push_back(Attribute{"position", 3, ScalarType::Float64, {}});
+}
 
 Index Mesh::add_vertex(const Vec3& p) {
-    if (num_vertices_ == kInvalid - 1) fail<MeshError>("mesh: too many vertices for 32-bit indices");
+    if (num_vertices_ == kInvalid - 1)
+        fail<MeshError>("mesh: too many vertices for 32-bit indices");
     resize_vertices(num_vertices_ + 1);
     set_position(num_vertices_ - 1, p);
     return num_vertices_ - 1;
@@ -43,7 +52,8 @@ void Mesh::resize_vertices(Index n) {
 
 Attribute& Mesh::add_attribute(std::string name, int width, ScalarType type) {
     if (name.empty()) fail<InvalidArgument>("mesh: attribute name is empty");
-    if (width < 1 || width > 64) fail<InvalidArgument>("mesh: attribute '", name, "' has width ", width, " (must be 1..64)");
+    if (width < 1 || width > 64)
+        fail<InvalidArgument>("mesh: attribute '", name, "' has width ", width, " (must be 1..64)");
     if (has_attribute(name)) fail<InvalidArgument>("mesh: attribute '", name, "' exists already");
     Attribute a{std::move(name), width, type, {}};
     a.data.assign(static_cast<std::size_t>(num_vertices_) * width, 0.0);
@@ -52,7 +62,8 @@ Attribute& Mesh::add_attribute(std::string name, int width, ScalarType type) {
 }
 
 bool Mesh::has_attribute(std::string_view name) const {
-    return std::any_of(attributes_.begin(), attributes_.end(), [&](const Attribute& a) { return a.name == name; });
+    return std::any_of(attributes_.begin(), attributes_.end(),
+                       [&](const Attribute& a) { return a.name == name; });
 }
 
 Attribute& Mesh::attribute(std::string_view name) {
@@ -68,8 +79,10 @@ const Attribute& Mesh::attribute(std::string_view name) const {
 }
 
 void Mesh::remove_attribute(std::string_view name) {
-    if (name == "position") fail<InvalidArgument>("mesh: the attribute 'position' cannot be removed");
-    auto it = std::find_if(attributes_.begin(), attributes_.end(), [&](const Attribute& a) { return a.name == name; });
+    if (name == "position")
+        fail<InvalidArgument>("mesh: the attribute 'position' cannot be removed");
+    auto it = std::find_if(attributes_.begin(), attributes_.end(),
+                           [&](const Attribute& a) { return a.name == name; });
     if (it == attributes_.end()) fail<InvalidArgument>("mesh: no attribute '", name, "'");
     attributes_.erase(it);
 }
@@ -128,7 +141,8 @@ TopologyReport analyze(const Mesh& mesh) {
             return k;
         };
         auto hash = [](const std::array<Index, 3>& k) {
-            std::uint64_t h = (static_cast<std::uint64_t>(k[0]) << 32 | k[1]) * 0x9e3779b97f4a7c15ULL;
+            std::uint64_t h =
+                (static_cast<std::uint64_t>(k[0]) << 32 | k[1]) * 0x9e3779b97f4a7c15ULL;
             h ^= h >> 29;
             h += k[2];
             h *= 0xbf58476d1ce4e5b9ULL;
@@ -141,7 +155,8 @@ TopologyReport analyze(const Mesh& mesh) {
             const Face& f = faces[i];
             bool degenerate = f[0] == f[1] || f[1] == f[2] || f[0] == f[2];
             if (!degenerate) {
-                const Vec3 a = mesh.position(f[0]), b = mesh.position(f[1]), c = mesh.position(f[2]);
+                const Vec3 a = mesh.position(f[0]), b = mesh.position(f[1]),
+                           c = mesh.position(f[2]);
                 degenerate = (b - a).cross(c - a).squaredNorm() == 0.0;
             }
             if (degenerate) ++r.degenerate_faces;
@@ -154,7 +169,8 @@ TopologyReport analyze(const Mesh& mesh) {
             while (j < keys.size() && (keys[j] >> 32) == (keys[i] >> 32)) ++j;
             if (j - i > 1) {
                 run.clear();
-                for (std::size_t k = i; k < j; ++k) run.push_back(sorted(static_cast<Index>(keys[k] & 0xffffffffu)));
+                for (std::size_t k = i; k < j; ++k)
+                    run.push_back(sorted(static_cast<Index>(keys[k] & 0xffffffffu)));
                 std::sort(run.begin(), run.end());
                 for (std::size_t k = 1; k < run.size(); ++k)
                     if (run[k] == run[k - 1]) ++r.duplicate_faces;
@@ -194,11 +210,13 @@ TopologyReport analyze(const Mesh& mesh) {
             const Face& t = faces[f];
             return 3 * f + (t[0] == v ? 0u : t[1] == v ? 1u : 2u);
         };
-        edges.for_each_manifold_edge([&](const detail::EdgeTable::HalfEdge& x, const detail::EdgeTable::HalfEdge& y) {
-            const Index a = static_cast<Index>(x.key >> 32), b = static_cast<Index>(x.key & 0xffffffffu);
-            corners.unite(corner(x.face, a), corner(y.face, a));
-            corners.unite(corner(x.face, b), corner(y.face, b));
-        });
+        edges.for_each_manifold_edge(
+            [&](const detail::EdgeTable::HalfEdge& x, const detail::EdgeTable::HalfEdge& y) {
+                const Index a = static_cast<Index>(x.key >> 32),
+                            b = static_cast<Index>(x.key & 0xffffffffu);
+                corners.unite(corner(x.face, a), corner(y.face, a));
+                corners.unite(corner(x.face, b), corner(y.face, b));
+            });
         std::vector<Index> fan(nv, kInvalid);
         std::vector<char> several(nv, 0);
         for (Index c = 0; c < faces.size() * 3; ++c) {
@@ -236,7 +254,9 @@ void validate(const Mesh& mesh, const ValidateOptions& options) {
         for (Index v = 0; v < mesh.num_vertices(); ++v)
             if (!mesh.position(v).allFinite()) ++nonfinite;
         for (const Face& f : mesh.faces())
-            if (f[0] >= mesh.num_vertices() || f[1] >= mesh.num_vertices() || f[2] >= mesh.num_vertices()) ++bad;
+            if (f[0] >= mesh.num_vertices() || f[1] >= mesh.num_vertices() ||
+                f[2] >= mesh.num_vertices())
+                ++bad;
         if (nonfinite) problem(nonfinite, " vertices with NaN or infinite positions");
         if (bad) problem(bad, " faces with indices out of range");
         if (nproblems) fail<MeshError>("invalid mesh: ", problems.str());
@@ -244,14 +264,16 @@ void validate(const Mesh& mesh, const ValidateOptions& options) {
     }
 
     const TopologyReport r = analyze(mesh);
-    if (r.nonfinite_vertices) problem(r.nonfinite_vertices, " vertices with NaN or infinite positions");
+    if (r.nonfinite_vertices)
+        problem(r.nonfinite_vertices, " vertices with NaN or infinite positions");
     if (r.bad_indices) problem(r.bad_indices, " faces with indices out of range");
     if (r.degenerate_faces) problem(r.degenerate_faces, " degenerate faces");
     if (r.duplicate_faces) problem(r.duplicate_faces, " duplicate faces");
     if (r.nonmanifold_edges) problem(r.nonmanifold_edges, " non-manifold edges");
     if (r.inconsistent_edges) problem(r.inconsistent_edges, " edges with inconsistent orientation");
     if (r.nonmanifold_vertices) problem(r.nonmanifold_vertices, " non-manifold vertices");
-    if (options.require_no_isolated && r.isolated_vertices) problem(r.isolated_vertices, " isolated vertices");
+    if (options.require_no_isolated && r.isolated_vertices)
+        problem(r.isolated_vertices, " isolated vertices");
     if (options.require_closed && r.border_edges) problem(r.border_edges, " border edges");
     if (nproblems) fail<MeshError>("invalid mesh: ", problems.str());
 }

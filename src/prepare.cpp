@@ -3,11 +3,7 @@
 //
 // Everything is linear or n log n: hashing, radix and counting sorts, union-find;
 // no step compares all pairs of anything.
-#include <molmra/error.hpp>
-#include <molmra/prepare.hpp>
-
 #include <Eigen/Geometry>
-
 #include <algorithm>
 #include <array>
 #include <bit>
@@ -15,6 +11,8 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <molmra/error.hpp>
+#include <molmra/prepare.hpp>
 #include <numeric>
 #include <string>
 #include <utility>
@@ -45,25 +43,37 @@ std::uint64_t hash3(std::uint64_t a, std::uint64_t b, std::uint64_t c) {
 }
 
 // Hint that *p will be read soon (for gathers through index arrays).
-inline void prefetch(const void* p) { __builtin_prefetch(p); }
+inline void prefetch(const void* p) {
+    __builtin_prefetch(p);
+}
 
 using detail::UnionFind;
 
 // ---------------------------------------------------------------------------------------
 // Half-edges: h = 3 f + i runs from corner i of face f to corner (i + 1) % 3.
 
-Index from(const std::vector<Face>& F, Index h) { return F[h / 3][h % 3]; }
-Index to(const std::vector<Face>& F, Index h) { return F[h / 3][(h % 3 + 1) % 3]; }
-Index next_he(Index h) { return h - h % 3 + (h % 3 + 1) % 3; }
+Index from(const std::vector<Face>& F, Index h) {
+    return F[h / 3][h % 3];
+}
+Index to(const std::vector<Face>& F, Index h) {
+    return F[h / 3][(h % 3 + 1) % 3];
+}
+Index next_he(Index h) {
+    return h - h % 3 + (h % 3 + 1) % 3;
+}
 
 // Half-edges grouped by undirected edge (groups in edge order; inside a group, by id).
 using EdgeGroups = detail::HalfEdgeOrder;
 
-EdgeGroups group_edges(const std::vector<Face>& F, Index num_vertices) { return detail::sort_half_edges(F, num_vertices); }
+EdgeGroups group_edges(const std::vector<Face>& F, Index num_vertices) {
+    return detail::sort_half_edges(F, num_vertices);
+}
 
 // Flips face (a, b, c) -> (a, c, b). Its half-edges 0 and 2 swap edges (flipped_he()
 // renames half-edge ids of tables built before the flip).
-void flip_face(Face& f) { std::swap(f[1], f[2]); }
+void flip_face(Face& f) {
+    std::swap(f[1], f[2]);
+}
 Index flipped_he(Index h) {
     const Index i = h % 3;
     return i == 1 ? h : h - i + (2 - i);
@@ -122,7 +132,8 @@ public:
                         return a < b;
                     });
                     for (std::size_t k = 0; k < run.size(); ++k)
-                        rep[run[k]] = (k > 0 && p(run[k]) == p(run[k - 1])) ? rep[run[k - 1]] : run[k];
+                        rep[run[k]] =
+                            (k > 0 && p(run[k]) == p(run[k - 1])) ? rep[run[k - 1]] : run[k];
                 }
             }
             i = j;
@@ -154,9 +165,12 @@ public:
         std::vector<CellRec> cells;
         cells.reserve(nreps);
         // Open addressing over cell record ids; at most nreps cells, so no regrowth.
-        std::vector<Index> table(std::bit_ceil(std::max<std::size_t>(1024, 2 * static_cast<std::size_t>(nreps))), kInvalid);
+        std::vector<Index> table(
+            std::bit_ceil(std::max<std::size_t>(1024, 2 * static_cast<std::size_t>(nreps))),
+            kInvalid);
         auto hash = [](const Cell& c) {
-            return hash3(static_cast<std::uint64_t>(c[0]), static_cast<std::uint64_t>(c[1]), static_cast<std::uint64_t>(c[2]));
+            return hash3(static_cast<std::uint64_t>(c[0]), static_cast<std::uint64_t>(c[1]),
+                         static_cast<std::uint64_t>(c[2]));
         };
         auto find_slot = [&](const Cell& c) {
             std::size_t s = hash(c) & (table.size() - 1);
@@ -179,7 +193,8 @@ public:
                 const double fl = std::floor(g[k]);
                 c[k] = static_cast<std::int64_t>(fl);
                 const double frac = g[k] - fl;
-                lo_n[k] = frac < 0.07 ? -1 : 0;  // within tol (1/16 cell) of the lower side, with margin
+                lo_n[k] =
+                    frac < 0.07 ? -1 : 0;  // within tol (1/16 cell) of the lower side, with margin
                 hi_n[k] = frac > 0.93 ? 1 : 0;
             }
             Index best = kInvalid;
@@ -198,7 +213,8 @@ public:
             };
             for (int dx = lo_n[0]; dx <= hi_n[0]; ++dx)
                 for (int dy = lo_n[1]; dy <= hi_n[1]; ++dy)
-                    for (int dz = lo_n[2]; dz <= hi_n[2]; ++dz) probe({c[0] + dx, c[1] + dy, c[2] + dz});
+                    for (int dz = lo_n[2]; dz <= hi_n[2]; ++dz)
+                        probe({c[0] + dx, c[1] + dy, c[2] + dz});
             if (best != kInvalid) {
                 rep[v] = cluster_vertex[best];  // v was its own exact representative
                 merged = true;
@@ -237,7 +253,8 @@ private:
 
 class Preparer {
 public:
-    Preparer(Mesh& mesh, const PrepareOptions& options) : mesh_(mesh), opt_(options), nv0_(mesh.num_vertices()) {}
+    Preparer(Mesh& mesh, const PrepareOptions& options)
+        : mesh_(mesh), opt_(options), nv0_(mesh.num_vertices()) {}
 
     PrepareReport run() {
         check_input();
@@ -251,7 +268,9 @@ public:
         weld();
         phase("weld: near duplicates");
         remove_degenerate_and_duplicate();
-        if (F_.empty()) fail<MeshError>(opt_.source, ": no faces left (all ", degenerate_removed_, " faces are degenerate)");
+        if (F_.empty())
+            fail<MeshError>(opt_.source, ": no faces left (all ", degenerate_removed_,
+                            " faces are degenerate)");
         compact_early();
         phase("degenerate and duplicate faces");
 
@@ -291,8 +310,8 @@ private:
     void check_input() {
         for (const Attribute& a : mesh_.attributes())
             if (a.data.size() != static_cast<std::size_t>(nv0_) * a.width)
-                fail<MeshError>(opt_.source, ": attribute '", a.name, "' holds ", a.data.size(), " values, expected ",
-                                static_cast<std::size_t>(nv0_) * a.width);
+                fail<MeshError>(opt_.source, ": attribute '", a.name, "' holds ", a.data.size(),
+                                " values, expected ", static_cast<std::size_t>(nv0_) * a.width);
         Index nonfinite = 0, bad = 0;
         for (Index v = 0; v < nv0_; ++v)
             if (!mesh_.position(v).allFinite()) ++nonfinite;
@@ -300,13 +319,17 @@ private:
             if (f[0] >= nv0_ || f[1] >= nv0_ || f[2] >= nv0_) ++bad;
         if (nonfinite || bad) {
             std::string what;
-            if (nonfinite) what += detail::concat(nonfinite, " vertices with NaN or infinite positions");
-            if (bad) what += detail::concat(nonfinite ? "; " : "", bad, " faces with vertex indices out of range (",
-                                            nv0_, " vertices)");
+            if (nonfinite)
+                what += detail::concat(nonfinite, " vertices with NaN or infinite positions");
+            if (bad)
+                what +=
+                    detail::concat(nonfinite ? "; " : "", bad,
+                                   " faces with vertex indices out of range (", nv0_, " vertices)");
             fail<MeshError>(opt_.source, ": ", what);
         }
         if (mesh_.faces().empty()) fail<MeshError>(opt_.source, ": the mesh has no faces");
-        if (mesh_.faces().size() > (kInvalid - 3) / 3) fail<MeshError>(opt_.source, ": too many faces for 32-bit indices");
+        if (mesh_.faces().size() > (kInvalid - 3) / 3)
+            fail<MeshError>(opt_.source, ": too many faces for 32-bit indices");
     }
 
     Vec3 bbox_centre() const {
@@ -321,7 +344,8 @@ private:
 
     // Position of current vertex v.
     Vec3 pos(Index v) const {
-        const double* p = v < nbase_ ? base_ + static_cast<std::size_t>(v) * 3 : extra_pos_.data() + static_cast<std::size_t>(v - nbase_) * 3;
+        const double* p = v < nbase_ ? base_ + static_cast<std::size_t>(v) * 3
+                                     : extra_pos_.data() + static_cast<std::size_t>(v - nbase_) * 3;
         return {p[0], p[1], p[2]};
     }
 
@@ -431,7 +455,8 @@ private:
         for (Index v = 0; v < nv0_; ++v)
             if (used[v]) {
                 newid[v] = static_cast<Index>(origin_.size());
-                std::memcpy(compact_pos_.data() + origin_.size() * 3, base_ + static_cast<std::size_t>(v) * 3, 3 * sizeof(double));
+                std::memcpy(compact_pos_.data() + origin_.size() * 3,
+                            base_ + static_cast<std::size_t>(v) * 3, 3 * sizeof(double));
                 origin_.push_back(v);
             }
         for (Face& f : F_)
@@ -500,7 +525,8 @@ private:
         num_manifold_comps_ = comp;
         if (conflicts)
             fail<MeshError>(opt_.source, ": cannot orient the surface consistently: ", conflicts,
-                            " edges with conflicting orientation (a non-orientable component, such as a Moebius strip)");
+                            " edges with conflicting orientation (a non-orientable component, such "
+                            "as a Moebius strip)");
         if (r_.faces_flipped) apply_flips(flip, e);
     }
 
@@ -581,7 +607,8 @@ private:
         for (Index g = 0; g < e.num_groups(); ++g) {
             if (e.count(g) <= 2) continue;
             const Index h0 = e.he[e.start[g]];
-            const Index a = std::min(from(F_, h0), to(F_, h0)), b = std::max(from(F_, h0), to(F_, h0));
+            const Index a = std::min(from(F_, h0), to(F_, h0)),
+                        b = std::max(from(F_, h0), to(F_, h0));
             const Vec3 pa = pos(a), d = (pos(b) - pa).normalized();
             // An orthonormal frame (e1, e2 = d x e1) around the edge.
             Vec3 e1 = d.unitOrthogonal();
@@ -593,8 +620,9 @@ private:
                 const Vec3 w = pos(c) - pa;
                 around.push_back({std::atan2(w.dot(e2), w.dot(e1)), h, from(F_, h) == a});
             }
-            std::sort(around.begin(), around.end(),
-                      [](const Around& x, const Around& y) { return x.angle < y.angle || (x.angle == y.angle && x.h < y.h); });
+            std::sort(around.begin(), around.end(), [](const Around& x, const Around& y) {
+                return x.angle < y.angle || (x.angle == y.angle && x.h < y.h);
+            });
             const std::size_t n = around.size();
             std::vector<char> paired(n, 0);
             stack.clear();
@@ -658,8 +686,8 @@ private:
         }
         if (!count) return;
         for (Index v = 0; v < state.size(); ++v)
-            if ((state[v] & 2u) &&
-                !std::binary_search(nonmanifold_edge_vertex_.begin(), nonmanifold_edge_vertex_.end(), v))
+            if ((state[v] & 2u) && !std::binary_search(nonmanifold_edge_vertex_.begin(),
+                                                       nonmanifold_edge_vertex_.end(), v))
                 ++r_.nonmanifold_vertices_split;
     }
 
@@ -724,7 +752,8 @@ private:
         num_comps_ = static_cast<Index>(faces_in.size());
         r_.components = num_comps_;
         if (!opt_.largest_component || num_comps_ <= 1) return;
-        const Index best = static_cast<Index>(std::max_element(faces_in.begin(), faces_in.end()) - faces_in.begin());
+        const Index best = static_cast<Index>(std::max_element(faces_in.begin(), faces_in.end()) -
+                                              faces_in.begin());
         std::vector<Index> newface(F_.size(), kInvalid);
         Index n = 0;
         for (Index i = 0; i < F_.size(); ++i)
@@ -738,7 +767,8 @@ private:
         std::vector<Index> opp(static_cast<std::size_t>(n) * 3, kInvalid);
         for (Index h = 0; h < opp_.size(); ++h) {
             const Index nf = newface[h / 3];
-            if (nf != kInvalid && opp_[h] != kInvalid) opp[3 * nf + h % 3] = 3 * newface[opp_[h] / 3] + opp_[h] % 3;
+            if (nf != kInvalid && opp_[h] != kInvalid)
+                opp[3 * nf + h % 3] = 3 * newface[opp_[h] / 3] + opp_[h] % 3;
         }
         opp_.swap(opp);
         r_.components_dropped = num_comps_ - 1;
@@ -786,7 +816,9 @@ private:
                 const std::size_t w = static_cast<std::size_t>(a.width);
                 std::vector<double> data(static_cast<std::size_t>(n) * w);
                 for (Index v = 0; v < n; ++v)
-                    std::memcpy(data.data() + v * w, a.data.data() + static_cast<std::size_t>(src[v]) * w, w * sizeof(double));
+                    std::memcpy(data.data() + v * w,
+                                a.data.data() + static_cast<std::size_t>(src[v]) * w,
+                                w * sizeof(double));
                 a.data.swap(data);
             }
             mesh_.resize_vertices(n);
@@ -797,11 +829,15 @@ private:
     // -- (10) warnings ----------------------------------------------------------------
     void report() {
         auto warn = [&](Index count, auto&&... what) {
-            if (count) log_message(opt_.log, LogLevel::Warning, detail::concat(opt_.source, ": ", what...));
+            if (count)
+                log_message(opt_.log, LogLevel::Warning,
+                            detail::concat(opt_.source, ": ", what...));
         };
-        const Index w = r_.welded_vertices, dg = r_.degenerate_faces_removed, du = r_.duplicate_faces_removed,
-                    ne = r_.nonmanifold_edges_cut, nvs = r_.nonmanifold_vertices_split, ff = r_.faces_flipped,
-                    cf = r_.components_flipped, iso = r_.isolated_vertices_removed, cd = r_.components_dropped;
+        const Index w = r_.welded_vertices, dg = r_.degenerate_faces_removed,
+                    du = r_.duplicate_faces_removed, ne = r_.nonmanifold_edges_cut,
+                    nvs = r_.nonmanifold_vertices_split, ff = r_.faces_flipped,
+                    cf = r_.components_flipped, iso = r_.isolated_vertices_removed,
+                    cd = r_.components_dropped;
         warn(w, "welded ", w, " duplicate vertices");
         warn(dg, "removed ", dg, " degenerate faces");
         warn(du, "removed ", du, " duplicate faces");
@@ -810,17 +846,22 @@ private:
         warn(ff, "flipped ", ff, " faces to orient the surface consistently");
         warn(cf, "flipped ", cf, " closed components to face outward");
         warn(iso, "removed ", iso, " isolated vertices");
-        warn(cd, "kept the largest of ", r_.components, " components, dropped ", cd, " (", dropped_faces_, " faces)");
-        if (mesh_.num_faces() == 0) fail<MeshError>(opt_.source, ": no faces left after preparation");
+        warn(cd, "kept the largest of ", r_.components, " components, dropped ", cd, " (",
+             dropped_faces_, " faces)");
+        if (mesh_.num_faces() == 0)
+            fail<MeshError>(opt_.source, ": no faces left after preparation");
     }
 
     // Logs the time since the previous phase (LogLevel::Debug).
     void phase(const char* name) {
         const auto now = std::chrono::steady_clock::now();
         if (opt_.log)
-            log_message(opt_.log, LogLevel::Debug,
-                        detail::concat(opt_.source, ": prepare: ", name, " took ",
-                                       std::chrono::duration_cast<std::chrono::milliseconds>(now - last_).count(), " ms"));
+            log_message(
+                opt_.log, LogLevel::Debug,
+                detail::concat(
+                    opt_.source, ": prepare: ", name, " took ",
+                    std::chrono::duration_cast<std::chrono::milliseconds>(now - last_).count(),
+                    " ms"));
         last_ = now;
     }
 
@@ -833,15 +874,15 @@ private:
     double diag_ = 0.0;
     Vec3 centre_ = Vec3::Zero();
     std::vector<Face> F_;
-    std::vector<Index> rep_;             // weld target of every input vertex (empty: none)
-    bool early_identity_ = false;        // compact_early() kept every vertex
-    const double* base_ = nullptr;       // positions of vertices 0..nbase_-1
+    std::vector<Index> rep_;        // weld target of every input vertex (empty: none)
+    bool early_identity_ = false;   // compact_early() kept every vertex
+    const double* base_ = nullptr;  // positions of vertices 0..nbase_-1
     Index nbase_ = 0;
-    std::vector<double> compact_pos_;    // base_ after compact_early(), unless identity
-    std::vector<double> extra_pos_;      // positions of split copies nbase_, nbase_ + 1, ...
-    std::vector<Index> origin_;         // input vertex of every current vertex
-    std::vector<Index> opp_;            // linked half-edge across each edge
-    std::vector<Index> comp_of_face_;   // components through manifold edges (round 1)
+    std::vector<double> compact_pos_;  // base_ after compact_early(), unless identity
+    std::vector<double> extra_pos_;    // positions of split copies nbase_, nbase_ + 1, ...
+    std::vector<Index> origin_;        // input vertex of every current vertex
+    std::vector<Index> opp_;           // linked half-edge across each edge
+    std::vector<Index> comp_of_face_;  // components through manifold edges (round 1)
     Index num_manifold_comps_ = 0;
     std::vector<Index> nonmanifold_edge_vertex_;
     std::vector<Index> face_comp_;
@@ -853,8 +894,10 @@ private:
 }  // namespace
 
 PrepareReport prepare(Mesh& mesh, const PrepareOptions& options) {
-    if (std::isnan(options.weld_tolerance)) fail<InvalidArgument>(options.source, ": weld_tolerance is NaN");
-    if (!(options.degenerate_area >= 0.0)) fail<InvalidArgument>(options.source, ": degenerate_area must be >= 0");
+    if (std::isnan(options.weld_tolerance))
+        fail<InvalidArgument>(options.source, ": weld_tolerance is NaN");
+    if (!(options.degenerate_area >= 0.0))
+        fail<InvalidArgument>(options.source, ": degenerate_area must be >= 0");
     return Preparer(mesh, options).run();
 }
 

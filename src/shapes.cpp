@@ -1,12 +1,10 @@
 // Generated test shapes: icosphere (and its noisy / blob variants), torus, double torus,
 // open patch, and mesh concatenation. Every closed shape is outward-oriented.
-#include <molmra/error.hpp>
-#include <molmra/shapes.hpp>
-
 #include <Eigen/Geometry>
-
 #include <algorithm>
 #include <cmath>
+#include <molmra/error.hpp>
+#include <molmra/shapes.hpp>
 #include <random>
 #include <utility>
 #include <vector>
@@ -19,7 +17,9 @@ constexpr double kPi = 3.14159265358979323846;
 
 // Uniform double in [0, 1) from a std::mt19937 (whose output sequence the standard fixes,
 // unlike the distributions, so shapes are identical on every platform).
-double uniform01(std::mt19937& rng) { return static_cast<double>(rng()) * (1.0 / 4294967296.0); }
+double uniform01(std::mt19937& rng) {
+    return static_cast<double>(rng()) * (1.0 / 4294967296.0);
+}
 
 Vec3 get(const std::vector<double>& pos, Index v) {
     const std::size_t i = static_cast<std::size_t>(v) * 3;
@@ -84,7 +84,8 @@ Mesh build(std::vector<double>&& pos, std::vector<Face>&& faces) {
 
 Mesh make_icosphere(int subdivisions, double radius) {
     if (subdivisions < 0 || subdivisions > 12)
-        fail<InvalidArgument>("make_icosphere: subdivisions must be in [0, 12], got ", subdivisions);
+        fail<InvalidArgument>("make_icosphere: subdivisions must be in [0, 12], got ",
+                              subdivisions);
     if (!(radius > 0.0) || !std::isfinite(radius))
         fail<InvalidArgument>("make_icosphere: radius must be positive and finite, got ", radius);
 
@@ -207,8 +208,8 @@ namespace {
 // first vertex. Vertex (i, j) is first + i * nv + j, at major angle 2 pi i / nu and minor
 // angle 2 pi j / nv. Faces are appended unless @p skip(i, j) says the quad is left out.
 template <class Skip>
-Index append_torus(std::vector<double>& pos, std::vector<Face>& faces, int nu, int nv, double R, double r,
-                   const Vec3& centre, Skip&& skip) {
+Index append_torus(std::vector<double>& pos, std::vector<Face>& faces, int nu, int nv, double R,
+                   double r, const Vec3& centre, Skip&& skip) {
     const Index first = static_cast<Index>(pos.size() / 3);
     pos.resize(pos.size() + static_cast<std::size_t>(nu) * nv * 3);
     for (int i = 0; i < nu; ++i) {
@@ -241,7 +242,8 @@ Index append_torus(std::vector<double>& pos, std::vector<Face>& faces, int nu, i
 }  // namespace
 
 Mesh make_torus(int nu, int nv, double R, double r) {
-    if (nu < 3 || nv < 3) fail<InvalidArgument>("make_torus: nu and nv must be >= 3, got ", nu, " x ", nv);
+    if (nu < 3 || nv < 3)
+        fail<InvalidArgument>("make_torus: nu and nv must be >= 3, got ", nu, " x ", nv);
     if (!(r > 0.0) || !(R > r) || !std::isfinite(R))
         fail<InvalidArgument>("make_torus: radii must satisfy R > r > 0, got R = ", R, ", r = ", r);
     std::vector<double> pos;
@@ -255,15 +257,17 @@ Mesh make_double_torus(int resolution) {
     // face each other, and the two square holes are joined by a short tube whose cross
     // section blends from the square towards a circle in the middle.
     if (resolution < 8 || resolution > 4096)
-        fail<InvalidArgument>("make_double_torus: resolution must be in [8, 4096], got ", resolution);
+        fail<InvalidArgument>("make_double_torus: resolution must be in [8, 4096], got ",
+                              resolution);
     const double R = 1.2, r = 0.5;
-    const int nv = resolution;                                              // minor circle
-    const int nu = 2 * static_cast<int>(std::lround(0.5 * nv * (R + r) / r));  // even; square outer quads
+    const int nv = resolution;  // minor circle
+    const int nu =
+        2 * static_cast<int>(std::lround(0.5 * nv * (R + r) / r));  // even; square outer quads
     int k = std::max(2, nv / 4);
-    if (k % 2) ++k;  // even, so that the hole is centred on the outer equator
-    const double h = 2.0 * kPi * r / nv;                                    // grid spacing at the hole
-    const double gap = k * h;                                               // tube length
-    const double c = R + r + 0.5 * gap;                                     // centre offset
+    if (k % 2) ++k;                       // even, so that the hole is centred on the outer equator
+    const double h = 2.0 * kPi * r / nv;  // grid spacing at the hole
+    const double gap = k * h;             // tube length
+    const double c = R + r + 0.5 * gap;   // centre offset
 
     // Hole of torus A around (u, v) = (0, 0), of torus B around (pi, 0) (they face each other).
     const int ia0 = nu - k / 2, ib0 = nu / 2 - k / 2, j0 = nv - k / 2;
@@ -273,8 +277,10 @@ Mesh make_double_torus(int resolution) {
     };
     std::vector<double> pos;
     std::vector<Face> faces;
-    const Index a0 = append_torus(pos, faces, nu, nv, R, r, Vec3(-c, 0, 0), [&](int i, int j) { return in_patch(i, j, ia0); });
-    const Index b0 = append_torus(pos, faces, nu, nv, R, r, Vec3(c, 0, 0), [&](int i, int j) { return in_patch(i, j, ib0); });
+    const Index a0 = append_torus(pos, faces, nu, nv, R, r, Vec3(-c, 0, 0),
+                                  [&](int i, int j) { return in_patch(i, j, ia0); });
+    const Index b0 = append_torus(pos, faces, nu, nv, R, r, Vec3(c, 0, 0),
+                                  [&](int i, int j) { return in_patch(i, j, ib0); });
     auto vid = [&](Index first, int i, int j) {
         return first + static_cast<Index>((((i % nu) + nu) % nu) * nv + ((j % nv) + nv) % nv);
     };
@@ -289,10 +295,12 @@ Mesh make_double_torus(int resolution) {
     for (int t = k; t > 0; --t) loop.emplace_back(0, t);
     const std::size_t L = loop.size();
     const int rings = std::max(2, static_cast<int>(std::lround(gap / h)));
-    std::vector<std::vector<Index>> ring(static_cast<std::size_t>(rings) + 1, std::vector<Index>(L));
+    std::vector<std::vector<Index>> ring(static_cast<std::size_t>(rings) + 1,
+                                         std::vector<Index>(L));
     for (std::size_t l = 0; l < L; ++l) {
         ring[0][l] = vid(a0, ia0 + loop[l].first, j0 + loop[l].second);
-        ring[static_cast<std::size_t>(rings)][l] = vid(b0, ib0 + k - loop[l].first, j0 + loop[l].second);
+        ring[static_cast<std::size_t>(rings)][l] =
+            vid(b0, ib0 + k - loop[l].first, j0 + loop[l].second);
     }
     // Mean distance of the loop from the tube axis (the x axis), for the circular blend.
     double mean_radius = 0.0;
@@ -302,7 +310,8 @@ Mesh make_double_torus(int resolution) {
         const double s = static_cast<double>(t) / rings;
         const double blend = 0.6 * std::sin(kPi * s);
         for (std::size_t l = 0; l < L; ++l) {
-            const Vec3 pa = get(pos, ring[0][l]), pb = get(pos, ring[static_cast<std::size_t>(rings)][l]);
+            const Vec3 pa = get(pos, ring[0][l]),
+                       pb = get(pos, ring[static_cast<std::size_t>(rings)][l]);
             Vec3 p = (1.0 - s) * pa + s * pb;
             const Eigen::Vector2d yz = p.tail<2>();
             const double n = yz.norm();
@@ -364,7 +373,9 @@ Mesh make_patch(int n, double amplitude) {
         }
     std::vector<Face> faces;
     faces.reserve(static_cast<std::size_t>(n) * n * 2);
-    auto id = [&](int i, int j) { return static_cast<Index>(static_cast<std::size_t>(j) * side + i); };
+    auto id = [&](int i, int j) {
+        return static_cast<Index>(static_cast<std::size_t>(j) * side + i);
+    };
     for (int j = 0; j < n; ++j)
         for (int i = 0; i < n; ++i) {
             // Normals along +z.
@@ -378,7 +389,8 @@ Mesh merge_meshes(const Mesh& a, const Mesh& b) {
     const auto& aa = a.attributes();
     const auto& ba = b.attributes();
     if (aa.size() != ba.size())
-        fail<InvalidArgument>("merge_meshes: the meshes have ", aa.size(), " and ", ba.size(), " attributes");
+        fail<InvalidArgument>("merge_meshes: the meshes have ", aa.size(), " and ", ba.size(),
+                              " attributes");
     if (static_cast<std::size_t>(a.num_vertices()) + b.num_vertices() >= kInvalid)
         fail<InvalidArgument>("merge_meshes: too many vertices for 32-bit indices");
     Mesh m = a;
@@ -387,10 +399,12 @@ Mesh merge_meshes(const Mesh& a, const Mesh& b) {
         const Attribute* other = nullptr;
         for (const auto& x : ba)
             if (x.name == attr.name) other = &x;
-        if (!other) fail<InvalidArgument>("merge_meshes: the second mesh has no attribute '", attr.name, "'");
+        if (!other)
+            fail<InvalidArgument>("merge_meshes: the second mesh has no attribute '", attr.name,
+                                  "'");
         if (other->width != attr.width)
-            fail<InvalidArgument>("merge_meshes: attribute '", attr.name, "' has widths ", attr.width, " and ",
-                                  other->width);
+            fail<InvalidArgument>("merge_meshes: attribute '", attr.name, "' has widths ",
+                                  attr.width, " and ", other->width);
         attr.data.insert(attr.data.end(), other->data.begin(), other->data.end());
     }
     // Set the count (the arrays already hold the right sizes, resize keeps them).

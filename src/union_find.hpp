@@ -1,9 +1,8 @@
 // Internal: union-find (disjoint sets) over indices, with path halving.
 #pragma once
 
-#include <molmra/mesh.hpp>
-
 #include <algorithm>
+#include <molmra/mesh.hpp>
 #include <numeric>
 #include <vector>
 
@@ -12,7 +11,9 @@ namespace molmra::detail {
 /// Disjoint sets over 0..n-1; the representative of a set is its smallest element.
 struct UnionFind {
     std::vector<Index> parent;
-    explicit UnionFind(std::size_t n) : parent(n) { std::iota(parent.begin(), parent.end(), Index{0}); }
+    explicit UnionFind(std::size_t n) : parent(n) {
+        std::iota(parent.begin(), parent.end(), Index{0});
+    }
     Index find(Index x) {
         while (parent[x] != x) {
             parent[x] = parent[parent[x]];

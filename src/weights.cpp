@@ -23,7 +23,8 @@ void face_cotangents(const Vec3& p0, const Vec3& p1, const Vec3& p2, double* cot
     const double area2 = e01.cross(e02).squaredNorm();  // |cross|^2, the same at every corner
     const double l01 = e01.squaredNorm(), l02 = e02.squaredNorm(), l12 = e12.squaredNorm();
     // degenerate when the sine of a corner angle is below 1e-10
-    if (!(area2 > 1e-20 * l01 * l02) || !(area2 > 1e-20 * l01 * l12) || !(area2 > 1e-20 * l02 * l12)) {
+    if (!(area2 > 1e-20 * l01 * l02) || !(area2 > 1e-20 * l01 * l12) ||
+        !(area2 > 1e-20 * l02 * l12)) {
         cot[0] = cot[1] = cot[2] = std::numeric_limits<double>::quiet_NaN();
         return;
     }
@@ -84,8 +85,10 @@ WeightScheme relaxation_weights(const Vec3& x, const Vec3* ring, std::size_t n, 
         if (n == 1) w[0] = 1.0;
         return requested;
     }
-    if (requested == WeightScheme::Cotangent && cotangent(x, ring, n, w)) return WeightScheme::Cotangent;
-    if (requested != WeightScheme::Uniform && mean_value(x, ring, n, w)) return WeightScheme::MeanValue;
+    if (requested == WeightScheme::Cotangent && cotangent(x, ring, n, w))
+        return WeightScheme::Cotangent;
+    if (requested != WeightScheme::Uniform && mean_value(x, ring, n, w))
+        return WeightScheme::MeanValue;
     uniform(n, w);
     return WeightScheme::Uniform;
 }

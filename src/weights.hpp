@@ -1,10 +1,9 @@
 // Internal: relaxation weights of one vertex over its ordered 1-ring.
 #pragma once
 
+#include <cstddef>
 #include <molmra/hierarchy.hpp>
 #include <molmra/mesh.hpp>
-
-#include <cstddef>
 
 namespace molmra::detail {
 

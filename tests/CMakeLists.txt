@@ -12,6 +12,9 @@ add_executable(molmra_tests
   test_decompose.cpp
   test_reconstruct.cpp
   test_readme.cpp
+  test_curvature.cpp
+  test_structure.cpp
+  test_surface.cpp
 )
 target_link_libraries(molmra_tests PRIVATE molmra::molmra GTest::gtest molmra_build_flags)
 target_compile_definitions(molmra_tests PRIVATE MOLMRA_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"

@@ -32,7 +32,7 @@ MESH="$EXAMPLES/1ubq_pymol.obj.gz"
 
 # Help for the tool and every subcommand.
 expect_ok "help" "$BIN" --help
-for sub in info decompose reconstruct details; do
+for sub in info decompose reconstruct details surface properties; do
   expect_ok "$sub --help" "$BIN" "$sub" --help
 done
 expect_fail "no subcommand" "" "$BIN"
@@ -102,6 +102,68 @@ awk 'BEGIN {
     if (i == n - 1) { c = 1; d = 0 }
     print 3, a, b, c; print 3, b, d, c } }' >"$TMP/moebius.off"
 expect_fail "moebius" "moebius.off" "$BIN" decompose "$TMP/moebius.off" -o "$TMP/x.mra"
+
+# surface: molecular surfaces from structure files.
+PDB="$EXAMPLES/1ubq.pdb"
+expect_ok "surface ses" "$BIN" surface "$PDB" -o "$TMP/s.ply" --quiet
+[ -s "$TMP/s.ply" ] && ok || bad "surface wrote the ply"
+grep -a -q 'comment molmra chain_index 0 chain "A"' "$TMP/s.ply" && ok || bad "surface: chain table in the PLY header"
+grep -a -q 'property int atom_serial' "$TMP/s.ply" && ok || bad "surface: atom labels"
+expect_ok "info surface" "$BIN" info --json "$TMP/s.ply"
+grep -q '"valid": true' "$TMP/out" && ok || bad "surface mesh is a valid 2-manifold"
+expect_ok "surface summary" "$BIN" surface "$PDB" -o "$TMP/s2.ply"
+grep -q "602 of 660 atoms used (dropped: 58 waters)" "$TMP/out" && ok || bad "surface prints the selection line"
+grep -q "minimum angle" "$TMP/out" && ok || bad "surface prints the angle histogram"
+grep -q "euler" "$TMP/out" && ok || bad "surface prints the component table"
+expect_ok "surface json" "$BIN" surface "$PDB" -o "$TMP/s3.off" --json --type sas
+grep -q '"components": \[' "$TMP/out" && ok || bad "surface --json components"
+grep -q '"used": 602' "$TMP/out" && ok || bad "surface --json selection"
+for t in vdw gaussian; do
+  expect_ok "surface $t" "$BIN" surface "$PDB" -o "$TMP/t.obj" --type $t --quiet
+done
+expect_ok "surface mmcif" "$BIN" surface "$DATA/structures/1ubq.cif" -o "$TMP/c.ply" --quiet
+expect_ok "surface pqr.gz" "$BIN" surface "$DATA/structures/1ubq.pqr.gz" -o "$TMP/q.ply.gz" --json
+grep -q '"radii": "pqr"' "$TMP/out" && ok || bad "surface: PQR radii used"
+expect_ok "surface chains" "$BIN" surface "$EXAMPLES/1a0q.pdb" -o "$TMP/h.ply" --chains H --type sas --json
+grep -q '"chains": \["H"\]' "$TMP/out" && ok || bad "surface --chains H"
+expect_ok "surface model 2" "$BIN" surface "$DATA/structures/1d3z_2models.pdb.gz" -o "$TMP/m2.ply" --model 2 --quiet
+expect_ok "surface decomposes" "$BIN" decompose "$TMP/s.ply" -o "$TMP/s.mra" --quiet
+expect_ok "surface reconstructs" "$BIN" reconstruct "$TMP/s.mra" -o "$TMP/s0.ply" --quiet
+# Bad structure input: exit 1, a message naming the file, no output left behind.
+expect_fail "surface missing input" "nope.pdb" "$BIN" surface "$TMP/nope.pdb" -o "$TMP/x.ply"
+[ ! -e "$TMP/x.ply" ] && ok || bad "no surface output after a missing input"
+printf 'hello\nthis is not a structure\n' >"$TMP/garbage.pdb"
+expect_fail "surface garbage" "garbage.pdb" "$BIN" surface "$TMP/garbage.pdb" -o "$TMP/x.ply"
+[ ! -e "$TMP/x.ply" ] && ok || bad "no surface output after garbage input"
+head -c 2000 /dev/urandom >"$TMP/random.cif"
+expect_fail "surface binary" "random.cif" "$BIN" surface "$TMP/random.cif" -o "$TMP/x.ply"
+printf 'HETATM    1  O   HOH A   1       0.000   0.000   0.000  1.00 20.00           O\n' >"$TMP/water.pdb"
+expect_fail "surface empty selection" "water.pdb" "$BIN" surface "$TMP/water.pdb" -o "$TMP/x.ply"
+[ ! -e "$TMP/x.ply" ] && ok || bad "no surface output after an empty selection"
+printf 'ATOM      1  N   MET A   1      27.3x0  24.430   2.614  1.00  9.67           N\n' >"$TMP/badrec.pdb"
+expect_fail "surface malformed record" "badrec.pdb:1" "$BIN" surface "$TMP/badrec.pdb" -o "$TMP/x.ply"
+expect_fail "surface unknown chain" "no chain 'Z'" "$BIN" surface "$PDB" -o "$TMP/x.ply" --chains Z
+grep -q "1ubq.pdb" "$TMP/err" && ok || bad "unknown chain names the file"
+expect_fail "surface unknown model" "no model 5" "$BIN" surface "$PDB" -o "$TMP/x.ply" --model 5
+printf 'C 1.7\nALA CB oops\n' >"$TMP/radii.txt"
+expect_fail "surface bad radii file" "radii.txt:2" "$BIN" surface "$PDB" -o "$TMP/x.ply" --radii "$TMP/radii.txt"
+expect_fail "surface unwritable output" "x.ply" "$BIN" surface "$PDB" -o "$TMP/no/such/dir/x.ply" --quiet
+expect_fail "surface output extension" "x.mra" "$BIN" surface "$PDB" -o "$TMP/x.mra"
+expect_fail "surface bad type" "type" "$BIN" surface "$PDB" -o "$TMP/x.ply" --type nope
+[ ! -e "$TMP/x.ply" ] && ok || bad "no surface output after failures"
+
+# Properties: curvature as PLY vertex properties, analysed with the geometry.
+expect_ok "properties curvature" "$BIN" properties "$MESH" -o "$TMP/p.ply" --curvature --quiet
+expect_ok "info properties" "$BIN" info "$TMP/p.ply"
+for a in curvature_mean curvature_gaussian curvature_k1 curvature_k2 shape_index curvedness; do
+  grep -q "$a" "$TMP/out" && ok || bad "properties wrote $a"
+done
+expect_ok "properties decompose" "$BIN" decompose "$TMP/p.ply" -o "$TMP/p.mra" --quiet
+expect_ok "properties filter" "$BIN" reconstruct "$TMP/p.mra" -o "$TMP/p4.ply" --lowpass 4 --attributes shape_index --quiet
+expect_fail "properties nothing chosen" "--curvature" "$BIN" properties "$MESH" -o "$TMP/q.ply"
+expect_fail "properties output extension" "q.obj" "$BIN" properties "$MESH" -o "$TMP/q.obj" --curvature
+expect_fail "properties missing input" "nope.ply" "$BIN" properties "$TMP/nope.ply" -o "$TMP/q.ply" --curvature
+[ ! -e "$TMP/q.ply" ] && ok || bad "no properties output after failures"
 
 echo "$pass passed, $failed failed"
 [ "$failed" -eq 0 ]

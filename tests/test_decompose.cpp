@@ -1,11 +1,11 @@
 #include <gtest/gtest.h>
+
+#include <map>
 #include <molmra/decompose.hpp>
 #include <molmra/error.hpp>
 #include <molmra/halfedge.hpp>
 #include <molmra/reconstruct.hpp>
 #include <molmra/shapes.hpp>
-
-#include <map>
 #include <set>
 
 #include "test_util.hpp"
@@ -70,7 +70,8 @@ void check_hierarchy(const Mesh& input, const Hierarchy& h, const std::string& w
         EXPECT_TRUE(std::is_sorted(L.rows.begin(), L.rows.end()));
         for (std::size_t i = 0; i < L.rows.size(); ++i) {
             if (!removed.count(L.rows[i])) continue;
-            for (std::uint32_t j = L.offsets[i]; j < L.offsets[i + 1]; ++j) EXPECT_EQ(removed.count(L.ring[j]), 0u);
+            for (std::uint32_t j = L.offsets[i]; j < L.offsets[i + 1]; ++j)
+                EXPECT_EQ(removed.count(L.ring[j]), 0u);
         }
     }
 }
@@ -80,12 +81,15 @@ void check_hierarchy(const Mesh& input, const Hierarchy& h, const std::string& w
 TEST(Decompose, ExactOnGeneratedShapesAllCostsAndWeights) {
     for (const auto& s : shapes()) {
         for (CollapseCost c : {CollapseCost::Edge, CollapseCost::Quadric, CollapseCost::Dihedral}) {
-            for (WeightScheme w : {WeightScheme::Cotangent, WeightScheme::MeanValue, WeightScheme::Uniform}) {
+            for (WeightScheme w :
+                 {WeightScheme::Cotangent, WeightScheme::MeanValue, WeightScheme::Uniform}) {
                 DecomposeOptions o;
                 o.cost = c;
                 o.weights = w;
                 const Hierarchy h = decompose(s.mesh, o);
-                check_hierarchy(s.mesh, h, s.name + "/" + std::string(to_string(c)) + "/" + std::string(to_string(w)));
+                check_hierarchy(
+                    s.mesh, h,
+                    s.name + "/" + std::string(to_string(c)) + "/" + std::string(to_string(w)));
             }
         }
     }
@@ -109,7 +113,8 @@ TEST(Decompose, LevelsShrinkGeometrically) {
     ASSERT_GE(h.num_levels(), 8);
     // Every level removes a substantial fraction (maximal independent set).
     const Level& L0 = h.levels[0];
-    const double frac = static_cast<double>(L0.removed.size()) / static_cast<double>(L0.rows.size());
+    const double frac =
+        static_cast<double>(L0.removed.size()) / static_cast<double>(L0.rows.size());
     EXPECT_GT(frac, 0.15);
     EXPECT_LT(frac, 0.40);
     for (int k = 0; k < h.num_levels(); ++k) EXPECT_GT(h.levels[k].removed.size(), 0u);
@@ -142,7 +147,8 @@ TEST(Decompose, VertexSplitsReplayTheConnectivity) {
             const Level& L = h.levels[k];
             for (std::size_t r = L.removed.size(); r-- > 0;) {
                 const Index v = L.removed[r];
-                const std::size_t i = static_cast<std::size_t>(std::lower_bound(L.rows.begin(), L.rows.end(), v) - L.rows.begin());
+                const std::size_t i = static_cast<std::size_t>(
+                    std::lower_bound(L.rows.begin(), L.rows.end(), v) - L.rows.begin());
                 ring.assign(L.ring.begin() + L.offsets[i], L.ring.begin() + L.offsets[i + 1]);
                 C.split({v, L.parent[r], L.left[r], L.right[r]}, ring, L.closed[i] != 0);
             }

@@ -1,8 +1,8 @@
 #include <gtest/gtest.h>
+
 #include <molmra/error.hpp>
 #include <molmra/halfedge.hpp>
 #include <molmra/shapes.hpp>
-
 #include <random>
 
 #include "test_util.hpp"
@@ -72,7 +72,6 @@ TEST(Halfedge, CollapseThenSplitRestoresFaces) {
             ++done;
         }
         EXPECT_GT(done, 10);
-
     }
 }
 

@@ -1,10 +1,9 @@
-#include <molmra/error.hpp>
-#include <molmra/mesh.hpp>
-#include <molmra/shapes.hpp>
-
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <molmra/error.hpp>
+#include <molmra/mesh.hpp>
+#include <molmra/shapes.hpp>
 #include <string>
 
 using namespace molmra;
@@ -34,7 +33,9 @@ std::string validate_message(const Mesh& m, const ValidateOptions& o = {}) {
     return "";
 }
 
-bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
+bool contains(const std::string& s, const std::string& part) {
+    return s.find(part) != std::string::npos;
+}
 
 }  // namespace
 
@@ -124,7 +125,9 @@ TEST(Mesh, AnalyzeClosedSurfaces) {
     const TopologyReport s = analyze(make_icosphere(4));
     EXPECT_EQ(s.edges, 3u * s.faces / 2u);
     EXPECT_EQ(s.euler(), 2);
-    EXPECT_EQ(s.nonmanifold_vertices + s.nonmanifold_edges + s.inconsistent_edges + s.degenerate_faces + s.duplicate_faces, 0u);
+    EXPECT_EQ(s.nonmanifold_vertices + s.nonmanifold_edges + s.inconsistent_edges +
+                  s.degenerate_faces + s.duplicate_faces,
+              0u);
     const TopologyReport p = analyze(make_patch(4));
     EXPECT_EQ(p.border_edges, 16u);
     EXPECT_EQ(p.euler(), 1);
@@ -132,12 +135,12 @@ TEST(Mesh, AnalyzeClosedSurfaces) {
 
 TEST(Mesh, AnalyzeCountsProblems) {
     Mesh m = tetrahedron();
-    m.add_vertex({5, 5, 5});                 // isolated
-    m.add_face(0, 1, 3);                     // duplicate (also makes 3 non-manifold edges)
-    m.add_face(0, 0, 1);                     // repeated index
+    m.add_vertex({5, 5, 5});                  // isolated
+    m.add_face(0, 1, 3);                      // duplicate (also makes 3 non-manifold edges)
+    m.add_face(0, 0, 1);                      // repeated index
     const Index c = m.add_vertex({2, 0, 0});  // collinear with 0 and 1
-    m.add_face(0, 1, c);                     // zero area
-    m.add_face(0, 1, 99);                    // bad index
+    m.add_face(0, 1, c);                      // zero area
+    m.add_face(0, 1, 99);                     // bad index
     m.add_vertex({NAN, 0, 0});
     const TopologyReport t = analyze(m);
     EXPECT_EQ(t.bad_indices, 1u);
@@ -170,7 +173,9 @@ TEST(Mesh, AnalyzeOrientationAndManifoldness) {
 
     // Three faces on one edge.
     Mesh book;
-    for (const Vec3& p : {Vec3(0, 0, 0), Vec3(0, 0, 1), Vec3(1, 0, 0), Vec3(-1, 1, 0), Vec3(-1, -1, 0)}) book.add_vertex(p);
+    for (const Vec3& p :
+         {Vec3(0, 0, 0), Vec3(0, 0, 1), Vec3(1, 0, 0), Vec3(-1, 1, 0), Vec3(-1, -1, 0)})
+        book.add_vertex(p);
     book.add_face(0, 1, 2);
     book.add_face(1, 0, 3);
     book.add_face(1, 0, 4);
@@ -209,12 +214,14 @@ TEST(Validate, NamesEveryViolation) {
     EXPECT_TRUE(contains(msg, "inconsistent orientation")) << msg;
     EXPECT_TRUE(contains(msg, "1 isolated vertices")) << msg;
 
-    EXPECT_TRUE(contains(validate_message(make_patch(2), {.require_closed = true}), "8 border edges"));
+    EXPECT_TRUE(
+        contains(validate_message(make_patch(2), {.require_closed = true}), "8 border edges"));
 
     Mesh bad = tetrahedron();
     bad.add_face(0, 1, 17);
     EXPECT_TRUE(contains(validate_message(bad), "1 faces with indices out of range"));
-    EXPECT_TRUE(contains(validate_message(bad, {.check_topology = false}), "1 faces with indices out of range"));
+    EXPECT_TRUE(contains(validate_message(bad, {.check_topology = false}),
+                         "1 faces with indices out of range"));
 
     Mesh nan = tetrahedron();
     nan.set_position(2, {0, INFINITY, 0});

@@ -23,6 +23,8 @@
 #include <string>
 #include <vector>
 
+#include "test_util.hpp"
+
 namespace fs = std::filesystem;
 using namespace molmra;
 
@@ -30,35 +32,7 @@ namespace {
 
 // ---- Helpers ---------------------------------------------------------------------------------
 
-/// A fresh temporary directory, removed with its content at the end of the test.
-class TempDir {
-public:
-    TempDir() {
-        static std::atomic<int> counter{0};
-        std::random_device rd;
-        for (int attempt = 0; attempt < 100; ++attempt) {
-            const fs::path p = fs::temp_directory_path() /
-                               ("molmra_io_test_" + std::to_string(::getpid()) + "_" +
-                                std::to_string(counter++) + "_" + std::to_string(rd()));
-            if (fs::create_directory(p)) {
-                dir_ = p;
-                return;
-            }
-        }
-        throw std::runtime_error("cannot create a temporary directory");
-    }
-    TempDir(const TempDir&) = delete;
-    TempDir& operator=(const TempDir&) = delete;
-    ~TempDir() {
-        std::error_code ec;
-        fs::remove_all(dir_, ec);
-    }
-    std::string file(const std::string& name) const { return (dir_ / name).string(); }
-    const fs::path& path() const { return dir_; }
-
-private:
-    fs::path dir_;
-};
+using test::TempDir;
 
 void write_raw(const std::string& path, const std::string& bytes) {
     std::ofstream f(path, std::ios::binary);
@@ -145,15 +119,13 @@ Mesh make_attributed_mesh(int n = 4) {
     const Index nv = m.num_vertices();
     Attribute& normal = m.add_attribute("normal", 3, ScalarType::Float32);
     for (Index v = 0; v < nv; ++v)
-        for (int c = 0; c < 3; ++c)
-            normal.at(v)[c] = as_float(0.1 * (v + 1) * (c + 1));
+        for (int c = 0; c < 3; ++c) normal.at(v)[c] = as_float(0.1 * (v + 1) * (c + 1));
     Attribute& color = m.add_attribute("color", 4, ScalarType::UInt8);
     for (Index v = 0; v < nv; ++v)
         for (int c = 0; c < 4; ++c)
             color.at(v)[c] = static_cast<double>((v * 37 + static_cast<Index>(c) * 71) % 256);
     Attribute& quality = m.add_attribute("quality", 1, ScalarType::Float32);
-    for (Index v = 0; v < nv; ++v)
-        quality.at(v)[0] = as_float(std::sqrt(v + 0.5));
+    for (Index v = 0; v < nv; ++v) quality.at(v)[0] = as_float(std::sqrt(v + 0.5));
     Attribute& label = m.add_attribute("label", 1, ScalarType::Int32);
     for (Index v = 0; v < nv; ++v)
         label.at(v)[0] =

@@ -1,14 +1,13 @@
-#include <molmra/error.hpp>
-#include <molmra/prepare.hpp>
-#include <molmra/shapes.hpp>
-
-#include <Eigen/Geometry>
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <map>
+#include <molmra/error.hpp>
+#include <molmra/prepare.hpp>
+#include <molmra/shapes.hpp>
 #include <random>
 #include <string>
 #include <vector>
@@ -34,7 +33,8 @@ Mesh soup(const Mesh& m, std::uint32_t seed, bool shuffle, double flip_probabili
     s.resize_vertices(static_cast<Index>(faces.size() * 3));
     for (std::size_t i = 0; i < faces.size(); ++i) {
         Face f = faces[i];
-        if (flip_probability > 0.0 && std::uniform_real_distribution<double>(0, 1)(rng) < flip_probability)
+        if (flip_probability > 0.0 &&
+            std::uniform_real_distribution<double>(0, 1)(rng) < flip_probability)
             std::swap(f[1], f[2]);
         for (int c = 0; c < 3; ++c) {
             const Index v = static_cast<Index>(3 * i + c);
@@ -44,7 +44,8 @@ Mesh soup(const Mesh& m, std::uint32_t seed, bool shuffle, double flip_probabili
                 for (int w = 0; w < src.width; ++w) dst.at(v)[w] = src.at(f[c])[w];
             }
         }
-        s.add_face(static_cast<Index>(3 * i), static_cast<Index>(3 * i + 1), static_cast<Index>(3 * i + 2));
+        s.add_face(static_cast<Index>(3 * i), static_cast<Index>(3 * i + 1),
+                   static_cast<Index>(3 * i + 2));
     }
     return s;
 }
@@ -108,8 +109,9 @@ struct Capture {
         };
     }
     int count_containing(const std::string& s) const {
-        return static_cast<int>(std::count_if(warnings.begin(), warnings.end(),
-                                              [&](const std::string& w) { return w.find(s) != std::string::npos; }));
+        return static_cast<int>(
+            std::count_if(warnings.begin(), warnings.end(),
+                          [&](const std::string& w) { return w.find(s) != std::string::npos; }));
     }
 };
 
@@ -140,7 +142,8 @@ TEST(Prepare, SoupWeldsBackToIcosphere) {
     // Every vertex sits on the unit sphere, and positions are distinct.
     for (Index v = 0; v < m.num_vertices(); ++v) EXPECT_NEAR(m.position(v).norm(), 1.0, 1e-12);
     ASSERT_EQ(cap.warnings.size(), 1u);
-    EXPECT_EQ(cap.warnings[0], "test.obj: welded " + std::to_string(r.welded_vertices) + " duplicate vertices");
+    EXPECT_EQ(cap.warnings[0],
+              "test.obj: welded " + std::to_string(r.welded_vertices) + " duplicate vertices");
 }
 
 TEST(Prepare, SoupWithNearDuplicates) {
@@ -295,7 +298,9 @@ TEST(Prepare, TwoCubesSharingAnEdge) {
     add_cube(m, Vec3(1, 1, 0), 1.0);
     ASSERT_EQ(m.num_vertices(), 16u);
     for (int variant = 0; variant < 3; ++variant) {
-        Mesh in = variant == 0 ? m : soup(m, 7u + static_cast<std::uint32_t>(variant), true, variant == 2 ? 0.5 : 0.0);
+        Mesh in = variant == 0 ? m
+                               : soup(m, 7u + static_cast<std::uint32_t>(variant), true,
+                                      variant == 2 ? 0.5 : 0.0);
         Capture cap;
         const PrepareReport r = prepare(in, options_with(cap));
         EXPECT_EQ(r.nonmanifold_edges_cut, 1u) << "variant " << variant;
@@ -423,8 +428,8 @@ TEST(Prepare, MoebiusStripIsRefused) {
     for (int i = 0; i < n; ++i) {
         const double u = 2.0 * kPi * i / n;
         for (double t : {-0.3, 0.3})
-            m.add_vertex(Vec3((2.0 + t * std::cos(u / 2)) * std::cos(u), (2.0 + t * std::cos(u / 2)) * std::sin(u),
-                              t * std::sin(u / 2)));
+            m.add_vertex(Vec3((2.0 + t * std::cos(u / 2)) * std::cos(u),
+                              (2.0 + t * std::cos(u / 2)) * std::sin(u), t * std::sin(u / 2)));
     }
     auto id = [](int i, int s) { return static_cast<Index>(2 * i + s); };
     for (int i = 0; i < n; ++i) {
@@ -459,9 +464,11 @@ TEST(Prepare, MoebiusStripIsRefused) {
 TEST(Prepare, LargestComponent) {
     Mesh big = make_icosphere(3, 2.0);
     Mesh small = make_icosphere(1, 0.5);
-    for (Index v = 0; v < small.num_vertices(); ++v) small.set_position(v, small.position(v) + Vec3(5, 0, 0));
+    for (Index v = 0; v < small.num_vertices(); ++v)
+        small.set_position(v, small.position(v) + Vec3(5, 0, 0));
     Mesh torus = make_torus(8, 6, 0.6, 0.2);
-    for (Index v = 0; v < torus.num_vertices(); ++v) torus.set_position(v, torus.position(v) + Vec3(-5, 0, 0));
+    for (Index v = 0; v < torus.num_vertices(); ++v)
+        torus.set_position(v, torus.position(v) + Vec3(-5, 0, 0));
     // The big one in the middle, so that its vertices move.
     const Mesh merged = merge_meshes(merge_meshes(small, big), torus);
     Mesh all = merged;
@@ -483,7 +490,8 @@ TEST(Prepare, LargestComponent) {
     EXPECT_EQ(m.positions(), big.positions());
     ASSERT_EQ(cap.warnings.size(), 1u);
     EXPECT_EQ(cap.warnings[0], "test.obj: kept the largest of 3 components, dropped 2 (" +
-                                   std::to_string(small.num_faces() + torus.num_faces()) + " faces)");
+                                   std::to_string(small.num_faces() + torus.num_faces()) +
+                                   " faces)");
 }
 
 TEST(Prepare, IsolatedVerticesRemovedAttributesFollow) {
@@ -529,11 +537,13 @@ TEST(Prepare, IsolatedVerticesRemovedAttributesFollow) {
 }
 
 TEST(Prepare, ValidMeshesPassUnchanged) {
-    for (const Mesh& original : {make_icosphere(3), make_torus(20, 10), make_double_torus(12), make_patch(8),
-                                 make_blob(3), merge_meshes(make_icosphere(1), make_torus(10, 6, 5.0, 1.0))}) {
+    for (const Mesh& original :
+         {make_icosphere(3), make_torus(20, 10), make_double_torus(12), make_patch(8), make_blob(3),
+          merge_meshes(make_icosphere(1), make_torus(10, 6, 5.0, 1.0))}) {
         Mesh m = original;
         m.add_attribute("extra", 2);
-        for (std::size_t i = 0; i < m.attribute("extra").data.size(); ++i) m.attribute("extra").data[i] = static_cast<double>(i);
+        for (std::size_t i = 0; i < m.attribute("extra").data.size(); ++i)
+            m.attribute("extra").data[i] = static_cast<double>(i);
         const Mesh copy = m;
         Capture cap;
         const PrepareReport r = prepare(m, options_with(cap));
@@ -541,9 +551,9 @@ TEST(Prepare, ValidMeshesPassUnchanged) {
         EXPECT_EQ(m.positions(), copy.positions());
         EXPECT_EQ(m.attribute("extra").data, copy.attribute("extra").data);
         EXPECT_TRUE(cap.warnings.empty()) << cap.warnings.front();
-        EXPECT_EQ(r.welded_vertices + r.degenerate_faces_removed + r.duplicate_faces_removed + r.nonmanifold_edges_cut +
-                      r.nonmanifold_vertices_split + r.faces_flipped + r.components_flipped + r.isolated_vertices_removed +
-                      r.components_dropped,
+        EXPECT_EQ(r.welded_vertices + r.degenerate_faces_removed + r.duplicate_faces_removed +
+                      r.nonmanifold_edges_cut + r.nonmanifold_vertices_split + r.faces_flipped +
+                      r.components_flipped + r.isolated_vertices_removed + r.components_dropped,
                   0u);
         EXPECT_EQ(r.components, analyze(copy).components);
     }
@@ -557,7 +567,8 @@ TEST(Prepare, OpenPatchKeepsMajorityOrientation) {
     EXPECT_EQ(m.num_vertices(), patch.num_vertices());
     EXPECT_EQ(analyze(m).euler(), 1);
     for (const Face& f : m.faces()) {
-        const Vec3 n = (m.position(f[1]) - m.position(f[0])).cross(m.position(f[2]) - m.position(f[0]));
+        const Vec3 n =
+            (m.position(f[1]) - m.position(f[0])).cross(m.position(f[2]) - m.position(f[0]));
         EXPECT_GT(n.z(), 0.0);
     }
 }
@@ -644,7 +655,9 @@ TEST(Prepare, OneWarningPerKind) {
     EXPECT_EQ(r.isolated_vertices_removed, 1u);
     EXPECT_GT(r.faces_flipped, 0u);
     EXPECT_EQ(r.components, 3u);
-    EXPECT_EQ(cap.count_containing("welded " + std::to_string(r.welded_vertices) + " duplicate vertices"), 1);
+    EXPECT_EQ(
+        cap.count_containing("welded " + std::to_string(r.welded_vertices) + " duplicate vertices"),
+        1);
     EXPECT_EQ(cap.count_containing("flipped " + std::to_string(r.faces_flipped) + " faces"), 1);
 }
 
@@ -653,7 +666,8 @@ TEST(Prepare, LargeSoupIsFast) {
     Mesh m = soup(ico, 3, true, 0.2);
     const auto t0 = std::chrono::steady_clock::now();
     prepare(m);
-    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const double seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     EXPECT_EQ(m.num_vertices(), ico.num_vertices());
     EXPECT_EQ(m.num_faces(), ico.num_faces());
     EXPECT_LT(seconds, 10.0);  // generous: the tests may be a Debug build

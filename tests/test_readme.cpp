@@ -1,16 +1,16 @@
 // The library example of README.md, as written there (with real paths).
 #include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
 #include <molmra/decompose.hpp>
 #include <molmra/mesh_io.hpp>
 #include <molmra/prepare.hpp>
 #include <molmra/reconstruct.hpp>
 
-#include <unistd.h>
-
-#include <filesystem>
-
 TEST(Readme, LibraryExampleRuns) {
-    const auto dir = std::filesystem::temp_directory_path() / ("molmra_readme_" + std::to_string(::getpid()));
+    const auto dir =
+        std::filesystem::temp_directory_path() / ("molmra_readme_" + std::to_string(::getpid()));
     std::filesystem::create_directories(dir);
     const std::string surface = std::string(MOLMRA_EXAMPLES) + "/1ubq_pymol.obj.gz";
     const std::string mra = (dir / "surface.mra").string(), smooth = (dir / "smooth.ply").string();

@@ -1,4 +1,5 @@
 #include <gtest/gtest.h>
+
 #include <molmra/decompose.hpp>
 #include <molmra/error.hpp>
 #include <molmra/reconstruct.hpp>
@@ -89,7 +90,8 @@ TEST(Reconstruct, DenoiseMovesTowardsTheCleanSurface) {
     ReconstructOptions o;
     o.denoise = Denoise{};
     const Mesh den = reconstruct(h, o);
-    EXPECT_LT(radial_variance(den), 0.5 * radial_variance(noisy)) << radial_variance(den) << " " << radial_variance(noisy);
+    EXPECT_LT(radial_variance(den), 0.5 * radial_variance(noisy))
+        << radial_variance(den) << " " << radial_variance(noisy);
     EXPECT_LT(test::roughness(den), test::roughness(noisy));
     // A zero threshold changes nothing.
     o.denoise = Denoise{0.0};
@@ -106,11 +108,14 @@ TEST(Reconstruct, FiltersOnlyChosenAttributes) {
     const Mesh out = reconstruct(h, o);
     // positions and noise2 exact, bumps smoothed
     double pos_err = 0.0, noise_err = 0.0, bump_err = 0.0;
-    for (std::size_t i = 0; i < m.positions().size(); ++i) pos_err = std::max(pos_err, std::abs(m.positions()[i] - out.positions()[i]));
+    for (std::size_t i = 0; i < m.positions().size(); ++i)
+        pos_err = std::max(pos_err, std::abs(m.positions()[i] - out.positions()[i]));
     for (std::size_t i = 0; i < m.attribute("noise2").data.size(); ++i)
-        noise_err = std::max(noise_err, std::abs(m.attribute("noise2").data[i] - out.attribute("noise2").data[i]));
+        noise_err = std::max(
+            noise_err, std::abs(m.attribute("noise2").data[i] - out.attribute("noise2").data[i]));
     for (std::size_t i = 0; i < m.attribute("bumps").data.size(); ++i)
-        bump_err = std::max(bump_err, std::abs(m.attribute("bumps").data[i] - out.attribute("bumps").data[i]));
+        bump_err = std::max(
+            bump_err, std::abs(m.attribute("bumps").data[i] - out.attribute("bumps").data[i]));
     EXPECT_LE(pos_err, 1e-12);
     EXPECT_LE(noise_err, 1e-12);
     EXPECT_GT(bump_err, 1e-6);

@@ -1,12 +1,10 @@
-#include <molmra/error.hpp>
-#include <molmra/shapes.hpp>
-
-#include <Eigen/Geometry>
-
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
 #include <chrono>
 #include <cmath>
+#include <molmra/error.hpp>
+#include <molmra/shapes.hpp>
 
 #include "test_util.hpp"
 
@@ -20,7 +18,9 @@ using test::signed_volume;
 double area(const Mesh& m) {
     double a = 0.0;
     for (const Face& f : m.faces())
-        a += 0.5 * (m.position(f[1]) - m.position(f[0])).cross(m.position(f[2]) - m.position(f[0])).norm();
+        a +=
+            0.5 *
+            (m.position(f[1]) - m.position(f[0])).cross(m.position(f[2]) - m.position(f[0])).norm();
     return a;
 }
 
@@ -29,7 +29,8 @@ double min_angle(const Mesh& m) {
     double best = 180.0;
     for (const Face& f : m.faces())
         for (int i = 0; i < 3; ++i) {
-            const Vec3 a = m.position(f[i]), b = m.position(f[(i + 1) % 3]), c = m.position(f[(i + 2) % 3]);
+            const Vec3 a = m.position(f[i]), b = m.position(f[(i + 1) % 3]),
+                       c = m.position(f[(i + 2) % 3]);
             const double cosang = (b - a).normalized().dot((c - a).normalized());
             best = std::min(best, std::acos(std::clamp(cosang, -1.0, 1.0)) * 180.0 / kPi);
         }
@@ -68,7 +69,8 @@ TEST(Shapes, IcosphereGeometry) {
     const Mesh m = make_icosphere(5, radius);
     for (Index v = 0; v < m.num_vertices(); ++v) ASSERT_NEAR(m.position(v).norm(), radius, 1e-12);
     EXPECT_NEAR(area(m), 4.0 * kPi * radius * radius, 4.0 * kPi * radius * radius * 2e-3);
-    EXPECT_NEAR(signed_volume(m), 4.0 / 3.0 * kPi * radius * radius * radius, 4.0 * radius * radius * radius * 5e-3);
+    EXPECT_NEAR(signed_volume(m), 4.0 / 3.0 * kPi * radius * radius * radius,
+                4.0 * radius * radius * radius * 5e-3);
     EXPECT_GT(min_angle(m), 30.0);
 }
 
@@ -124,7 +126,8 @@ TEST(Shapes, Blob) {
 TEST(Shapes, BlobLargeIsFast) {
     const auto t0 = std::chrono::steady_clock::now();
     const Mesh m = make_blob(7);
-    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const double seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     EXPECT_EQ(m.num_vertices(), 10u * 16384u + 2u);
     EXPECT_EQ(m.num_faces(), 2u * m.num_vertices() - 4u);
     // Generous bound: the tests may run in a Debug build.
@@ -164,7 +167,8 @@ TEST(Shapes, DoubleTorus) {
         previous = m.num_vertices();
     }
     // Vertex count grows quadratically with the resolution.
-    const double ratio = static_cast<double>(make_double_torus(64).num_vertices()) / make_double_torus(32).num_vertices();
+    const double ratio = static_cast<double>(make_double_torus(64).num_vertices()) /
+                         make_double_torus(32).num_vertices();
     EXPECT_NEAR(ratio, 4.0, 0.5);
     EXPECT_THROW(make_double_torus(7), InvalidArgument);
 }
@@ -180,7 +184,8 @@ TEST(Shapes, Patch) {
     EXPECT_THROW(validate(m, {.require_closed = true}), MeshError);
     // Normals point up.
     for (const Face& f : m.faces()) {
-        const Vec3 n = (m.position(f[1]) - m.position(f[0])).cross(m.position(f[2]) - m.position(f[0]));
+        const Vec3 n =
+            (m.position(f[1]) - m.position(f[0])).cross(m.position(f[2]) - m.position(f[0]));
         ASSERT_GT(n.z(), 0.0);
     }
     for (Index v = 0; v < m.num_vertices(); ++v) {

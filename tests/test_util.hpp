@@ -1,22 +1,60 @@
 // Shared helpers of the tests.
 #pragma once
 
-#include <molmra/mesh.hpp>
+#include <unistd.h>
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <cmath>
+#include <filesystem>
+#include <molmra/mesh.hpp>
 #include <random>
+#include <stdexcept>
+#include <string>
 #include <vector>
 
 namespace molmra::test {
+
+namespace fs = std::filesystem;
+
+/// A fresh temporary directory, removed with its content at the end of the test.
+class TempDir {
+public:
+    TempDir() {
+        static std::atomic<int> counter{0};
+        std::random_device rd;
+        for (int attempt = 0; attempt < 100; ++attempt) {
+            const fs::path p = fs::temp_directory_path() /
+                               ("molmra_test_" + std::to_string(::getpid()) + "_" +
+                                std::to_string(counter++) + "_" + std::to_string(rd()));
+            if (fs::create_directory(p)) {
+                dir_ = p;
+                return;
+            }
+        }
+        throw std::runtime_error("cannot create a temporary directory");
+    }
+    TempDir(const TempDir&) = delete;
+    TempDir& operator=(const TempDir&) = delete;
+    ~TempDir() {
+        std::error_code ec;
+        fs::remove_all(dir_, ec);
+    }
+    std::string file(const std::string& name) const { return (dir_ / name).string(); }
+    const fs::path& path() const { return dir_; }
+
+private:
+    fs::path dir_;
+};
 
 constexpr double kPi = 3.14159265358979323846;
 
 /// Signed enclosed volume (positive for a closed outward-oriented mesh).
 inline double signed_volume(const Mesh& m) {
     double v = 0.0;
-    for (const Face& f : m.faces()) v += m.position(f[0]).dot(m.position(f[1]).cross(m.position(f[2])));
+    for (const Face& f : m.faces())
+        v += m.position(f[0]).dot(m.position(f[1]).cross(m.position(f[2])));
     return v / 6.0;
 }
 
@@ -41,7 +79,8 @@ inline double max_attribute_error(const Mesh& a, const Mesh& b) {
     for (const Attribute& x : a.attributes()) {
         const Attribute& y = b.attribute(x.name);
         if (x.data.size() != y.data.size()) return INFINITY;
-        for (std::size_t i = 0; i < x.data.size(); ++i) e = std::max(e, std::abs(x.data[i] - y.data[i]));
+        for (std::size_t i = 0; i < x.data.size(); ++i)
+            e = std::max(e, std::abs(x.data[i] - y.data[i]));
     }
     return e;
 }
@@ -74,7 +113,8 @@ inline std::vector<long long> component_euler(const Mesh& m) {
     std::vector<std::array<Index, 2>> edges;
     for (const Face& f : m.faces()) {
         chi[find(f[0])] += 1;  // F
-        for (int i = 0; i < 3; ++i) edges.push_back({std::min(f[i], f[(i + 1) % 3]), std::max(f[i], f[(i + 1) % 3])});
+        for (int i = 0; i < 3; ++i)
+            edges.push_back({std::min(f[i], f[(i + 1) % 3]), std::max(f[i], f[(i + 1) % 3])});
     }
     std::sort(edges.begin(), edges.end());
     edges.erase(std::unique(edges.begin(), edges.end()), edges.end());

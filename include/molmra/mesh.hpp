@@ -26,7 +26,16 @@ using Vec3 = Eigen::Vector3d;
 /// The storage type an attribute had in its file (PLY property type). Values are always
 /// held as doubles; the type is only a hint that writers use to write the values back as
 /// they were read. Float64 is the default for computed attributes.
-enum class ScalarType : std::uint8_t { Int8, UInt8, Int16, UInt16, Int32, UInt32, Float32, Float64 };
+enum class ScalarType : std::uint8_t {
+    Int8,
+    UInt8,
+    Int16,
+    UInt16,
+    Int32,
+    UInt32,
+    Float32,
+    Float64
+};
 
 /// Name of a ScalarType as PLY spells it ("char", "uchar", ..., "double").
 std::string_view ply_type_name(ScalarType t);
@@ -67,7 +76,9 @@ public:
     }
     void set_position(Index v, const Vec3& p) {
         double* q = attributes_[0].at(v);
-        q[0] = p.x(); q[1] = p.y(); q[2] = p.z();
+        q[0] = p.x();
+        q[1] = p.y();
+        q[2] = p.z();
     }
     /// The flat position array, 3 * num_vertices() doubles.
     std::vector<double>& positions() { return attributes_[0].data; }
@@ -85,7 +96,8 @@ public:
     const std::vector<Attribute>& attributes() const { return attributes_; }
     /// Adds a zero-filled attribute. Throws InvalidArgument if the name exists, is empty,
     /// or the width is not in [1, 64].
-    Attribute& add_attribute(std::string name, int width = 1, ScalarType type = ScalarType::Float64);
+    Attribute& add_attribute(std::string name, int width = 1,
+                             ScalarType type = ScalarType::Float64);
     bool has_attribute(std::string_view name) const;
     /// Throws InvalidArgument if there is no attribute of that name.
     Attribute& attribute(std::string_view name);
@@ -130,7 +142,9 @@ struct TopologyReport {
     Index bad_indices = 0;           ///< face indices >= vertex count
     Index nonfinite_vertices = 0;    ///< vertices with NaN or infinite positions
     /// Euler characteristic V - E + F over used vertices.
-    long long euler() const { return static_cast<long long>(vertices) - isolated_vertices - edges + faces; }
+    long long euler() const {
+        return static_cast<long long>(vertices) - isolated_vertices - edges + faces;
+    }
 };
 
 /// Computes a TopologyReport. Never throws on bad content (bad indices are counted).

@@ -5,7 +5,6 @@
 
 #include <molmra/callbacks.hpp>
 #include <molmra/mesh.hpp>
-
 #include <string>
 
 namespace molmra {

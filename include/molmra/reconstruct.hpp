@@ -5,7 +5,6 @@
 #include <molmra/callbacks.hpp>
 #include <molmra/hierarchy.hpp>
 #include <molmra/mesh.hpp>
-
 #include <optional>
 #include <string>
 #include <vector>
@@ -16,10 +15,11 @@ namespace molmra {
 struct Denoise {
     /// Threshold (same unit as the attribute); a negative value means "auto": T = sigma =
     /// median|d| / 0.6745 over the finest level's details (the robust noise estimate; the
-    /// universal threshold sigma sqrt(2 ln n) was measured to over-smooth, docs/algorithms.md). Applied per attribute to the detail vector norm: d <- d (1 - T/|d|)
-    /// where |d| > T, else 0. With "auto", only noise-dominated levels (median |d| of the
-    /// level below T) are thresholded, so that soft shrinkage of the large coarse details
-    /// does not shrink the shape; an explicit threshold applies to every level.
+    /// universal threshold sigma sqrt(2 ln n) was measured to over-smooth, docs/algorithms.md).
+    /// Applied per attribute to the detail vector norm: d <- d (1 - T/|d|) where |d| > T, else 0.
+    /// With "auto", only noise-dominated levels (median |d| of the level below T) are thresholded,
+    /// so that soft shrinkage of the large coarse details does not shrink the shape; an explicit
+    /// threshold applies to every level.
     double threshold = -1.0;
 };
 
@@ -66,9 +66,9 @@ Mesh detail_map(const Hierarchy& h, int k, const ReconstructOptions& options = {
 /// Per-level statistics.
 struct LevelStats {
     int level = 0;
-    Index vertices = 0;  ///< vertices of M^k
-    Index removed = 0;   ///< vertices removed going to M^{k+1}
-    Index fallback_rows = 0;  ///< rows whose weights fell back from the requested scheme
+    Index vertices = 0;          ///< vertices of M^k
+    Index removed = 0;           ///< vertices removed going to M^{k+1}
+    Index fallback_rows = 0;     ///< rows whose weights fell back from the requested scheme
     std::vector<double> energy;  ///< per attribute: sum over rows of |d|^2
 };
 std::vector<LevelStats> level_stats(const Hierarchy& h);

@@ -5,9 +5,8 @@
 /// deterministic. Out-of-range arguments throw InvalidArgument.
 #pragma once
 
-#include <molmra/mesh.hpp>
-
 #include <cstdint>
+#include <molmra/mesh.hpp>
 
 namespace molmra {
 
@@ -19,7 +18,8 @@ Mesh make_icosphere(int subdivisions, double radius = 1.0);
 /// Icosphere whose vertices are displaced radially by uniform noise of amplitude
 /// @p amplitude * radius (deterministic for a given @p seed). @p amplitude in [0, 1), so the
 /// surface stays star-shaped (embedded).
-Mesh make_noisy_sphere(int subdivisions, double amplitude, std::uint32_t seed = 1, double radius = 1.0);
+Mesh make_noisy_sphere(int subdivisions, double amplitude, std::uint32_t seed = 1,
+                       double radius = 1.0);
 
 /// A protein-like blob: icosphere displaced radially by a sum of 30 smooth, compactly
 /// supported bumps and dents of random centres and sizes (deterministic for @p seed); the

@@ -1,0 +1,50 @@
+// Internal pieces of the structure reader shared by structure.cpp, structure_gemmi.cpp and
+// structure_pqr.cpp: the raw atom records of a file before selection.
+#pragma once
+
+#include <cmath>
+#include <cstddef>
+#include <molmra/mesh.hpp>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace molmra::detail {
+
+/// One ATOM/HETATM record as read, before selection and radii.
+struct RawAtom {
+    Vec3 position = Vec3::Zero();
+    double occupancy = 1.0;
+    double charge = NAN;  ///< PQR only
+    double radius = NAN;  ///< PQR only
+    int serial = 0;
+    int residue_number = 0;
+    char insertion_code = ' ';
+    char altloc = ' ';
+    bool hetatm = false;
+    std::string chain, residue_name, atom_name, element;  ///< element upper case, may be ""
+    std::size_t line = 0;                                 ///< line in the file, 0 if unknown
+};
+
+/// One model of a file.
+struct RawModel {
+    int number = 1;
+    std::vector<RawAtom> atoms;
+};
+
+/// PDB (@p cif false) or mmCIF text @p bytes through gemmi. Throws IoError naming @p path
+/// for malformed input.
+std::vector<RawModel> read_with_gemmi(const std::string& path, const std::string& bytes, bool cif);
+
+/// PQR text: whitespace-separated fields. Throws IoError naming @p path and the line.
+std::vector<RawModel> read_pqr_text(const std::string& path, std::string_view bytes);
+
+/// Checks every ATOM/HETATM line of PDB text: long enough and with numeric coordinates in
+/// columns 31-54. Throws IoError naming @p path and the line.
+void check_pdb_records(const std::string& path, std::string_view bytes);
+
+/// The element of an atom from its name when the file has none (PQR): "1HB" -> "H",
+/// " CA " -> "C"; residue == name for one-atom ions ("ZN", "CL").
+std::string element_from_name(const std::string& atom_name, const std::string& residue_name);
+
+}  // namespace molmra::detail

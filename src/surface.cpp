@@ -1,0 +1,1198 @@
+// Molecular surfaces (SES, SAS, vdW, Gaussian) as closed triangle meshes.
+//
+// Pipeline (docs/surfaces.md): a sparse grid of 8^3-cell blocks visited only near the surface;
+// per block, the field is sampled at the lattice points and contoured with marching
+// tetrahedra (Kuhn subdivision of each cube into six tetrahedra: no ambiguous cases, so the
+// output is a closed 2-manifold); vertices are shared exactly through the key of their grid
+// edge; every vertex is then projected onto the exact surface (nearest point of the union of
+// balls: spherical patches, exposed arcs of intersection circles, arc end points; SES: offset
+// of that nearest point by the probe radius); SAS and vdW creases are refined by splitting
+// edges that straddle a crease at its exact point; a clean-up pass collapses short edges and
+// flips edges to remove slivers, keeping every vertex where it was (on the surface).
+#include <omp.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
+#include <memory>
+#include <molmra/error.hpp>
+#include <molmra/surface.hpp>
+#include <numeric>
+#include <string>
+#include <tuple>
+#include <unordered_map>
+#include <utility>
+#include <vector>
+
+#include "surface_geometry.hpp"
+#include "surface_mesh_edit.hpp"
+
+namespace molmra {
+
+namespace {
+
+using detail::CellList;
+using detail::Feature;
+using detail::MeshEditor;
+using detail::UnionOfBalls;
+
+constexpr int kB = 8;  // cells per block edge
+constexpr int kBP = kB + 1;
+constexpr double kPi = 3.14159265358979323846;
+
+// Kuhn subdivision: tetrahedron (0, a, a|b, 7) for each permutation (a, b, c) of the axis
+// bits; the first three permutations are even (positively oriented).
+constexpr int kPerm[6][2] = {{1, 2}, {2, 4}, {4, 1}, {1, 4}, {4, 2}, {2, 1}};
+// Even permutations of (0,1,2,3) starting with a given vertex / a given pair.
+constexpr int kFirst[4][4] = {{0, 1, 2, 3}, {1, 0, 3, 2}, {2, 3, 0, 1}, {3, 2, 1, 0}};
+
+double now() {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch())
+        .count();
+}
+
+struct BlockOut {
+    std::vector<std::uint64_t> key;
+    std::vector<Vec3> pos;
+    std::vector<std::array<std::uint32_t, 3>> tri;
+};
+
+class Surfacer {
+public:
+    Surfacer(const Structure& s, const SurfaceOptions& o) : s_(s), o_(o) {}
+    Mesh run(SurfaceReport* report);
+
+private:
+    void check_cancel(double f, const char* stage) const {
+        if (o_.progress && !o_.progress(f, stage))
+            fail<Cancelled>("surface: cancelled during ", stage);
+    }
+    // Field value of a lattice point, given the atoms (indices into the union / Gaussian
+    // arrays) that can matter for the block.
+    double value(const Vec3& x, const std::vector<std::uint32_t>& near) const;
+    double centre_value(const Vec3& x, double hd) const;
+    void contour_block(std::uint64_t block, BlockOut& out, std::vector<double>& vals,
+                       std::vector<std::int32_t>& lmap, std::vector<std::uint32_t>& near) const;
+    Vec3 project(const Vec3& x, Feature& feat, double& err, const Vec3* edge = nullptr) const;
+    double ses_value(const Vec3& x, Vec3& y, double& D, bool& inside) const;
+    void relax(MeshEditor& ed, std::vector<Feature>& feat, int iterations) const;
+    void set_tags(MeshEditor& ed, const std::vector<Feature>& feat) const {
+        for (std::size_t v = 0; v < feat.size(); ++v) {
+            if (feat[v].kind == Feature::Sphere)
+                ed.tag[v] = {feat[v].id, feat[v].id};
+            else if (feat[v].kind == Feature::Circle) {
+                const auto [i, j] = U_->circle_balls(feat[v].id);
+                ed.tag[v] = {i, j};
+            } else
+                ed.tag[v] = {kInvalid, kInvalid};
+        }
+    }
+    double gaussian(const Vec3& x, Vec3* grad) const;
+
+    const Structure& s_;
+    const SurfaceOptions& o_;
+    SurfaceType type_ = SurfaceType::SES;
+    double h_ = 0.5, p_ = 0.0, clamp_ = 1.0;
+    int threads_ = 1;
+    std::unique_ptr<UnionOfBalls> U_;
+    // Gaussian
+    std::vector<Vec3> gc_;
+    std::vector<double> gr2_, gcut_;
+    double gcutmax_ = 0.0;
+    CellList gcells_;
+    // Grid
+    Vec3 lo_ = Vec3::Zero();
+    std::int64_t ncell_[3] = {0, 0, 0}, nblock_[3] = {0, 0, 0};
+};
+
+double Surfacer::gaussian(const Vec3& x, Vec3* grad) const {
+    double sum = 0.0;
+    Vec3 g = Vec3::Zero();
+    const double k = o_.gaussian_decay;
+    gcells_.query(x, gcutmax_, [&](std::uint32_t i) {
+        const Vec3 d = x - gc_[i];
+        const double d2 = d.squaredNorm();
+        if (d2 >= gcut_[i] * gcut_[i]) return;
+        const double e = std::exp(-k * (d2 / gr2_[i] - 1.0));
+        sum += e;
+        if (grad) g += e * (-2.0 * k / gr2_[i]) * d;
+    });
+    if (grad) *grad = -g;  // gradient of (level - sum)
+    return o_.gaussian_level - sum;
+}
+
+double Surfacer::value(const Vec3& x, const std::vector<std::uint32_t>& near) const {
+    double v;
+    if (type_ == SurfaceType::Gaussian) {
+        const double k = o_.gaussian_decay;
+        double sum = 0.0;
+        for (std::uint32_t i : near) {
+            const double d2 = (x - gc_[i]).squaredNorm();
+            if (d2 < gcut_[i] * gcut_[i]) sum += std::exp(-k * (d2 / gr2_[i] - 1.0));
+        }
+        v = o_.gaussian_level - sum;
+    } else {
+        double f = clamp_;
+        for (std::uint32_t i : near) f = std::min(f, (x - U_->centre(i)).norm() - U_->radius(i));
+        if (type_ != SurfaceType::SES) {
+            v = f;
+        } else if (f >= 0.0) {
+            v = std::min(clamp_, p_ + f);
+        } else if (-f > p_ + clamp_) {
+            v = -clamp_;
+        } else {
+            Vec3 y;
+            double D;
+            Feature ft;
+            // Only the sign must be exact (vertices are projected afterwards): stop at the
+            // first boundary point closer than p.
+            v = U_->nearest(x, p_ + clamp_, y, D, ft, nullptr, p_)
+                    ? std::clamp(p_ - D, -clamp_, clamp_)
+                    : -clamp_;
+        }
+    }
+    if (v == 0.0) v = 1e-12 * h_;  // zero counts as outside, consistently
+    return v;
+}
+
+// A value at the block centre with |v| exact up to hd (1-Lipschitz fields only).
+double Surfacer::centre_value(const Vec3& x, double hd) const {
+    const double f = U_->field(x, hd + p_ + 1.0);
+    if (type_ != SurfaceType::SES) return f;
+    if (f >= 0.0) return p_ + f;
+    if (-f - p_ > hd) return -(hd + 1.0);
+    Vec3 y;
+    double D;
+    Feature ft;
+    if (!U_->nearest(x, p_ + hd + 1e-9, y, D, ft)) return -(hd + 1.0);
+    return p_ - D;
+}
+
+void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<double>& vals,
+                             std::vector<std::int32_t>& lmap,
+                             std::vector<std::uint32_t>& near) const {
+    const std::int64_t bx =
+        static_cast<std::int64_t>(block % static_cast<std::uint64_t>(nblock_[0]));
+    const std::int64_t byz =
+        static_cast<std::int64_t>(block / static_cast<std::uint64_t>(nblock_[0]));
+    const std::int64_t by = byz % nblock_[1], bz = byz / nblock_[1];
+    const std::int64_t o[3] = {bx * kB, by * kB, bz * kB};
+    int n[3];
+    for (int a = 0; a < 3; ++a)
+        n[a] = static_cast<int>(std::min<std::int64_t>(kB, ncell_[a] - o[a]));
+    if (n[0] <= 0 || n[1] <= 0 || n[2] <= 0) return;
+    const Vec3 corner = lo_ + h_ * Vec3(static_cast<double>(o[0]), static_cast<double>(o[1]),
+                                        static_cast<double>(o[2]));
+    const Vec3 bc = corner + 0.5 * h_ * Vec3(n[0], n[1], n[2]);
+    const double hd = 0.5 * h_ * std::sqrt(double(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]));
+    near.clear();
+    if (type_ == SurfaceType::Gaussian) {
+        gcells_.query(bc, hd + gcutmax_, [&](std::uint32_t i) {
+            if ((bc - gc_[i]).norm() < hd + gcut_[i]) near.push_back(i);
+        });
+    } else {
+        const double cv = centre_value(bc, hd);
+        if (std::abs(cv) > hd * 1.0001 + 1e-9) return;
+        U_->cells().query(bc, hd + clamp_ + U_->max_radius(), [&](std::uint32_t i) {
+            if ((bc - U_->centre(i)).norm() - U_->radius(i) < hd + clamp_) near.push_back(i);
+        });
+    }
+    if (near.empty()) return;
+    auto lidx = [](int i, int j, int k) { return i + kBP * (j + kBP * k); };
+    int nneg = 0, npos = 0;
+    for (int k = 0; k <= n[2]; ++k)
+        for (int j = 0; j <= n[1]; ++j)
+            for (int i = 0; i <= n[0]; ++i) {
+                const double v = value(corner + h_ * Vec3(i, j, k), near);
+                vals[lidx(i, j, k)] = v;
+                (v < 0 ? nneg : npos)++;
+            }
+    if (nneg == 0 || npos == 0) return;
+    std::fill(lmap.begin(), lmap.end(), -1);
+    const std::uint64_t NX = static_cast<std::uint64_t>(ncell_[0] + 1);
+    const std::uint64_t NY = static_cast<std::uint64_t>(ncell_[1] + 1);
+    // Vertex on the lattice edge from local point (i,j,k) + lo-corner in direction d.
+    auto vertex = [&](int i, int j, int k, int m_lo, int m_hi) -> std::uint32_t {
+        const int d = m_hi ^ m_lo;
+        const int pi = i + (m_lo & 1), pj = j + ((m_lo >> 1) & 1), pk = k + ((m_lo >> 2) & 1);
+        const int slot = lidx(pi, pj, pk) * 8 + d;
+        if (lmap[slot] >= 0) return static_cast<std::uint32_t>(lmap[slot]);
+        const int qi = pi + (d & 1), qj = pj + ((d >> 1) & 1), qk = pk + ((d >> 2) & 1);
+        const double va = vals[lidx(pi, pj, pk)], vb = vals[lidx(qi, qj, qk)];
+        const double t = va / (va - vb);
+        const Vec3 pa = corner + h_ * Vec3(pi, pj, pk), pb = corner + h_ * Vec3(qi, qj, qk);
+        const std::uint64_t g = static_cast<std::uint64_t>(o[0] + pi) +
+                                NX * (static_cast<std::uint64_t>(o[1] + pj) +
+                                      NY * static_cast<std::uint64_t>(o[2] + pk));
+        out.key.push_back(g * 8 + static_cast<std::uint64_t>(d));
+        out.pos.push_back(pa + t * (pb - pa));
+        const std::uint32_t id = static_cast<std::uint32_t>(out.pos.size() - 1);
+        lmap[slot] = static_cast<std::int32_t>(id);
+        return id;
+    };
+    for (int k = 0; k < n[2]; ++k)
+        for (int j = 0; j < n[1]; ++j)
+            for (int i = 0; i < n[0]; ++i) {
+                double cv[8];
+                int neg = 0;
+                for (int c = 0; c < 8; ++c) {
+                    cv[c] = vals[lidx(i + (c & 1), j + ((c >> 1) & 1), k + ((c >> 2) & 1))];
+                    neg += cv[c] < 0;
+                }
+                if (neg == 0 || neg == 8) continue;
+                for (int t = 0; t < 6; ++t) {
+                    const int a = kPerm[t][0], ab = kPerm[t][0] | kPerm[t][1];
+                    int m[4] = {0, a, ab, 7};
+                    if (t >= 3) std::swap(m[2], m[3]);
+                    int mask = 0, cnt = 0;
+                    for (int q = 0; q < 4; ++q)
+                        if (cv[m[q]] < 0) {
+                            mask |= 1 << q;
+                            ++cnt;
+                        }
+                    if (cnt == 0 || cnt == 4) continue;
+                    auto E = [&](int qa, int qb) {
+                        const int ma = m[qa], mb = m[qb];
+                        return (ma & mb) == ma ? vertex(i, j, k, ma, mb) : vertex(i, j, k, mb, ma);
+                    };
+                    if (cnt == 1 || cnt == 3) {
+                        int lone = 0;
+                        for (int q = 0; q < 4; ++q)
+                            if (((mask >> q) & 1) == (cnt == 1 ? 1 : 0)) lone = q;
+                        const int* pr = kFirst[lone];
+                        const std::uint32_t e1 = E(pr[0], pr[1]), e2 = E(pr[0], pr[2]),
+                                            e3 = E(pr[0], pr[3]);
+                        if (cnt == 1)
+                            out.tri.push_back({e1, e2, e3});
+                        else
+                            out.tri.push_back({e1, e3, e2});
+                    } else {
+                        int qa = -1, qb = -1;
+                        for (int q = 0; q < 4; ++q)
+                            if ((mask >> q) & 1) (qa < 0 ? qa : qb) = q;
+                        static constexpr int kPair[4][4][4] = {
+                            {{0, 0, 0, 0}, {0, 1, 2, 3}, {0, 2, 3, 1}, {0, 3, 1, 2}},
+                            {{0, 0, 0, 0}, {0, 0, 0, 0}, {1, 2, 0, 3}, {1, 3, 2, 0}},
+                            {{0, 0, 0, 0}, {0, 0, 0, 0}, {0, 0, 0, 0}, {2, 3, 0, 1}},
+                            {{0, 0, 0, 0}, {0, 0, 0, 0}, {0, 0, 0, 0}, {0, 0, 0, 0}}};
+                        const int* pr = kPair[qa][qb];
+                        const std::uint32_t eac = E(pr[0], pr[2]), ead = E(pr[0], pr[3]),
+                                            ebd = E(pr[1], pr[3]), ebc = E(pr[1], pr[2]);
+                        const double d1 = (out.pos[eac] - out.pos[ebd]).squaredNorm();
+                        const double d2 = (out.pos[ead] - out.pos[ebc]).squaredNorm();
+                        if (d1 <= d2) {
+                            out.tri.push_back({eac, ead, ebd});
+                            out.tri.push_back({eac, ebd, ebc});
+                        } else {
+                            out.tri.push_back({eac, ead, ebc});
+                            out.tri.push_back({ead, ebd, ebc});
+                        }
+                    }
+                }
+            }
+}
+
+// SES: g = p - D (D = distance to the SAS boundary inside the SAS union), > 0 outside.
+double Surfacer::ses_value(const Vec3& x, Vec3& y, double& D, bool& inside) const {
+    Feature ft;
+    inside = true;
+    if (!U_->nearest(x, p_ + 0.6 * h_, y, D, ft, &inside) &&
+        !U_->nearest(x, p_ + 3.0 * h_, y, D, ft, &inside)) {
+        D = p_ + 3.0 * h_;
+        return inside ? -3.0 * h_ : 3.0 * h_;
+    }
+    return inside ? p_ - D : p_ + D;
+}
+
+Vec3 Surfacer::project(const Vec3& x0, Feature& feat, double& err, const Vec3* edge) const {
+    feat = {};
+    err = 0.0;
+    if (type_ == SurfaceType::Gaussian) {
+        Vec3 x = x0;
+        for (int it = 0; it < 8; ++it) {
+            Vec3 g;
+            const double v = gaussian(x, &g);
+            const double g2 = g.squaredNorm();
+            if (g2 < 1e-30) break;
+            Vec3 step = (v / g2) * g;
+            if (step.norm() > h_) step *= h_ / step.norm();
+            x -= step;
+            if (step.norm() < 1e-10 * h_) break;
+        }
+        Vec3 g;
+        const double v = gaussian(x, &g);
+        err = g.norm() > 0 ? std::abs(v) / g.norm() : 0.0;
+        if ((x - x0).norm() > 2.0 * h_) return x0;  // Newton went astray: keep the contour point
+        return x;
+    }
+    Vec3 y;
+    double D;
+    if (type_ != SurfaceType::SES) {
+        if (U_->nearest(x0, 3.0 * h_, y, D, feat)) return y;
+        err = std::abs(U_->field(x0, 3.0 * h_));
+        return x0;
+    }
+    // A point with D >= p moved towards its nearest SAS boundary point y to distance p from y
+    // is exactly on the SES (y stays its nearest point along that segment). Points with D < p
+    // are moved away from y and re-checked; if that does not converge (SES creases where two
+    // probe positions meet), bisection on the grid edge brackets the surface first.
+    Vec3 x = x0;
+    err = 3.0 * h_;
+    for (int it = 0; it < 6; ++it) {
+        bool inside;
+        const double g = ses_value(x, y, D, inside);
+        if (D > p_ + 2.9 * h_) break;
+        if (inside && g <= 0.0) {
+            const Vec3 dir = x - y;
+            const double len = dir.norm();
+            if (len < 1e-12) break;
+            x = y + dir * (p_ / len);
+            err = 0.0;
+            break;
+        }
+        err = std::abs(g);
+        if (err < 1e-9 * h_) break;
+        const Vec3 dir = x - y;
+        const double len = dir.norm();
+        if (len < 1e-12) break;
+        x = inside ? Vec3(y + dir * (p_ / len)) : Vec3(y - dir * (p_ / len));
+    }
+    if (err > 1e-6 * h_ && edge) {
+        Vec3 a = edge[0], b = edge[1];
+        bool ins;
+        if (ses_value(a, y, D, ins) > 0.0) std::swap(a, b);
+        for (int it = 0; it < 40 && (a - b).norm() > 1e-7 * h_; ++it) {
+            const Vec3 m = 0.5 * (a + b);
+            (ses_value(m, y, D, ins) <= 0.0 ? a : b) = m;
+        }
+        const double g = ses_value(a, y, D, ins);
+        const Vec3 dir = a - y;
+        const double len = dir.norm();
+        if (g <= 0.0 && ins && len > 1e-12) {
+            x = y + dir * (p_ / len);
+            err = 0.0;
+        }
+    }
+    if ((x - x0).norm() > 2.0 * h_) {  // should not happen: keep the contour point
+        return x0;
+    }
+    return x;
+}
+
+// Tangential Laplacian relaxation with re-projection onto the exact surface; crease vertices
+// (priority 1) stay fixed; a vertex whose move would flip or crush one of its faces stays put.
+void Surfacer::relax(MeshEditor& ed, std::vector<Feature>& feat, int iterations) const {
+    const std::size_t nv = ed.P.size();
+    std::vector<std::uint32_t> start(nv + 1, 0), nb;
+    {
+        std::vector<std::vector<Index>> tmp(nv);
+        for (const Face& t : ed.F)
+            for (int e = 0; e < 3; ++e) tmp[t[e]].push_back(t[(e + 1) % 3]);
+        for (std::size_t v = 0; v < nv; ++v)
+            start[v + 1] = start[v] + static_cast<std::uint32_t>(tmp[v].size());
+        nb.resize(start[nv]);
+        for (std::size_t v = 0; v < nv; ++v)
+            std::copy(tmp[v].begin(), tmp[v].end(), nb.begin() + start[v]);
+    }
+    std::vector<Vec3> np(nv);
+    std::vector<char> moved(nv), active(nv, 0);
+    // Only the neighbourhoods of poor triangles are relaxed (two rings).
+    for (const Face& t : ed.F)
+        if (detail::triangle_min_angle(ed.P[t[0]], ed.P[t[1]], ed.P[t[2]]) < 25.0 * kPi / 180.0)
+            for (Index v : t) active[v] = 1;
+    for (int ring = 0; ring < 2; ++ring) {
+        std::vector<char> next = active;
+        for (std::size_t v = 0; v < nv; ++v)
+            if (active[v])
+                for (std::uint32_t k = start[v]; k < start[v + 1]; ++k) next[nb[k]] = 1;
+        active.swap(next);
+    }
+    for (int it = 0; it < iterations; ++it) {
+#pragma omp parallel for schedule(dynamic, 1024) num_threads(threads_)
+        for (std::size_t v = 0; v < nv; ++v) {
+            np[v] = ed.P[v];
+            moved[v] = 0;
+            if (!active[v] || start[v] == start[v + 1]) continue;
+            const bool on_crease = ed.prio[v] && feat[v].kind == Feature::Circle;
+            if (ed.prio[v] && !on_crease) continue;
+            Vec3 c = Vec3::Zero();
+            for (std::uint32_t k = start[v]; k < start[v + 1]; ++k) c += ed.P[nb[k]];
+            c /= static_cast<double>(start[v + 1] - start[v]);
+            Vec3 n = Vec3::Zero();
+            for (Index f : ed.faces_of(static_cast<Index>(v))) {
+                const Face& t = ed.F[f];
+                n += (ed.P[t[1]] - ed.P[t[0]]).cross(ed.P[t[2]] - ed.P[t[0]]);
+            }
+            if (n.squaredNorm() == 0.0) continue;
+            n.normalize();
+            Vec3 d = c - ed.P[v];
+            d -= n * n.dot(d);
+            if (on_crease) {  // slide along the crease circle
+                Vec3 q;
+                bool corner = false;
+                if (U_->nearest_on_circle(feat[v].id, ed.P[v] + d, q, corner) && !corner) {
+                    np[v] = q;
+                    moved[v] = 1;
+                }
+                continue;
+            }
+            Feature ft;
+            double err;
+            const Vec3 q = project(ed.P[v] + d, ft, err);
+            if (err > 1e-6 * h_) continue;
+            // SAS / vdW: a vertex stays on its sphere (creases are kept by their own vertices).
+            if (feat[v].kind != Feature::None && (ft.kind != feat[v].kind || ft.id != feat[v].id))
+                continue;
+            np[v] = q;
+            moved[v] = 1;
+        }
+        // Revert vertices around faces that would flip or become much worse.
+        for (int round = 0; round < 3; ++round) {
+            std::size_t reverted = 0;
+            for (const Face& t : ed.F) {
+                if (!moved[t[0]] && !moved[t[1]] && !moved[t[2]]) continue;
+                const Vec3 n0 = (ed.P[t[1]] - ed.P[t[0]]).cross(ed.P[t[2]] - ed.P[t[0]]);
+                const Vec3 n1 = (np[t[1]] - np[t[0]]).cross(np[t[2]] - np[t[0]]);
+                const double q1 = detail::triangle_min_angle(np[t[0]], np[t[1]], np[t[2]]);
+                if (n1.dot(n0) > 0.5 * n0.norm() * n1.norm() &&
+                    (q1 > 0.15 ||
+                     q1 >= detail::triangle_min_angle(ed.P[t[0]], ed.P[t[1]], ed.P[t[2]])))
+                    continue;
+                for (Index v : t)
+                    if (moved[v]) {
+                        moved[v] = 0;
+                        np[v] = ed.P[v];
+                        ++reverted;
+                    }
+            }
+            if (!reverted) break;
+        }
+        ed.P.swap(np);
+    }
+}
+
+Mesh Surfacer::run(SurfaceReport* report) {
+    const double t0 = now();
+    const bool debug = std::getenv("MOLMRA_SURFACE_DEBUG") != nullptr;
+    double tlast = t0;
+    auto stamp = [&](const char* what) {
+        if (!debug) return;
+        const double t = now();
+        std::fprintf(stderr, "surface: %-24s %.3f s\n", what, t - tlast);
+        tlast = t;
+    };
+    if (s_.atoms.empty()) fail<InvalidArgument>("surface: the structure has no atoms");
+    if (!(o_.probe >= 0.0) || !std::isfinite(o_.probe))
+        fail<InvalidArgument>("surface: probe radius must be >= 0 (got ", o_.probe, ")");
+    if (!(o_.spacing >= 0.0) || o_.spacing > 10.0 || !std::isfinite(o_.spacing))
+        fail<InvalidArgument>("surface: spacing must be 0 (default) or in (0, 10] Angstrom (got ",
+                              o_.spacing, ")");
+    if (o_.type == SurfaceType::Gaussian &&
+        (!(o_.gaussian_decay > 0.0) || !(o_.gaussian_level > 0.0) ||
+         !std::isfinite(o_.gaussian_decay) || !std::isfinite(o_.gaussian_level)))
+        fail<InvalidArgument>("surface: Gaussian decay and level must be > 0");
+    if (o_.threads < 0) fail<InvalidArgument>("surface: threads must be >= 0");
+    for (const Atom& a : s_.atoms) {
+        if (!(a.radius >= 0.0) || !std::isfinite(a.radius) || a.radius > 100.0)
+            fail<InvalidArgument>("surface: atom ", a.serial, " has an invalid radius ", a.radius);
+        if (!a.position.allFinite())
+            fail<InvalidArgument>("surface: atom ", a.serial, " has non-finite coordinates");
+    }
+    type_ = o_.type;
+    p_ = o_.probe;
+    if (type_ == SurfaceType::SES && p_ == 0.0) type_ = SurfaceType::VdW;
+    // Defaults (docs/surfaces.md): chosen so that SAS and vdW areas are within 0.5 % of
+    // FreeSASA's Lee-Richards on the test proteins; SES and Gaussian at the usual 0.5 A.
+    h_ = o_.spacing > 0
+             ? o_.spacing
+             : (type_ == SurfaceType::SAS ? 0.25 : (type_ == SurfaceType::VdW ? 0.3 : 0.5));
+    threads_ = o_.threads > 0 ? o_.threads : omp_get_max_threads();
+    clamp_ = h_;
+
+    const std::size_t na = s_.atoms.size();
+    std::vector<Vec3> centres(na);
+    std::vector<double> radii(na);
+    double rmax = 0.0, radius_sum2 = 0.0;
+    for (std::size_t i = 0; i < na; ++i) {
+        centres[i] = s_.atoms[i].position;
+        double r = s_.atoms[i].radius;
+        if (type_ == SurfaceType::SAS || type_ == SurfaceType::SES) r += p_;
+        if (type_ == SurfaceType::Gaussian)
+            r = s_.atoms[i].radius * std::sqrt(1.0 + 9.0 / o_.gaussian_decay);
+        radii[i] = r;
+        rmax = std::max(rmax, r);
+        radius_sum2 += r * r;
+    }
+    if (!(rmax > 0.0)) fail<InvalidArgument>("surface: every atom radius is zero");
+
+    // Grid extent and memory estimate before any allocation.
+    Vec3 bmin = centres[0], bmax = centres[0];
+    for (std::size_t i = 0; i < na; ++i) {
+        bmin = bmin.cwiseMin(centres[i] - Vec3::Constant(radii[i]));
+        bmax = bmax.cwiseMax(centres[i] + Vec3::Constant(radii[i]));
+    }
+    const double pad = 2.0 * h_;
+    lo_ = bmin - Vec3::Constant(pad);
+    double lattice = 1.0;
+    for (int a = 0; a < 3; ++a) {
+        const double nc = std::ceil((bmax[a] - bmin[a] + 2.0 * pad) / h_);
+        lattice *= nc + 1.0;
+        if (nc > 1e8)
+            fail<InvalidArgument>("surface: grid of ", nc,
+                                  " cells along an axis: spacing too small");
+        ncell_[a] = static_cast<std::int64_t>(nc);
+        nblock_[a] = (ncell_[a] + kB - 1) / kB;
+    }
+    if (lattice > 1e17) fail<InvalidArgument>("surface: grid too large (", lattice, " points)");
+    double limit = o_.max_memory_bytes;
+    if (!(limit > 0.0)) {
+        const double pages = static_cast<double>(sysconf(_SC_PHYS_PAGES));
+        const double psize = static_cast<double>(sysconf(_SC_PAGE_SIZE));
+        limit = pages > 0 && psize > 0 ? 0.8 * pages * psize : 8e9;
+    }
+    const double bw = kB * h_;
+    double mark_entries = 0.0;
+    for (std::size_t i = 0; i < na; ++i)
+        mark_entries += std::pow((2.0 * radii[i] + 2.0 * h_) / bw + 2.0, 3.0);
+    // Upper bound of the mesh size: the union's area is at most the sum of sphere areas.
+    const double area_bound = 4.0 * kPi * radius_sum2;
+    const double est_bytes_pre = mark_entries * 16.0;
+    if (est_bytes_pre > limit)
+        fail<InvalidArgument>("surface: the grid at spacing ", h_, " A would need about ",
+                              est_bytes_pre / 1e9, " GB for its block table (limit ", limit / 1e9,
+                              " GB); use a larger spacing");
+    check_cancel(0.0, "surface: setup");
+
+    // Geometry.
+    if (type_ == SurfaceType::Gaussian) {
+        gc_ = centres;
+        gr2_.resize(na);
+        gcut_.resize(na);
+        for (std::size_t i = 0; i < na; ++i) {
+            const double r = std::max(s_.atoms[i].radius, 1e-3);
+            gr2_[i] = r * r;
+            gcut_[i] = radii[i];
+            gcutmax_ = std::max(gcutmax_, radii[i]);
+        }
+        gcells_.build(gc_, std::max(gcutmax_, 1e-3));
+    } else {
+        U_ = std::make_unique<UnionOfBalls>(centres, radii, threads_);
+    }
+    check_cancel(0.1, "surface: geometry");
+    stamp("surface: geometry");
+
+    // Candidate blocks: those overlapped by an atom's box.
+    std::vector<std::uint64_t> blocks;
+    blocks.reserve(static_cast<std::size_t>(std::min(mark_entries, 1e9)));
+    for (std::size_t i = 0; i < na; ++i) {
+        std::int64_t lo[3], hi[3];
+        for (int a = 0; a < 3; ++a) {
+            lo[a] = std::max<std::int64_t>(0, static_cast<std::int64_t>(std::floor(
+                                                  (centres[i][a] - radii[i] - h_ - lo_[a]) / bw)));
+            hi[a] = std::min<std::int64_t>(
+                nblock_[a] - 1, static_cast<std::int64_t>(
+                                    std::floor((centres[i][a] + radii[i] + h_ - lo_[a]) / bw)));
+        }
+        for (std::int64_t z = lo[2]; z <= hi[2]; ++z)
+            for (std::int64_t y = lo[1]; y <= hi[1]; ++y)
+                for (std::int64_t x = lo[0]; x <= hi[0]; ++x)
+                    blocks.push_back(
+                        static_cast<std::uint64_t>(x + nblock_[0] * (y + nblock_[1] * z)));
+    }
+    std::sort(blocks.begin(), blocks.end());
+    blocks.erase(std::unique(blocks.begin(), blocks.end()), blocks.end());
+    {
+        // The contoured surface has at most ~3 * 8^2 * 2 vertices per block it crosses and at
+        // most about 2 vertices per h^2 of area; each vertex costs about 400 bytes at peak.
+        const double v_est = std::min(static_cast<double>(blocks.size()) * 3.0 * kB * kB * 2.0,
+                                      2.5 * area_bound / (h_ * h_));
+        const double bytes = v_est * 400.0;
+        if (bytes > limit)
+            fail<InvalidArgument>("surface: the mesh at spacing ", h_, " A would need up to about ",
+                                  bytes / 1e9, " GB (limit ", limit / 1e9,
+                                  " GB); use a larger spacing");
+    }
+    check_cancel(0.15, "surface: blocks");
+    stamp("surface: blocks");
+
+    // Contouring, block by block in parallel.
+    const double tf0 = now();
+    std::vector<BlockOut> outs(static_cast<std::size_t>(threads_));
+    std::atomic<bool> cancelled{false};
+    std::atomic<std::size_t> done{0};
+#pragma omp parallel num_threads(threads_)
+    {
+        BlockOut& out = outs[static_cast<std::size_t>(omp_get_thread_num())];
+        std::vector<double> vals(kBP * kBP * kBP);
+        std::vector<std::int32_t> lmap(kBP * kBP * kBP * 8);
+        std::vector<std::uint32_t> near;
+#pragma omp for schedule(dynamic, 4)
+        for (std::size_t b = 0; b < blocks.size(); ++b) {
+            if (cancelled.load(std::memory_order_relaxed)) continue;
+            contour_block(blocks[b], out, vals, lmap, near);
+            const std::size_t d = ++done;
+            if (omp_get_thread_num() == 0 && o_.progress && (d & 255) == 0 &&
+                !o_.progress(
+                    0.15 + 0.5 * static_cast<double>(d) / static_cast<double>(blocks.size()),
+                    "surface: contouring"))
+                cancelled = true;
+        }
+    }
+    if (cancelled) fail<Cancelled>("surface: cancelled during contouring");
+    const double tf1 = now();
+
+    // Merge the vertices of all blocks by grid-edge key.
+    std::size_t nv_raw = 0, nf = 0;
+    for (const BlockOut& b : outs) {
+        nv_raw += b.pos.size();
+        nf += b.tri.size();
+    }
+    if (nv_raw >= static_cast<std::size_t>(kInvalid) || nf >= static_cast<std::size_t>(kInvalid))
+        fail<InvalidArgument>("surface: more than 2^32 vertices; use a larger spacing");
+    std::vector<std::pair<std::uint64_t, std::uint32_t>> keys;
+    keys.reserve(nv_raw);
+    for (const BlockOut& b : outs)
+        for (std::size_t v = 0; v < b.key.size(); ++v)
+            keys.emplace_back(b.key[v], static_cast<std::uint32_t>(keys.size()));
+    std::sort(keys.begin(), keys.end());
+    std::vector<Index> remap(nv_raw);
+    std::vector<Vec3> raw_pos(nv_raw);
+    {
+        std::size_t q = 0;
+        for (const BlockOut& b : outs)
+            for (const Vec3& p : b.pos) raw_pos[q++] = p;
+    }
+    std::vector<Vec3> P;
+    std::vector<std::uint64_t> vkey;
+    P.reserve(nv_raw / 2 + 1);
+    for (std::size_t q = 0; q < keys.size(); ++q) {
+        if (q == 0 || keys[q].first != keys[q - 1].first) {
+            P.push_back(raw_pos[keys[q].second]);
+            vkey.push_back(keys[q].first);
+        }
+        remap[keys[q].second] = static_cast<Index>(P.size() - 1);
+    }
+    std::vector<Face> F;
+    F.reserve(nf);
+    {
+        std::size_t off = 0;
+        for (BlockOut& b : outs) {
+            for (const auto& t : b.tri)
+                F.push_back({remap[off + t[0]], remap[off + t[1]], remap[off + t[2]]});
+            off += b.pos.size();
+            b = BlockOut{};
+        }
+    }
+    // Canonical face order (independent of the thread count): smallest index first, sorted.
+    for (Face& t : F) {
+        while (t[0] > t[1] || t[0] > t[2]) t = {t[1], t[2], t[0]};
+    }
+    std::sort(F.begin(), F.end());
+    keys.clear();
+    keys.shrink_to_fit();
+    raw_pos.clear();
+    raw_pos.shrink_to_fit();
+    check_cancel(0.7, "surface: projection");
+    stamp("surface: projection");
+
+    // Projection onto the exact surface.
+    const std::size_t nv = P.size();
+    std::vector<Feature> feat(nv);
+    double max_err = 0.0;
+#pragma omp parallel for schedule(dynamic, 1024) num_threads(threads_) reduction(max : max_err)
+    for (std::size_t v = 0; v < nv; ++v) {
+        double e;
+        const std::uint64_t g = vkey[v] / 8, d = vkey[v] % 8;
+        const std::uint64_t NX = static_cast<std::uint64_t>(ncell_[0] + 1),
+                            NY = static_cast<std::uint64_t>(ncell_[1] + 1);
+        Vec3 edge[2];
+        edge[0] = lo_ + h_ * Vec3(static_cast<double>(g % NX), static_cast<double>((g / NX) % NY),
+                                  static_cast<double>(g / (NX * NY)));
+        edge[1] = edge[0] + h_ * Vec3(static_cast<double>(d & 1), static_cast<double>((d >> 1) & 1),
+                                      static_cast<double>((d >> 2) & 1));
+        P[v] = project(P[v], feat[v], e, edge);
+        max_err = std::max(max_err, e);
+    }
+    vkey.clear();
+    vkey.shrink_to_fit();
+
+    MeshEditor ed;
+    ed.P = std::move(P);
+    ed.F = std::move(F);
+    ed.prio.assign(ed.P.size(), 0);
+
+    // Crease refinement (SAS, vdW): split edges whose end points lie on disjoint sets of
+    // spheres at the exact crease point nearest to the edge midpoint.
+    if (o_.creases && (type_ == SurfaceType::SAS || type_ == SurfaceType::VdW)) {
+        for (std::size_t v = 0; v < feat.size(); ++v)
+            if (feat[v].kind == Feature::Circle || feat[v].kind == Feature::Corner) ed.prio[v] = 1;
+        for (int pass = 0; pass < 4; ++pass) {
+            auto balls = [&](Index v, std::uint32_t& a, std::uint32_t& b) {
+                const Feature& f = feat[v];
+                if (f.kind == Feature::Sphere) {
+                    a = b = f.id;
+                    return true;
+                }
+                if (f.kind == Feature::Circle) {
+                    std::tie(a, b) = U_->circle_balls(f.id);
+                    return true;
+                }
+                return false;  // corner or unknown: compatible with all
+            };
+            std::vector<std::uint64_t> cand;
+            for (const Face& t : ed.F)
+                for (int e = 0; e < 3; ++e) {
+                    const Index u = t[e], w = t[(e + 1) % 3];
+                    if (u > w) continue;
+                    std::uint32_t a1, b1, a2, b2;
+                    if (!balls(u, a1, b1) || !balls(w, a2, b2)) continue;
+                    if (a1 == a2 || a1 == b2 || b1 == a2 || b1 == b2) continue;
+                    cand.push_back((static_cast<std::uint64_t>(u) << 32) | w);
+                }
+            if (cand.empty()) break;
+            std::vector<Vec3> sp(cand.size());
+            std::vector<Feature> sf(cand.size());
+            std::vector<char> ok(cand.size(), 0);
+#pragma omp parallel for schedule(dynamic, 256) num_threads(threads_)
+            for (std::size_t c = 0; c < cand.size(); ++c) {
+                const Index u = static_cast<Index>(cand[c] >> 32),
+                            w = static_cast<Index>(cand[c] & 0xffffffffu);
+                const Vec3 m = 0.5 * (ed.P[u] + ed.P[w]);
+                const double len = (ed.P[u] - ed.P[w]).norm();
+                std::uint32_t su[2], sw[2];
+                balls(u, su[0], su[1]);
+                balls(w, sw[0], sw[1]);
+                double bestd = 3.0 * len;
+                Vec3 y = m;
+                Feature f;
+                for (int x = 0; x < 2; ++x)
+                    for (int z = 0; z < 2; ++z) {
+                        if (su[x] == sw[z]) continue;
+                        const long k = U_->find_circle(su[x], sw[z]);
+                        if (k < 0) continue;
+                        Vec3 yk;
+                        bool corner = false;
+                        if (!U_->nearest_on_circle(static_cast<std::uint32_t>(k), m, yk, corner))
+                            continue;
+                        const double dk = (yk - m).norm();
+                        if (dk < bestd) {
+                            bestd = dk;
+                            y = yk;
+                            f = {corner ? Feature::Corner : Feature::Circle,
+                                 static_cast<std::uint32_t>(k)};
+                        }
+                    }
+                if (f.kind != Feature::Circle) continue;
+                sp[c] = y;
+                sf[c] = f;
+                const double du = (y - ed.P[u]).norm(), dw = (y - ed.P[w]).norm();
+                // Close to an end point: move that end point onto the crease instead.
+                ok[c] = std::min(du, dw) < 0.3 * len ? (du < dw ? 2 : 3) : 1;
+            }
+            {
+                // Snap end points onto the crease where no face around them would flip.
+                std::vector<std::uint32_t> vstart(ed.P.size() + 1, 0), vfaces;
+                for (const Face& t : ed.F)
+                    for (Index v : t) ++vstart[v + 1];
+                for (std::size_t v = 0; v < ed.P.size(); ++v) vstart[v + 1] += vstart[v];
+                vfaces.resize(vstart.back());
+                std::vector<std::uint32_t> fill(vstart.begin(), vstart.end() - 1);
+                for (Index f = 0; f < ed.F.size(); ++f)
+                    for (Index v : ed.F[f]) vfaces[fill[v]++] = f;
+                for (std::size_t c = 0; c < cand.size(); ++c) {
+                    if (ok[c] < 2) continue;
+                    const Index u = static_cast<Index>(cand[c] >> 32),
+                                w = static_cast<Index>(cand[c] & 0xffffffffu);
+                    const Index e = ok[c] == 2 ? u : w;
+                    ok[c] = 0;
+                    if (ed.prio[e]) continue;
+                    const Vec3 old = ed.P[e];
+                    bool fine = true;
+                    for (std::uint32_t q = vstart[e]; q < vstart[e + 1] && fine; ++q) {
+                        const Face& t = ed.F[vfaces[q]];
+                        const Vec3 n0 = (ed.P[t[1]] - ed.P[t[0]]).cross(ed.P[t[2]] - ed.P[t[0]]);
+                        ed.P[e] = sp[c];
+                        const Vec3 n1 = (ed.P[t[1]] - ed.P[t[0]]).cross(ed.P[t[2]] - ed.P[t[0]]);
+                        ed.P[e] = old;
+                        if (!(n1.dot(n0) > 0.3 * n0.norm() * n1.norm())) fine = false;
+                    }
+                    if (!fine) continue;
+                    ed.P[e] = sp[c];
+                    feat[e] = sf[c];
+                    ed.prio[e] = 1;
+                }
+            }
+            std::unordered_map<std::uint64_t, Index> split;
+            split.reserve(cand.size() * 2);
+            for (std::size_t c = 0; c < cand.size(); ++c) {
+                if (ok[c] != 1) continue;
+                split.emplace(cand[c], static_cast<Index>(ed.P.size()));
+                ed.P.push_back(sp[c]);
+                feat.push_back(sf[c]);
+                ed.prio.push_back(1);
+            }
+            if (split.empty()) break;
+            // Drop splits that would fold a face (crease point beside the edge).
+            for (const Face& t : ed.F) {
+                const Vec3 n0 = (ed.P[t[1]] - ed.P[t[0]]).cross(ed.P[t[2]] - ed.P[t[0]]);
+                for (int e = 0; e < 3; ++e) {
+                    const Index u = t[e], w = t[(e + 1) % 3], o = t[(e + 2) % 3];
+                    const std::uint64_t k = u < w ? ((static_cast<std::uint64_t>(u) << 32) | w)
+                                                  : ((static_cast<std::uint64_t>(w) << 32) | u);
+                    auto it = split.find(k);
+                    if (it == split.end()) continue;
+                    const Vec3& y = ed.P[it->second];
+                    const Vec3 n1 = (y - ed.P[u]).cross(ed.P[o] - ed.P[u]);
+                    const Vec3 n2 = (ed.P[w] - y).cross(ed.P[o] - y);
+                    if (n1.dot(n0) <= 0.2 * n1.norm() * n0.norm() ||
+                        n2.dot(n0) <= 0.2 * n2.norm() * n0.norm())
+                        split.erase(it);
+                }
+            }
+            auto mid = [&](Index u, Index w) -> Index {
+                const std::uint64_t k = u < w ? ((static_cast<std::uint64_t>(u) << 32) | w)
+                                              : ((static_cast<std::uint64_t>(w) << 32) | u);
+                auto it = split.find(k);
+                return it == split.end() ? kInvalid : it->second;
+            };
+            std::vector<Face> nfaces;
+            nfaces.reserve(ed.F.size() + split.size() * 3);
+            for (const Face& t : ed.F) {
+                Index s[3];
+                int cnt = 0;
+                for (int e = 0; e < 3; ++e) {
+                    s[e] = mid(t[e], t[(e + 1) % 3]);
+                    cnt += s[e] != kInvalid;
+                }
+                if (cnt == 0) {
+                    nfaces.push_back(t);
+                } else if (cnt == 1) {
+                    int e = s[0] != kInvalid ? 0 : (s[1] != kInvalid ? 1 : 2);
+                    const Index v0 = t[e], v1 = t[(e + 1) % 3], v2 = t[(e + 2) % 3];
+                    nfaces.push_back({v0, s[e], v2});
+                    nfaces.push_back({s[e], v1, v2});
+                } else if (cnt == 2) {
+                    // Rotate so that the unsplit edge is (v2, v0).
+                    int e = 0;
+                    while (!(s[e] != kInvalid && s[(e + 1) % 3] != kInvalid)) ++e;
+                    const Index v0 = t[e], v1 = t[(e + 1) % 3], v2 = t[(e + 2) % 3];
+                    const Index s01 = s[e], s12 = s[(e + 1) % 3];
+                    nfaces.push_back({s01, v1, s12});
+                    if ((ed.P[v0] - ed.P[s12]).squaredNorm() <=
+                        (ed.P[s01] - ed.P[v2]).squaredNorm()) {
+                        nfaces.push_back({v0, s01, s12});
+                        nfaces.push_back({v0, s12, v2});
+                    } else {
+                        nfaces.push_back({v0, s01, v2});
+                        nfaces.push_back({s01, s12, v2});
+                    }
+                } else {
+                    nfaces.push_back({t[0], s[0], s[2]});
+                    nfaces.push_back({s[0], t[1], s[1]});
+                    nfaces.push_back({s[2], s[1], t[2]});
+                    nfaces.push_back({s[0], s[1], s[2]});
+                }
+            }
+            ed.F.swap(nfaces);
+        }
+    }
+    check_cancel(0.8, "surface: clean-up");
+    stamp("surface: clean-up");
+
+    // Clean-up: remove near-zero edges, then slivers (collapse short edges, flip long ones).
+    ed.tag.assign(ed.P.size(), {kInvalid, kInvalid});
+    if (type_ == SurfaceType::SAS || type_ == SurfaceType::VdW) set_tags(ed, feat);
+    ed.build();
+    {
+        const double tiny = 1e-4 * h_;
+        for (Index f = 0; f < ed.F.size(); ++f) {
+            if (!ed.alive_face(f)) continue;
+            for (int e = 0; e < 3 && ed.alive_face(f); ++e) {
+                const Index a = ed.F[f][e], b = ed.F[f][(e + 1) % 3];
+                if ((ed.P[a] - ed.P[b]).norm() < tiny) {
+                    if (ed.prio[a] <= ed.prio[b]) {
+                        if (!ed.collapse(a, b, 0.0)) ed.collapse(b, a, 0.0);
+                    } else if (!ed.collapse(b, a, 0.0)) {
+                        ed.collapse(a, b, 0.0);
+                    }
+                }
+            }
+        }
+    }
+    auto improve = [&](int iterations) {
+        const double target = 15.0 * kPi / 180.0;
+        const double min_dot = std::cos(30.0 * kPi / 180.0);
+        for (int iter = 0; iter < iterations; ++iter) {
+            std::size_t changes = 0;
+            for (Index f = 0; f < ed.F.size(); ++f) {
+                if (!ed.alive_face(f) || ed.min_angle(f) >= target) continue;
+                const Face t = ed.F[f];
+                double l[3];
+                for (int e = 0; e < 3; ++e) l[e] = (ed.P[t[e]] - ed.P[t[(e + 1) % 3]]).norm();
+                int es = 0, el = 0;
+                for (int e = 1; e < 3; ++e) {
+                    if (l[e] < l[es]) es = e;
+                    if (l[e] > l[el]) el = e;
+                }
+                const int emid = 3 - es - el;
+                bool done_one = false;
+                if (l[es] < 0.6 * l[emid]) {
+                    const Index a = t[es], b = t[(es + 1) % 3];
+                    const double after = 0.3 * target;
+                    if (ed.prio[a] <= ed.prio[b]) done_one = ed.collapse(a, b, after);
+                    if (!done_one && ed.prio[b] <= ed.prio[a]) done_one = ed.collapse(b, a, after);
+                }
+                if (!done_one) {
+                    const Index a = t[el], b = t[(el + 1) % 3];
+                    if (!(ed.prio[a] && ed.prio[b])) done_one = ed.flip(f, el, min_dot);
+                }
+                if (!done_one) {
+                    // A cap whose long edge cannot flip (a crease edge): collapse the apex
+                    // into the nearer end of the long edge.
+                    const Index a = t[el], b = t[(el + 1) % 3], c = t[(el + 2) % 3];
+                    const Index near_end =
+                        (ed.P[c] - ed.P[a]).norm() < (ed.P[c] - ed.P[b]).norm() ? a : b;
+                    if (ed.prio[c] <= ed.prio[near_end])
+                        done_one = ed.collapse(c, near_end, 0.3 * target);
+                }
+                changes += done_one;
+            }
+            // Flips that raise the minimum angle of poor triangles.
+            for (Index f = 0; f < ed.F.size(); ++f) {
+                if (!ed.alive_face(f) || ed.min_angle(f) >= 30.0 * kPi / 180.0) continue;
+                for (int e = 0; e < 3; ++e) {
+                    const Index a = ed.F[f][e], b = ed.F[f][(e + 1) % 3];
+                    if (ed.prio[a] && ed.prio[b]) continue;
+                    if (ed.flip(f, e, min_dot)) {
+                        ++changes;
+                        break;
+                    }
+                }
+            }
+            if (changes == 0) break;
+        }
+    };
+    if (o_.cleanup) improve(8);
+    std::vector<Index> keep;
+    ed.compact(keep);
+    {
+        std::vector<Feature> nfeat(ed.P.size());
+        for (std::size_t v = 0; v < keep.size(); ++v)
+            if (keep[v] != kInvalid) nfeat[keep[v]] = feat[v];
+        feat.swap(nfeat);
+    }
+    if (o_.cleanup) {
+        stamp("before relax");
+        // Relaxation (the costliest clean-up step) only where collapses and flips left more
+        // than 0.5 % of the triangles under 10 degrees.
+        std::size_t poor = 0;
+        for (const Face& t : ed.F)
+            poor +=
+                detail::triangle_min_angle(ed.P[t[0]], ed.P[t[1]], ed.P[t[2]]) < 10.0 * kPi / 180.0;
+        if (debug)
+            std::fprintf(stderr, "surface: before relaxation %.3f %% under 10 degrees\n",
+                         100.0 * static_cast<double>(poor) / static_cast<double>(ed.F.size()));
+        if (static_cast<double>(poor) > 0.007 * static_cast<double>(ed.F.size())) {
+            relax(ed, feat, 3);
+            stamp("relax");
+            improve(6);
+        }
+        ed.compact(keep);
+        std::vector<Feature> nfeat(ed.P.size());
+        for (std::size_t v = 0; v < keep.size(); ++v)
+            if (keep[v] != kInvalid) nfeat[keep[v]] = feat[v];
+        feat.swap(nfeat);
+    }
+    // Safety net: faces of (numerically) zero area are collapsed or flipped away.
+    for (int round = 0; round < 4; ++round) {
+        std::size_t bad = 0;
+        for (Index f = 0; f < ed.F.size(); ++f) {
+            if (!ed.alive_face(f)) continue;
+            const Face t = ed.F[f];
+            const double a2 =
+                (ed.P[t[1]] - ed.P[t[0]]).cross(ed.P[t[2]] - ed.P[t[0]]).squaredNorm();
+            if (a2 > 1e-24 * h_ * h_ * h_ * h_) continue;
+            ++bad;
+            double l[3];
+            for (int e = 0; e < 3; ++e) l[e] = (ed.P[t[e]] - ed.P[t[(e + 1) % 3]]).norm();
+            const int es = static_cast<int>(std::min_element(l, l + 3) - l);
+            const int el = static_cast<int>(std::max_element(l, l + 3) - l);
+            const Index a = t[es], b = t[(es + 1) % 3];
+            if (ed.collapse(a, b, 0.0) || ed.collapse(b, a, 0.0)) continue;
+            ed.flip(f, el, -1.0);
+        }
+        if (bad == 0) break;
+        ed.compact(keep);
+        std::vector<Feature> nfeat(ed.P.size());
+        for (std::size_t v = 0; v < keep.size(); ++v)
+            if (keep[v] != kInvalid) nfeat[keep[v]] = feat[v];
+        feat.swap(nfeat);
+    }
+    if (debug) {
+        std::size_t bad = 0, all = 0, nsph = 0, ncirc = 0, ncorner = 0, nnone = 0;
+        for (const Face& t : ed.F)
+            for (int e = 0; e < 3; ++e) {
+                ++all;
+                if (!ed.compatible(t[e], t[(e + 1) % 3])) ++bad;
+            }
+        for (const Feature& f : feat) {
+            if (f.kind == Feature::Sphere)
+                ++nsph;
+            else if (f.kind == Feature::Circle)
+                ++ncirc;
+            else if (f.kind == Feature::Corner)
+                ++ncorner;
+            else
+                ++nnone;
+        }
+        std::fprintf(stderr,
+                     "surface: crossing half-edges %zu of %zu; vertices sphere %zu circle %zu "
+                     "corner %zu none %zu\n",
+                     bad, all, nsph, ncirc, ncorner, nnone);
+    }
+    check_cancel(0.9, "surface: components");
+    stamp("surface: components");
+
+    // Components (union-find over faces), cavities.
+    const std::size_t nv2 = ed.P.size();
+    std::vector<Index> parent(nv2);
+    std::iota(parent.begin(), parent.end(), Index{0});
+    auto find = [&](Index x) {
+        while (parent[x] != x) x = parent[x] = parent[parent[x]];
+        return x;
+    };
+    for (const Face& t : ed.F) {
+        const Index a = find(t[0]), b = find(t[1]), c = find(t[2]);
+        parent[b] = a;
+        parent[find(c)] = a;
+    }
+    std::vector<Index> comp_of(nv2, kInvalid);
+    std::vector<SurfaceComponent> comps;
+    for (std::size_t v = 0; v < nv2; ++v) {
+        const Index r = find(static_cast<Index>(v));
+        if (comp_of[r] == kInvalid) {
+            comp_of[r] = static_cast<Index>(comps.size());
+            comps.emplace_back();
+        }
+        comp_of[v] = comp_of[r];
+        comps[comp_of[v]].vertices++;
+    }
+    for (const Face& t : ed.F) {
+        SurfaceComponent& c = comps[comp_of[t[0]]];
+        const Vec3 &a = ed.P[t[0]], &b = ed.P[t[1]], &d = ed.P[t[2]];
+        c.faces++;
+        c.area += 0.5 * (b - a).cross(d - a).norm();
+        c.volume += a.dot(b.cross(d)) / 6.0;
+    }
+    std::size_t dropped = 0;
+    std::vector<char> keep_comp(comps.size(), 1);
+    for (std::size_t c = 0; c < comps.size(); ++c) {
+        // Inner walls have negative volume; components flatter than 1/1000 of the spacing
+        // (tiny voids between spheres, flattened by the projection) count as cavities too.
+        comps[c].cavity = comps[c].volume < 1e-3 * h_ * comps[c].area;
+        comps[c].euler = static_cast<long long>(comps[c].vertices) -
+                         static_cast<long long>(comps[c].faces) * 3 / 2 +
+                         static_cast<long long>(comps[c].faces);
+        if (comps[c].cavity && !o_.cavities) {
+            keep_comp[c] = 0;
+            ++dropped;
+        }
+    }
+
+    // Output mesh.
+    Mesh mesh;
+    std::vector<Index> out_index(nv2, kInvalid);
+    Index nout = 0;
+    for (std::size_t v = 0; v < nv2; ++v)
+        if (keep_comp[comp_of[v]]) out_index[v] = nout++;
+    mesh.resize_vertices(nout);
+    for (std::size_t v = 0; v < nv2; ++v)
+        if (out_index[v] != kInvalid) mesh.set_position(out_index[v], ed.P[v]);
+    for (const Face& t : ed.F)
+        if (keep_comp[comp_of[t[0]]])
+            mesh.add_face(out_index[t[0]], out_index[t[1]], out_index[t[2]]);
+
+    stamp("output");
+    // Labels of the nearest atom.
+    {
+        Attribute& serial = mesh.add_attribute("atom_serial", 1, ScalarType::Int32);
+        Attribute& resnum = mesh.add_attribute("residue_number", 1, ScalarType::Int32);
+        Attribute& chain = mesh.add_attribute("chain_index", 1, ScalarType::Int32);
+        CellList atoms;
+        double ramax = 0.0;
+        std::vector<double> rl(na);
+        for (std::size_t i = 0; i < na; ++i) {
+            rl[i] = s_.atoms[i].radius + (type_ == SurfaceType::SAS ? p_ : 0.0);
+            ramax = std::max(ramax, rl[i]);
+        }
+        atoms.build(centres, std::max(2.0 * ramax, 1.0));
+        const double base =
+            ramax + p_ + 2.0 * h_ + (type_ == SurfaceType::Gaussian ? gcutmax_ : 0.0);
+#pragma omp parallel for schedule(static) num_threads(threads_)
+        for (Index v = 0; v < nout; ++v) {
+            const Vec3 x = mesh.position(v);
+            double best = 1e300;
+            std::uint32_t bi = 0;
+            for (double rad = base; best == 1e300; rad *= 2.0) {
+                atoms.query(x, rad, [&](std::uint32_t i) {
+                    const double d = (x - centres[i]).norm() - rl[i];
+                    if (d < best || (d == best && i < bi)) {
+                        best = d;
+                        bi = i;
+                    }
+                });
+                if (rad > 1e7) break;
+            }
+            const Atom& a = s_.atoms[bi];
+            serial.data[v] = a.serial;
+            resnum.data[v] = a.residue_number;
+            chain.data[v] = static_cast<double>(a.chain);
+        }
+    }
+
+    stamp("labels");
+    if (report) {
+        SurfaceReport r;
+        r.spacing = h_;
+        r.cavities_dropped = dropped;
+        r.max_surface_error = max_err;
+        r.blocks = blocks.size();
+        for (std::size_t c = 0; c < comps.size(); ++c)
+            if (keep_comp[c]) {
+                r.components.push_back(comps[c]);
+                r.area += comps[c].area;
+                r.volume += comps[c].volume;
+            }
+        std::stable_sort(r.components.begin(), r.components.end(),
+                         [](const SurfaceComponent& a, const SurfaceComponent& b) {
+                             if (a.cavity != b.cavity) return !a.cavity;
+                             return a.area > b.area;
+                         });
+        for (const Face& t : mesh.faces()) {
+            const double ang = detail::triangle_min_angle(mesh.position(t[0]), mesh.position(t[1]),
+                                                          mesh.position(t[2])) *
+                               180.0 / kPi;
+            const int bin = std::clamp(static_cast<int>(ang / 10.0), 0, 5);
+            r.min_angle_histogram[static_cast<std::size_t>(bin)]++;
+        }
+        r.seconds_field = tf1 - tf0;
+        r.seconds_total = now() - t0;
+        *report = std::move(r);
+    }
+    check_cancel(1.0, "surface: done");
+    return mesh;
+}
+
+}  // namespace
+
+Mesh surface(const Structure& structure, const SurfaceOptions& options, SurfaceReport* report) {
+    Surfacer s(structure, options);
+    return s.run(report);
+}
+
+}  // namespace molmra

@@ -1,0 +1,290 @@
+// Exact geometry of a union of balls: neighbour lists, exposed arcs of the intersection
+// circles, nearest boundary point. See docs/surfaces.md.
+#include "surface_geometry.hpp"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <cmath>
+
+namespace molmra::detail {
+
+namespace {
+constexpr double kTwoPi = 6.28318530717958647692;
+}
+
+void CellList::build(const std::vector<Vec3>& points, double cell) {
+    Vec3 lo = Vec3::Constant(0.0), hi = Vec3::Constant(0.0);
+    if (!points.empty()) {
+        lo = hi = points[0];
+        for (const Vec3& p : points) {
+            lo = lo.cwiseMin(p);
+            hi = hi.cwiseMax(p);
+        }
+    }
+    cell_ = cell > 0 ? cell : 1.0;
+    // Keep the dense table within a few cells per point (elongated or sparse inputs).
+    for (;;) {
+        double total = 1.0;
+        for (int a = 0; a < 3; ++a) total *= std::floor((hi[a] - lo[a]) / cell_) + 1.0;
+        if (total <= 8.0 * static_cast<double>(points.size()) + 4096.0) break;
+        cell_ *= 1.25;
+    }
+    origin_ = lo;
+    for (int a = 0; a < 3; ++a) n_[a] = static_cast<int>(std::floor((hi[a] - lo[a]) / cell_)) + 1;
+    const std::size_t ncell = static_cast<std::size_t>(n_[0]) * n_[1] * n_[2];
+    start_.assign(ncell + 1, 0);
+    std::vector<std::size_t> idx(points.size());
+    for (std::size_t p = 0; p < points.size(); ++p) {
+        int c[3];
+        for (int a = 0; a < 3; ++a)
+            c[a] = clampi(static_cast<int>(std::floor((points[p][a] - origin_[a]) / cell_)), n_[a]);
+        idx[p] = cell_index(c[0], c[1], c[2]);
+        ++start_[idx[p] + 1];
+    }
+    for (std::size_t c = 0; c < ncell; ++c) start_[c + 1] += start_[c];
+    items_.resize(points.size());
+    std::vector<std::uint32_t> fill(start_.begin(), start_.end() - 1);
+    for (std::size_t p = 0; p < points.size(); ++p)
+        items_[fill[idx[p]]++] = static_cast<std::uint32_t>(p);
+}
+
+UnionOfBalls::UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii, int threads)
+    : c_(std::move(centres)), r_(std::move(radii)) {
+    const std::size_t n = c_.size();
+    for (double r : r_) rmax_ = std::max(rmax_, r);
+    cells_.build(c_, std::max(0.6 * rmax_, 1e-3));
+
+    // Neighbour lists: balls that intersect.
+    std::vector<std::vector<std::uint32_t>> nb(n);
+#pragma omp parallel for schedule(dynamic, 256) num_threads(threads)
+    for (std::size_t i = 0; i < n; ++i) {
+        cells_.query(c_[i], r_[i] + rmax_, [&](std::uint32_t j) {
+            if (j == i) return;
+            const double d2 = (c_[j] - c_[i]).squaredNorm();
+            const double s = r_[i] + r_[j];
+            if (d2 < s * s) nb[i].push_back(j);
+        });
+        std::sort(nb[i].begin(), nb[i].end());
+    }
+    nbr_start_.assign(n + 1, 0);
+    for (std::size_t i = 0; i < n; ++i)
+        nbr_start_[i + 1] = nbr_start_[i] + static_cast<std::uint32_t>(nb[i].size());
+    nbr_.resize(nbr_start_[n]);
+    for (std::size_t i = 0; i < n; ++i)
+        std::copy(nb[i].begin(), nb[i].end(), nbr_.begin() + nbr_start_[i]);
+
+    // Exposed arcs of the intersection circles (pairs i < j).
+    std::vector<std::vector<Circle>> circ(n);
+    std::vector<std::vector<std::pair<double, double>>> arcs(n);
+#pragma omp parallel num_threads(threads)
+    {
+        std::vector<std::pair<double, double>> cover, merged;
+#pragma omp for schedule(dynamic, 64)
+        for (std::size_t i = 0; i < n; ++i) {
+            const double ri = r_[i];
+            for (std::uint32_t s = nbr_start_[i]; s < nbr_start_[i + 1]; ++s) {
+                const std::uint32_t j = nbr_[s];
+                if (j < i) continue;
+                const Vec3 dv = c_[j] - c_[i];
+                const double d = dv.norm();
+                const double rj = r_[j];
+                if (d <= std::abs(ri - rj) || d >= ri + rj || d <= 0.0) continue;
+                Circle C;
+                C.n = dv / d;
+                const double a = (d * d + ri * ri - rj * rj) / (2.0 * d);
+                const double rho2 = ri * ri - a * a;
+                if (rho2 <= 1e-18) continue;
+                C.rho = std::sqrt(rho2);
+                C.c = c_[i] + a * C.n;
+                C.u = C.n.unitOrthogonal();
+                C.v = C.n.cross(C.u);
+                C.i = static_cast<std::uint32_t>(i);
+                C.j = j;
+                cover.clear();
+                bool buried = false;
+                for (std::uint32_t t = nbr_start_[i]; t < nbr_start_[i + 1] && !buried; ++t) {
+                    const std::uint32_t k = nbr_[t];
+                    if (k == j) continue;
+                    const Vec3 w = c_[k] - C.c;
+                    const double wu = w.dot(C.u), wv = w.dot(C.v);
+                    const double m = std::hypot(wu, wv);
+                    const double q = C.rho * C.rho + w.squaredNorm() - r_[k] * r_[k];
+                    if (m < 1e-12 * C.rho) {
+                        if (q < 0) buried = true;
+                        continue;
+                    }
+                    const double sc = q / (2.0 * C.rho * m);
+                    if (sc >= 1.0) continue;
+                    if (sc <= -1.0) {
+                        buried = true;
+                        continue;
+                    }
+                    const double half = std::acos(sc);
+                    double st = std::atan2(wv, wu) - half;
+                    st = std::fmod(st, kTwoPi);
+                    if (st < 0) st += kTwoPi;
+                    cover.emplace_back(st, st + 2.0 * half);
+                }
+                if (buried) continue;
+                const std::uint32_t first_arc = static_cast<std::uint32_t>(arcs[i].size());
+                if (cover.empty()) {
+                    arcs[i].emplace_back(0.0, kTwoPi);
+                } else {
+                    std::sort(cover.begin(), cover.end());
+                    merged.clear();
+                    merged.push_back(cover[0]);
+                    for (std::size_t q = 1; q < cover.size(); ++q) {
+                        if (cover[q].first <= merged.back().second)
+                            merged.back().second = std::max(merged.back().second, cover[q].second);
+                        else
+                            merged.push_back(cover[q]);
+                    }
+                    std::size_t f = 0;
+                    const std::size_t last = merged.size() - 1;
+                    while (f < last && merged[f].first + kTwoPi <= merged.back().second) {
+                        merged.back().second =
+                            std::max(merged.back().second, merged[f].second + kTwoPi);
+                        ++f;
+                    }
+                    if (merged.back().second - merged.back().first >= kTwoPi) continue;
+                    for (std::size_t q = f; q < last; ++q) {
+                        const double len = merged[q + 1].first - merged[q].second;
+                        if (len > 0) arcs[i].emplace_back(std::fmod(merged[q].second, kTwoPi), len);
+                    }
+                    const double wrap = merged[f].first + kTwoPi - merged.back().second;
+                    if (wrap > 0)
+                        arcs[i].emplace_back(std::fmod(merged.back().second, kTwoPi), wrap);
+                    if (arcs[i].size() == first_arc) continue;
+                }
+                C.arc_begin = first_arc;
+                C.arc_end = static_cast<std::uint32_t>(arcs[i].size());
+                circ[i].push_back(C);
+            }
+        }
+    }
+    circ_start_.assign(n + 1, 0);
+    for (std::size_t i = 0; i < n; ++i)
+        circ_start_[i + 1] = circ_start_[i] + static_cast<std::uint32_t>(circ[i].size());
+    circles_.reserve(circ_start_[n]);
+    for (std::size_t i = 0; i < n; ++i) {
+        const std::uint32_t off = static_cast<std::uint32_t>(arcs_.size());
+        for (Circle C : circ[i]) {
+            C.arc_begin += off;
+            C.arc_end += off;
+            circles_.push_back(C);
+        }
+        arcs_.insert(arcs_.end(), arcs[i].begin(), arcs[i].end());
+    }
+}
+
+double UnionOfBalls::field(const Vec3& x, double cutoff) const {
+    double f = cutoff;
+    cells_.query(x, rmax_ + cutoff, [&](std::uint32_t i) {
+        const double d = (x - c_[i]).norm() - r_[i];
+        if (d < f) f = d;
+    });
+    return f;
+}
+
+bool UnionOfBalls::buried(const Vec3& y, std::uint32_t self) const {
+    for (std::uint32_t t = nbr_start_[self]; t < nbr_start_[self + 1]; ++t) {
+        const std::uint32_t k = nbr_[t];
+        if ((y - c_[k]).squaredNorm() < r_[k] * r_[k] * (1.0 - 1e-12)) return true;
+    }
+    return false;
+}
+
+bool UnionOfBalls::nearest_on_circle(std::uint32_t k, const Vec3& x, Vec3& y, bool& corner) const {
+    const Circle& C = circles_[k];
+    const Vec3 w = x - C.c;
+    const double wu = w.dot(C.u), wv = w.dot(C.v);
+    double theta = (wu * wu + wv * wv > 1e-24) ? std::atan2(wv, wu) : arcs_[C.arc_begin].first;
+    if (theta < 0) theta += kTwoPi;
+    double best_t = 0.0, best_gap = 1e300;
+    corner = false;
+    for (std::uint32_t a = C.arc_begin; a < C.arc_end; ++a) {
+        const auto [st, len] = arcs_[a];
+        double delta = theta - st;
+        if (delta < 0) delta += kTwoPi;
+        if (delta <= len) {
+            best_t = theta;
+            best_gap = 0.0;
+            corner = false;
+            break;
+        }
+        const double g1 = kTwoPi - delta, g2 = delta - len;
+        if (g1 < best_gap) {
+            best_gap = g1;
+            best_t = st;
+            corner = true;
+        }
+        if (g2 < best_gap) {
+            best_gap = g2;
+            best_t = st + len;
+            corner = true;
+        }
+    }
+    if (C.arc_begin == C.arc_end) return false;
+    y = C.c + C.rho * (std::cos(best_t) * C.u + std::sin(best_t) * C.v);
+    return true;
+}
+
+bool UnionOfBalls::nearest(const Vec3& x, double dmax, Vec3& y, double& dist, Feature& feature,
+                           bool* inside, double stop_below) const {
+    // Candidate balls sorted by the distance of x to their sphere, a lower bound of the
+    // distance to any boundary point on that sphere: the scan stops at the first ball whose
+    // bound exceeds the best distance found.
+    thread_local std::vector<std::pair<double, std::uint32_t>> cand;
+    cand.clear();
+    bool in = false;
+    cells_.query(x, rmax_ + dmax, [&](std::uint32_t i) {
+        const double s = (x - c_[i]).norm() - r_[i];
+        in |= s < 0.0;
+        const double gap = std::abs(s);
+        if (gap < dmax) cand.emplace_back(gap, i);
+    });
+    if (inside) *inside = in;
+    std::sort(cand.begin(), cand.end());
+    double best = dmax;
+    bool found = false;
+    for (const auto& [gap, i] : cand) {
+        if (gap >= best) break;
+        const Vec3 d = x - c_[i];
+        const double dc = d.norm();
+        if (dc > 1e-12) {
+            const Vec3 yc = c_[i] + d * (r_[i] / dc);
+            if (!buried(yc, i)) {
+                best = gap;
+                y = yc;
+                feature = {Feature::Sphere, i};
+                found = true;
+                if (best < stop_below) break;
+                continue;  // no point of this sphere is closer than its radial point
+            }
+        }
+        for (std::uint32_t k = circ_start_[i]; k < circ_start_[i + 1]; ++k) {
+            const Circle& C = circles_[k];
+            const Vec3 w = x - C.c;
+            const double a = w.dot(C.n);
+            const double rp = std::sqrt(std::max(0.0, w.squaredNorm() - a * a));
+            if (a * a + (rp - C.rho) * (rp - C.rho) >= best * best)
+                continue;  // whole circle too far
+            Vec3 yk;
+            bool corner = false;
+            if (!nearest_on_circle(k, x, yk, corner)) continue;
+            const double dk = (x - yk).norm();
+            if (dk < best) {
+                best = dk;
+                y = yk;
+                feature = {corner ? Feature::Corner : Feature::Circle, k};
+                found = true;
+            }
+        }
+        if (best < stop_below) break;
+    }
+    dist = best;
+    return found;
+}
+
+}  // namespace molmra::detail

@@ -1,0 +1,124 @@
+// Internal: exact geometry of a union of balls (cell list, exposed intersection arcs, nearest
+// boundary point) used by surface.cpp. Lengths in Angstrom.
+#pragma once
+
+#include <cstdint>
+#include <molmra/mesh.hpp>
+#include <utility>
+#include <vector>
+
+namespace molmra::detail {
+
+/// A uniform cell list over points; query() visits the items of every cell overlapping the
+/// cube of half-width @p radius around a point.
+class CellList {
+public:
+    void build(const std::vector<Vec3>& points, double cell);
+    template <class F>
+    void query(const Vec3& x, double radius, F&& f) const {
+        int lo[3], hi[3];
+        for (int a = 0; a < 3; ++a) {
+            lo[a] =
+                clampi(static_cast<int>(std::floor((x[a] - radius - origin_[a]) / cell_)), n_[a]);
+            hi[a] =
+                clampi(static_cast<int>(std::floor((x[a] + radius - origin_[a]) / cell_)), n_[a]);
+        }
+        const double r2 = radius * radius;
+        for (int k = lo[2]; k <= hi[2]; ++k) {
+            const double dz = axis_gap(x[2], k, 2);
+            for (int j = lo[1]; j <= hi[1]; ++j) {
+                const double dy = axis_gap(x[1], j, 1);
+                if (dz + dy > r2) continue;
+                for (int i = lo[0]; i <= hi[0]; ++i) {
+                    if (dz + dy + axis_gap(x[0], i, 0) > r2) continue;  // cell outside the ball
+                    const std::size_t c = cell_index(i, j, k);
+                    for (std::uint32_t s = start_[c]; s < start_[c + 1]; ++s) f(items_[s]);
+                }
+            }
+        }
+    }
+
+private:
+    // Squared distance along axis a from coordinate v to cell slab c (0 inside). The first and
+    // last cells extend to infinity (points outside the box are clamped into them).
+    double axis_gap(double v, int c, int a) const {
+        const double lo = origin_[a] + c * cell_, hi = lo + cell_;
+        double d = 0.0;
+        if (v < lo && c > 0) d = lo - v;
+        if (v > hi && c < n_[a] - 1) d = v - hi;
+        return d * d;
+    }
+    static int clampi(int v, int n) { return v < 0 ? 0 : (v >= n ? n - 1 : v); }
+    std::size_t cell_index(int i, int j, int k) const {
+        return static_cast<std::size_t>(i) +
+               static_cast<std::size_t>(n_[0]) *
+                   (static_cast<std::size_t>(j) + static_cast<std::size_t>(n_[1]) * k);
+    }
+    Vec3 origin_ = Vec3::Zero();
+    double cell_ = 1.0;
+    int n_[3] = {1, 1, 1};
+    std::vector<std::uint32_t> start_, items_;
+};
+
+/// Which part of the boundary of the union a nearest point lies on.
+struct Feature {
+    enum Kind : std::uint8_t { Sphere = 0, Circle = 1, Corner = 2, None = 3 };
+    Kind kind = None;
+    std::uint32_t id = 0;  ///< ball index (Sphere) or circle index (Circle, Corner)
+};
+
+/// The boundary of a union of balls with its exposed intersection arcs.
+class UnionOfBalls {
+public:
+    UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii, int threads);
+
+    /// min_i |x - c_i| - R_i over balls passing within @p cutoff of x, clamped to cutoff.
+    double field(const Vec3& x, double cutoff) const;
+    /// The nearest point of the boundary within distance @p dmax of x (exact: spherical
+    /// patches, exposed arcs of intersection circles and their end points). Returns false if
+    /// there is none closer than dmax.
+    /// If @p inside is given it receives whether x is inside the union (x within dmax of the
+    /// boundary or inside). With @p stop_below > 0 the search returns the first boundary point
+    /// closer than stop_below (enough to decide whether the distance is below it).
+    bool nearest(const Vec3& x, double dmax, Vec3& y, double& dist, Feature& feature,
+                 bool* inside = nullptr, double stop_below = 0.0) const;
+    /// Nearest point on exposed circle @p k to x; returns false if the circle is buried.
+    bool nearest_on_circle(std::uint32_t k, const Vec3& x, Vec3& y, bool& corner) const;
+    /// True if y is strictly inside a ball other than @p self.
+    bool buried(const Vec3& y, std::uint32_t self) const;
+
+    std::size_t size() const { return c_.size(); }
+    const Vec3& centre(std::size_t i) const { return c_[i]; }
+    double radius(std::size_t i) const { return r_[i]; }
+    double max_radius() const { return rmax_; }
+    const CellList& cells() const { return cells_; }
+    std::pair<std::uint32_t, std::uint32_t> circle_balls(std::uint32_t k) const {
+        return {circles_[k].i, circles_[k].j};
+    }
+    std::size_t num_circles() const { return circles_.size(); }
+    /// Index of the exposed intersection circle of balls i and j, or -1.
+    long find_circle(std::uint32_t i, std::uint32_t j) const {
+        if (i > j) std::swap(i, j);
+        for (std::uint32_t k = circ_start_[i]; k < circ_start_[i + 1]; ++k)
+            if (circles_[k].j == j) return static_cast<long>(k);
+        return -1;
+    }
+
+private:
+    struct Circle {
+        Vec3 c, n, u, v;
+        double rho;
+        std::uint32_t i, j;
+        std::uint32_t arc_begin, arc_end;  // into arcs_: (start angle, length)
+    };
+    std::vector<Vec3> c_;
+    std::vector<double> r_;
+    double rmax_ = 0.0;
+    CellList cells_;
+    std::vector<std::uint32_t> nbr_start_, nbr_;  // CSR neighbour lists
+    std::vector<std::uint32_t> circ_start_;       // CSR: circles with i = min ball
+    std::vector<Circle> circles_;
+    std::vector<std::pair<double, double>> arcs_;
+};
+
+}  // namespace molmra::detail

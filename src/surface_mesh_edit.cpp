@@ -1,0 +1,197 @@
+// Edge collapse / flip on a closed oriented manifold for the surface clean-up.
+#include "surface_mesh_edit.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace molmra::detail {
+
+double triangle_min_angle(const Vec3& a, const Vec3& b, const Vec3& c) {
+    const double l0 = (b - a).squaredNorm(), l1 = (c - b).squaredNorm(), l2 = (a - c).squaredNorm();
+    const double area2 = (b - a).cross(c - a).norm();  // twice the area
+    if (area2 <= 0.0) return 0.0;
+    // The smallest angle is opposite the shortest edge: sin = 2A / (product of the others).
+    double prod;
+    if (l0 <= l1 && l0 <= l2)
+        prod = l1 * l2;
+    else if (l1 <= l2)
+        prod = l0 * l2;
+    else
+        prod = l0 * l1;
+    return std::asin(std::min(1.0, area2 / std::sqrt(prod)));
+}
+
+void MeshEditor::build() {
+    vf_.assign(P.size(), {});
+    fdead_.assign(F.size(), 0);
+    vdead_.assign(P.size(), 0);
+    if (prio.size() != P.size()) prio.assign(P.size(), 0);
+    if (tag.size() != P.size()) tag.assign(P.size(), {kInvalid, kInvalid});
+    for (Index f = 0; f < F.size(); ++f)
+        for (Index v : F[f]) vf_[v].push_back(f);
+}
+
+double MeshEditor::min_angle(Index f) const {
+    return triangle_min_angle(P[F[f][0]], P[F[f][1]], P[F[f][2]]);
+}
+
+bool MeshEditor::has_edge(Index a, Index b) const {
+    for (Index f : vf_[a]) {
+        const Face& t = F[f];
+        if (t[0] == b || t[1] == b || t[2] == b) return true;
+    }
+    return false;
+}
+
+Index MeshEditor::other_face(Index f, Index u, Index v) const {
+    for (Index g : vf_[u]) {
+        if (g == f) continue;
+        const Face& t = F[g];
+        if (t[0] == v || t[1] == v || t[2] == v) return g;
+    }
+    return kInvalid;
+}
+
+void MeshEditor::remove_from(Index v, Index f) {
+    auto& l = vf_[v];
+    auto it = std::find(l.begin(), l.end(), f);
+    if (it != l.end()) {
+        *it = l.back();
+        l.pop_back();
+    }
+}
+
+bool MeshEditor::collapse(Index a, Index b, double min_angle_after) {
+    if (vdead_[a] || vdead_[b] || a == b) return false;
+    Index shared[2];
+    int ns = 0;
+    for (Index f : vf_[a]) {
+        const Face& t = F[f];
+        if (t[0] == b || t[1] == b || t[2] == b) {
+            if (ns == 2) return false;
+            shared[ns++] = f;
+        }
+    }
+    if (ns != 2) return false;
+    if (vf_[a].size() <= 3 && vf_[b].size() <= 3) return false;
+    auto third = [&](Index f) {
+        const Face& t = F[f];
+        for (Index v : t)
+            if (v != a && v != b) return v;
+        return kInvalid;
+    };
+    const Index o1 = third(shared[0]), o2 = third(shared[1]);
+    if (o1 == o2) return false;
+    // Link condition: the common neighbours of a and b are exactly o1 and o2.
+    std::vector<Index> na;
+    na.reserve(vf_[a].size() * 2);
+    for (Index f : vf_[a])
+        for (Index v : F[f])
+            if (v != a) na.push_back(v);
+    std::sort(na.begin(), na.end());
+    na.erase(std::unique(na.begin(), na.end()), na.end());
+    for (Index f : vf_[b])
+        for (Index v : F[f]) {
+            if (v == b || v == o1 || v == o2) continue;
+            if (std::binary_search(na.begin(), na.end(), v)) return false;
+        }
+    // Geometry: faces of a that survive must not flip or become too thin.
+    for (Index f : vf_[a]) {
+        if (f == shared[0] || f == shared[1]) continue;
+        Face t = F[f];
+        for (Index v : t)
+            if (v != a && !compatible(b, v)) return false;
+        const Vec3 n0 = normal(t[0], t[1], t[2]);
+        for (Index& v : t)
+            if (v == a) v = b;
+        const Vec3 n1 = normal(t[0], t[1], t[2]);
+        const double l0 = n0.norm(), l1 = n1.norm();
+        if (l1 <= 0.0) return false;
+        if (l0 > 0.0 && n0.dot(n1) < 0.5 * l0 * l1) return false;
+        if (triangle_min_angle(P[t[0]], P[t[1]], P[t[2]]) < min_angle_after) return false;
+    }
+    // Apply.
+    for (int s = 0; s < 2; ++s) {
+        fdead_[shared[s]] = 1;
+        for (Index v : F[shared[s]])
+            if (v != a) remove_from(v, shared[s]);
+    }
+    for (Index f : vf_[a]) {
+        if (f == shared[0] || f == shared[1]) continue;
+        for (Index& v : F[f])
+            if (v == a) v = b;
+        vf_[b].push_back(f);
+    }
+    vf_[a].clear();
+    vdead_[a] = 1;
+    prio[b] = std::max(prio[a], prio[b]);
+    return true;
+}
+
+bool MeshEditor::flip(Index f, int edge, double min_dot) {
+    if (fdead_[f]) return false;
+    const Index u = F[f][edge], v = F[f][(edge + 1) % 3], w = F[f][(edge + 2) % 3];
+    const Index g = other_face(f, u, v);
+    if (g == kInvalid) return false;
+    Index z = kInvalid;
+    for (Index q : F[g])
+        if (q != u && q != v) z = q;
+    if (z == kInvalid || z == w) return false;
+    if (vf_[u].size() <= 3 || vf_[v].size() <= 3) return false;
+    if (has_edge(w, z) || !compatible(w, z)) return false;
+    const Vec3 nf = normal(u, v, w), ng = normal(v, u, z);
+    const Vec3 n1 = normal(u, z, w), n2 = normal(z, v, w);
+    const double l1 = n1.norm(), l2 = n2.norm();
+    if (l1 <= 0.0 || l2 <= 0.0) return false;
+    const Vec3 avg = nf.normalized() + ng.normalized();
+    if (n1.dot(avg) <= 0.0 || n2.dot(avg) <= 0.0) return false;
+    const double old_dot = nf.normalized().dot(ng.normalized());
+    if (n1.dot(n2) / (l1 * l2) < std::min(old_dot, min_dot)) return false;
+    const double old_q = std::min(min_angle(f), min_angle(g));
+    const double new_q =
+        std::min(triangle_min_angle(P[u], P[z], P[w]), triangle_min_angle(P[z], P[v], P[w]));
+    if (new_q <= old_q * 1.0001) return false;
+    F[f] = {u, z, w};
+    F[g] = {z, v, w};
+    remove_from(u, g);
+    remove_from(v, f);
+    vf_[w].push_back(g);
+    vf_[z].push_back(f);
+    return true;
+}
+
+std::size_t MeshEditor::num_alive_faces() const {
+    return static_cast<std::size_t>(std::count(fdead_.begin(), fdead_.end(), 0));
+}
+
+void MeshEditor::compact(std::vector<Index>& keep) {
+    keep.assign(P.size(), kInvalid);
+    std::vector<char> used(P.size(), 0);
+    std::vector<Face> nf;
+    nf.reserve(F.size());
+    for (Index f = 0; f < F.size(); ++f)
+        if (!fdead_[f]) {
+            nf.push_back(F[f]);
+            for (Index v : F[f]) used[v] = 1;
+        }
+    Index n = 0;
+    std::vector<Vec3> np;
+    std::vector<std::uint8_t> npr;
+    std::vector<std::array<std::uint32_t, 2>> ntag;
+    for (Index v = 0; v < P.size(); ++v)
+        if (used[v]) {
+            keep[v] = n++;
+            np.push_back(P[v]);
+            npr.push_back(prio[v]);
+            ntag.push_back(tag[v]);
+        }
+    for (Face& t : nf)
+        for (Index& v : t) v = keep[v];
+    P.swap(np);
+    F.swap(nf);
+    prio.swap(npr);
+    tag.swap(ntag);
+    build();
+}
+
+}  // namespace molmra::detail

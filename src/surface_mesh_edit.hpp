@@ -1,0 +1,59 @@
+// Internal: triangle-mesh editing for the surface clean-up (edge collapse, edge flip, edge
+// split) on a closed, oriented 2-manifold, with vertex positions kept as given (on the exact
+// surface) and face/vertex adjacency lists.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <molmra/mesh.hpp>
+#include <vector>
+
+namespace molmra::detail {
+
+class MeshEditor {
+public:
+    std::vector<Vec3> P;
+    std::vector<Face> F;
+    /// Vertex priority: a collapse removes the lower-priority end point (crease vertices
+    /// have priority 1 so that creases survive).
+    std::vector<std::uint8_t> prio;
+    /// Up to two sphere ids a vertex lies on (kInvalid: unknown, compatible with all). No edit
+    /// creates an edge between vertices on disjoint sets of spheres (it would cut a crease).
+    std::vector<std::array<std::uint32_t, 2>> tag;
+    bool compatible(Index a, Index b) const {
+        const auto &x = tag[a], &y = tag[b];
+        if (x[0] == kInvalid || y[0] == kInvalid) return true;
+        return x[0] == y[0] || x[0] == y[1] || x[1] == y[0] || x[1] == y[1];
+    }
+
+    void build();
+    bool alive_face(Index f) const { return !fdead_[f]; }
+    bool alive_vertex(Index v) const { return !vdead_[v]; }
+    /// Collapses edge (a, b) into b (b keeps its position). Checks the link condition and
+    /// that no face flips or falls below @p min_angle_after (radians). Returns success.
+    bool collapse(Index a, Index b, double min_angle_after);
+    /// Flips the edge opposite corner @p corner of face @p f if it improves the minimum angle
+    /// of the two faces and does not fold them more than @p max_fold (cosine of the largest
+    /// allowed angle between the new normals: flip only if dot >= min(old dot, max_fold)).
+    bool flip(Index f, int edge, double min_dot);
+    /// Minimum angle of face f in radians.
+    double min_angle(Index f) const;
+    /// Compacts: removes dead faces and vertices; @p keep receives old -> new vertex
+    /// (kInvalid for removed).
+    void compact(std::vector<Index>& keep);
+    std::size_t num_alive_faces() const;
+    const std::vector<Index>& faces_of(Index v) const { return vf_[v]; }
+
+private:
+    Vec3 normal(Index a, Index b, Index c) const { return (P[b] - P[a]).cross(P[c] - P[a]); }
+    bool has_edge(Index a, Index b) const;
+    Index other_face(Index f, Index u, Index v) const;
+    void remove_from(Index v, Index f);
+    std::vector<std::vector<Index>> vf_;
+    std::vector<char> fdead_, vdead_;
+};
+
+/// Min angle (radians) of the triangle (a, b, c).
+double triangle_min_angle(const Vec3& a, const Vec3& b, const Vec3& c);
+
+}  // namespace molmra::detail

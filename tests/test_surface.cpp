@@ -1,0 +1,411 @@
+// Tests of molmra::surface (issue 3): exact areas and volumes of one, two and three spheres,
+// SES closed forms, manifoldness, cavities, labels, triangle quality, bad options, and
+// FreeSASA comparisons on real proteins.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <molmra/error.hpp>
+#include <molmra/surface.hpp>
+#include <sstream>
+#include <string>
+#include <vector>
+
+using namespace molmra;
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+Structure make(const std::vector<std::pair<Vec3, double>>& balls) {
+    Structure s;
+    s.source = "test";
+    s.chains = {"A", "B"};
+    int serial = 1;
+    for (const auto& [c, r] : balls) {
+        Atom a;
+        a.position = c;
+        a.radius = r;
+        a.serial = serial * 10;
+        a.residue_number = serial + 100;
+        a.chain = static_cast<Index>(serial % 2);
+        a.element = "C";
+        a.atom_name = "C";
+        a.residue_name = "ALA";
+        s.atoms.push_back(a);
+        ++serial;
+    }
+    return s;
+}
+
+Mesh run(const Structure& s, SurfaceType type, double probe, SurfaceReport& rep,
+         double spacing = 0.0, bool cavities = false) {
+    SurfaceOptions o;
+    o.type = type;
+    o.probe = probe;
+    o.spacing = spacing;
+    o.cavities = cavities;
+    Mesh m = surface(s, o, &rep);
+    ValidateOptions vo;
+    vo.require_closed = true;
+    EXPECT_NO_THROW(validate(m, vo));
+    return m;
+}
+
+double sphere_area(double r) {
+    return 4.0 * kPi * r * r;
+}
+double sphere_volume(double r) {
+    return 4.0 / 3.0 * kPi * r * r * r;
+}
+
+// Union of two balls: area and volume from the spherical caps.
+void two_balls(double r1, double r2, double d, double& area, double& volume) {
+    const double a = (d * d + r1 * r1 - r2 * r2) / (2.0 * d);
+    const double h1 = r1 - a, h2 = r2 - (d - a);
+    area = sphere_area(r1) + sphere_area(r2) - 2.0 * kPi * (r1 * h1 + r2 * h2);
+    const double lens =
+        kPi * h1 * h1 * (3.0 * r1 - h1) / 3.0 + kPi * h2 * h2 * (3.0 * r2 - h2) / 3.0;
+    volume = sphere_volume(r1) + sphere_volume(r2) - lens;
+}
+
+// Exposed area of a union of balls by dense Fibonacci sampling of each sphere (reference for
+// configurations without a closed form); accurate to about 0.05 % with 400k points.
+double sampled_area(const std::vector<std::pair<Vec3, double>>& balls, int n = 400000) {
+    double area = 0.0;
+    const double golden = kPi * (3.0 - std::sqrt(5.0));
+    for (std::size_t i = 0; i < balls.size(); ++i) {
+        int exposed = 0;
+        for (int k = 0; k < n; ++k) {
+            const double z = 1.0 - (2.0 * k + 1.0) / n, rr = std::sqrt(1.0 - z * z), t = golden * k;
+            const Vec3 p =
+                balls[i].first + balls[i].second * Vec3(rr * std::cos(t), rr * std::sin(t), z);
+            bool buried = false;
+            for (std::size_t j = 0; j < balls.size() && !buried; ++j)
+                if (j != i && (p - balls[j].first).norm() < balls[j].second) buried = true;
+            exposed += !buried;
+        }
+        area += sphere_area(balls[i].second) * exposed / n;
+    }
+    return area;
+}
+
+double rel(double a, double b) {
+    return std::abs(a - b) / std::abs(b);
+}
+
+}  // namespace
+
+TEST(Surface, SingleSphereAllTypes) {
+    const Structure s = make({{Vec3(0.3, -0.2, 0.1), 1.8}});
+    for (SurfaceType t : {SurfaceType::VdW, SurfaceType::SAS, SurfaceType::SES}) {
+        // SES of small atoms: the inscribed-mesh (chord) deficit is second order, about 0.8 %
+        // for r = 1.8 at the default 0.5 A (docs/surfaces.md); 0.3 A brings it under 0.5 %.
+        SurfaceReport rep;
+        Mesh m = run(s, t, 1.4, rep, t == SurfaceType::SES ? 0.3 : 0.0);
+        const double r = t == SurfaceType::SAS ? 3.2 : 1.8;
+        ASSERT_EQ(rep.components.size(), 1u);
+        EXPECT_EQ(rep.components[0].euler, 2);
+        EXPECT_LT(rel(rep.area, sphere_area(r)), 0.005)
+            << static_cast<int>(t) << " area " << rep.area;
+        EXPECT_LT(rel(rep.volume, sphere_volume(r)), 0.01) << static_cast<int>(t);
+        for (Index v = 0; v < m.num_vertices(); ++v)
+            EXPECT_NEAR((m.position(v) - s.atoms[0].position).norm(), r, 0.01 * rep.spacing);
+        EXPECT_LE(rep.max_surface_error, 0.01 * rep.spacing);
+    }
+}
+
+TEST(Surface, TwoOverlappingSpheresSasVdw) {
+    const std::vector<std::pair<Vec3, double>> b = {{Vec3(0, 0, 0), 1.7},
+                                                    {Vec3(2.2, 0.3, -0.1), 1.5}};
+    const Structure s = make(b);
+    for (SurfaceType t : {SurfaceType::VdW, SurfaceType::SAS}) {
+        SurfaceReport rep;
+        run(s, t, 1.4, rep);
+        const double p = t == SurfaceType::SAS ? 1.4 : 0.0;
+        double area, vol;
+        two_balls(1.7 + p, 1.5 + p, (b[1].first - b[0].first).norm(), area, vol);
+        ASSERT_EQ(rep.components.size(), 1u);
+        EXPECT_EQ(rep.components[0].euler, 2);
+        EXPECT_LT(rel(rep.area, area), 0.005) << rep.area << " vs " << area;
+        EXPECT_LT(rel(rep.volume, vol), 0.01) << rep.volume << " vs " << vol;
+    }
+}
+
+TEST(Surface, ThreeOverlappingSpheres) {
+    // A triple overlap (with a triple point) and a chain without one.
+    const std::vector<std::pair<Vec3, double>> tri = {
+        {Vec3(0, 0, 0), 1.8}, {Vec3(2.4, 0, 0), 1.6}, {Vec3(1.1, 2.0, 0.4), 1.7}};
+    SurfaceReport rep;
+    run(make(tri), SurfaceType::VdW, 0.0, rep);
+    EXPECT_EQ(rep.components.size(), 1u);
+    EXPECT_EQ(rep.components[0].euler, 2);
+    const double ref = sampled_area(tri);
+    EXPECT_LT(rel(rep.area, ref), 0.005) << rep.area << " vs " << ref;
+
+    const std::vector<std::pair<Vec3, double>> chain = {
+        {Vec3(0, 0, 0), 1.8}, {Vec3(2.5, 0, 0), 1.6}, {Vec3(5.0, 0.5, 0), 1.7}};
+    run(make(chain), SurfaceType::VdW, 0.0, rep);
+    double a1, v1, a2, v2;
+    two_balls(1.8, 1.6, 2.5, a1, v1);
+    two_balls(1.6, 1.7, (chain[2].first - chain[1].first).norm(), a2, v2);
+    const double area = a1 + a2 - sphere_area(1.6), vol = v1 + v2 - sphere_volume(1.6);
+    EXPECT_LT(rel(rep.area, area), 0.005) << rep.area << " vs " << area;
+    EXPECT_LT(rel(rep.volume, vol), 0.01);
+}
+
+TEST(Surface, SesTwoAtomsClosedForm) {
+    const double r1 = 1.7, r2 = 1.5, p = 1.4, d = 3.0;
+    const Structure s = make({{Vec3(0, 0, 0), r1}, {Vec3(d, 0, 0), r2}});
+    const double R1 = r1 + p, R2 = r2 + p;
+    const double a = (d * d + R1 * R1 - R2 * R2) / (2.0 * d), rho = std::sqrt(R1 * R1 - a * a);
+    ASSERT_GT(rho, p);
+    const double cap1 = 2.0 * kPi * r1 * r1 * (1.0 + a / R1);
+    const double cap2 = 2.0 * kPi * r2 * r2 * (1.0 + (d - a) / R2);
+    const double f1 = -std::asin(a / R1), f2 = std::asin((d - a) / R2);
+    const double torus = 2.0 * kPi * p * (rho * (f2 - f1) - p * (std::sin(f2) - std::sin(f1)));
+    const double exact = cap1 + cap2 + torus;
+    SurfaceReport rep;
+    Mesh m = run(s, SurfaceType::SES, p, rep, 0.3);
+    ASSERT_EQ(rep.components.size(), 1u);
+    EXPECT_EQ(rep.components[0].euler, 2);
+    EXPECT_LT(rel(rep.area, exact), 0.005) << rep.area << " vs " << exact;
+    EXPECT_LE(rep.max_surface_error, 0.01 * rep.spacing);
+    // Vertices lie on the SES: distance to the SAS boundary equals p (checked by the
+    // library's error bound above) and no vertex is inside an atom.
+    for (Index v = 0; v < m.num_vertices(); ++v) {
+        EXPECT_GE((m.position(v) - s.atoms[0].position).norm(), r1 - 0.01 * rep.spacing);
+        EXPECT_GE((m.position(v) - s.atoms[1].position).norm(), r2 - 0.01 * rep.spacing);
+    }
+}
+
+TEST(Surface, CavityDroppedByDefaultKeptOnRequest) {
+    std::vector<std::pair<Vec3, double>> shell;
+    const int n = 220;
+    const double golden = kPi * (3.0 - std::sqrt(5.0));
+    for (int k = 0; k < n; ++k) {
+        const double z = 1.0 - (2.0 * k + 1.0) / n, rr = std::sqrt(1.0 - z * z), t = golden * k;
+        shell.push_back({8.0 * Vec3(rr * std::cos(t), rr * std::sin(t), z), 1.8});
+    }
+    const Structure s = make(shell);
+    for (SurfaceType t : {SurfaceType::VdW, SurfaceType::SAS, SurfaceType::SES}) {
+        SurfaceReport rep;
+        run(s, t, 1.4, rep, 0.5, false);
+        EXPECT_EQ(rep.components.size(), 1u) << static_cast<int>(t);
+        EXPECT_EQ(rep.cavities_dropped, 1u) << static_cast<int>(t);
+        EXPECT_GT(rep.volume, 0.0);
+        SurfaceReport rep2;
+        run(s, t, 1.4, rep2, 0.5, true);
+        ASSERT_EQ(rep2.components.size(), 2u) << static_cast<int>(t);
+        EXPECT_FALSE(rep2.components[0].cavity);
+        EXPECT_TRUE(rep2.components[1].cavity);
+        EXPECT_LT(rep2.components[1].volume, 0.0);
+        EXPECT_EQ(rep2.components[1].euler, 2);
+        EXPECT_LT(rep2.volume, rep.volume);
+    }
+}
+
+TEST(Surface, LabelsAreTheNearestAtom) {
+    const std::vector<std::pair<Vec3, double>> b = {{Vec3(0, 0, 0), 1.8},
+                                                    {Vec3(2.4, 0, 0), 1.6},
+                                                    {Vec3(1.1, 2.0, 0.4), 1.7},
+                                                    {Vec3(1.0, 0.9, 2.1), 1.5}};
+    const Structure s = make(b);
+    for (SurfaceType t : {SurfaceType::SES, SurfaceType::SAS, SurfaceType::VdW}) {
+        SurfaceReport rep;
+        Mesh m = run(s, t, 1.4, rep);
+        const Attribute& serial = m.attribute("atom_serial");
+        const Attribute& res = m.attribute("residue_number");
+        const Attribute& chain = m.attribute("chain_index");
+        EXPECT_EQ(serial.type, ScalarType::Int32);
+        const double add = t == SurfaceType::SAS ? 1.4 : 0.0;
+        for (Index v = 0; v < m.num_vertices(); ++v) {
+            std::size_t best = 0;
+            double bd = 1e300;
+            for (std::size_t i = 0; i < b.size(); ++i) {
+                const double d = (m.position(v) - b[i].first).norm() - (b[i].second + add);
+                if (d < bd) {
+                    bd = d;
+                    best = i;
+                }
+            }
+            ASSERT_EQ(serial.data[v], s.atoms[best].serial);
+            ASSERT_EQ(res.data[v], s.atoms[best].residue_number);
+            ASSERT_EQ(chain.data[v], s.atoms[best].chain);
+        }
+    }
+}
+
+TEST(Surface, SesConvergesWithSpacing) {
+    const Structure s = make({{Vec3(0, 0, 0), 1.7}, {Vec3(3.0, 0, 0), 1.5}});
+    double prev = 1.0;
+    for (double h : {0.6, 0.4, 0.25}) {
+        SurfaceReport rep;
+        run(s, SurfaceType::SES, 1.4, rep, h);
+        const double r1 = 1.7, r2 = 1.5, p = 1.4, d = 3.0, R1 = r1 + p, R2 = r2 + p;
+        const double a = (d * d + R1 * R1 - R2 * R2) / (2.0 * d), rho = std::sqrt(R1 * R1 - a * a);
+        const double f1 = -std::asin(a / R1), f2 = std::asin((d - a) / R2);
+        const double exact = 2.0 * kPi * r1 * r1 * (1.0 + a / R1) +
+                             2.0 * kPi * r2 * r2 * (1.0 + (d - a) / R2) +
+                             2.0 * kPi * p * (rho * (f2 - f1) - p * (std::sin(f2) - std::sin(f1)));
+        const double err = rel(rep.area, exact);
+        EXPECT_LT(err, prev) << "spacing " << h;
+        prev = err;
+    }
+    EXPECT_LT(prev, 0.003);
+}
+
+TEST(Surface, GaussianIsClosedAndOnItsLevelSet) {
+    const Structure s =
+        make({{Vec3(0, 0, 0), 1.7}, {Vec3(2.6, 0, 0), 1.5}, {Vec3(1.2, 2.1, 0.3), 1.6}});
+    SurfaceReport rep;
+    run(s, SurfaceType::Gaussian, 1.4, rep);
+    ASSERT_EQ(rep.components.size(), 1u);
+    EXPECT_EQ(rep.components[0].euler, 2);
+    EXPECT_LE(rep.max_surface_error, 0.01 * rep.spacing);
+    // A single atom's Gaussian surface is its vdW sphere (level 1 at |x - c| = r).
+    SurfaceReport one;
+    run(make({{Vec3(0, 0, 0), 1.8}}), SurfaceType::Gaussian, 1.4, one);
+    EXPECT_LT(rel(one.area, sphere_area(1.8)), 0.01);
+}
+
+TEST(Surface, ThreadsGiveTheSameMesh) {
+    std::vector<std::pair<Vec3, double>> b;
+    for (int i = 0; i < 40; ++i)
+        b.push_back(
+            {Vec3(1.3 * (i % 4), 1.4 * ((i / 4) % 3), 1.2 * (i / 12)), 1.5 + 0.1 * (i % 3)});
+    const Structure s = make(b);
+    SurfaceOptions o;
+    o.threads = 1;
+    SurfaceReport r1, r2;
+    const Mesh m1 = surface(s, o, &r1);
+    o.threads = 2;
+    const Mesh m2 = surface(s, o, &r2);
+    EXPECT_EQ(m1.num_vertices(), m2.num_vertices());
+    EXPECT_EQ(m1.num_faces(), m2.num_faces());
+    EXPECT_NEAR(r1.area, r2.area, 1e-9 * r1.area);
+}
+
+TEST(Surface, BadOptions) {
+    const Structure s = make({{Vec3(0, 0, 0), 1.8}});
+    SurfaceOptions o;
+    o.probe = -0.1;
+    EXPECT_THROW(surface(s, o), InvalidArgument);
+    o = {};
+    o.spacing = -0.5;
+    EXPECT_THROW(surface(s, o), InvalidArgument);
+    o.spacing = std::nan("");
+    EXPECT_THROW(surface(s, o), InvalidArgument);
+    o = {};
+    o.spacing = 1e-5;  // absurd grid: refused before allocating
+    EXPECT_THROW(surface(s, o), InvalidArgument);
+    o = {};
+    o.type = SurfaceType::Gaussian;
+    o.gaussian_decay = 0.0;
+    EXPECT_THROW(surface(s, o), InvalidArgument);
+    EXPECT_THROW(surface(Structure{}, SurfaceOptions{}), InvalidArgument);
+    Structure bad = s;
+    bad.atoms[0].radius = -1.0;
+    EXPECT_THROW(surface(bad, SurfaceOptions{}), InvalidArgument);
+}
+
+// ---------------------------------------------------------------------------------------
+// Real proteins. The atoms and radii are taken from FreeSASA's own PDB output (occupancy
+// column = radius used), so that both programs see the same atoms and ProtOr radii.
+
+namespace {
+
+const char* kTestData = "/usr/share/freesasa/test-data";
+
+bool have_freesasa() {
+    return std::system("freesasa --version > /dev/null 2>&1") == 0;
+}
+
+std::string capture(const std::string& cmd) {
+    std::string out;
+    FILE* f = popen(cmd.c_str(), "r");
+    if (!f) return out;
+    char buf[4096];
+    std::size_t n;
+    while ((n = fread(buf, 1, sizeof buf, f)) > 0) out.append(buf, n);
+    pclose(f);
+    return out;
+}
+
+Structure freesasa_atoms(const std::string& pdb) {
+    Structure s;
+    s.source = pdb;
+    std::istringstream in(capture("freesasa --format=pdb " + pdb));
+    std::string line;
+    while (std::getline(in, line)) {
+        if (line.rfind("ATOM", 0) != 0 && line.rfind("HETATM", 0) != 0) continue;
+        Atom a;
+        a.serial = std::stoi(line.substr(6, 5));
+        a.residue_number = std::stoi(line.substr(22, 4));
+        a.position = Vec3(std::stod(line.substr(30, 8)), std::stod(line.substr(38, 8)),
+                          std::stod(line.substr(46, 8)));
+        a.radius = std::stod(line.substr(54, 6));
+        const std::string chain = line.substr(21, 1);
+        auto it = std::find(s.chains.begin(), s.chains.end(), chain);
+        a.chain = static_cast<Index>(it - s.chains.begin());
+        if (it == s.chains.end()) s.chains.push_back(chain);
+        s.atoms.push_back(a);
+    }
+    return s;
+}
+
+double freesasa_total(const std::string& pdb, double probe) {
+    std::ostringstream cmd;
+    cmd << "freesasa --lee-richards --resolution=100 --probe-radius=" << probe << " " << pdb;
+    std::istringstream in(capture(cmd.str()));
+    std::string line;
+    while (std::getline(in, line))
+        if (line.rfind("Total", 0) == 0) return std::stod(line.substr(line.find(':') + 1));
+    return std::nan("");
+}
+
+}  // namespace
+
+class SurfaceFreeSasa : public ::testing::TestWithParam<const char*> {};
+
+TEST_P(SurfaceFreeSasa, SasAndVdwAreaWithinHalfPercent) {
+    if (!have_freesasa()) GTEST_SKIP() << "freesasa CLI not installed";
+    const std::string pdb = std::string(kTestData) + "/" + GetParam();
+    const Structure s = freesasa_atoms(pdb);
+    ASSERT_GT(s.atoms.size(), 100u);
+    for (SurfaceType t : {SurfaceType::SAS, SurfaceType::VdW}) {
+        // FreeSASA refuses probe 0; 1e-9 is the vdW surface to 1e-9 A.
+        const double ref = freesasa_total(pdb, t == SurfaceType::SAS ? 1.4 : 1e-9);
+        ASSERT_TRUE(std::isfinite(ref));
+        SurfaceReport rep;
+        Mesh m = run(s, t, 1.4, rep, 0.0, true);
+        EXPECT_LT(rel(rep.area, ref), 0.005) << GetParam() << " type " << static_cast<int>(t)
+                                             << ": mesh " << rep.area << " FreeSASA " << ref;
+        const std::size_t total = m.num_faces();
+        EXPECT_LT(static_cast<double>(rep.min_angle_histogram[0]),
+                  0.01 * static_cast<double>(total))
+            << GetParam() << " type " << static_cast<int>(t);
+        EXPECT_LE(rep.max_surface_error, 0.01 * rep.spacing);
+    }
+}
+
+TEST_P(SurfaceFreeSasa, SesManifoldAndQuality) {
+    if (!have_freesasa()) GTEST_SKIP() << "freesasa CLI not installed";
+    const std::string pdb = std::string(kTestData) + "/" + GetParam();
+    const Structure s = freesasa_atoms(pdb);
+    SurfaceReport rep;
+    Mesh m = run(s, SurfaceType::SES, 1.4, rep);
+    ASSERT_GE(rep.components.size(), 1u);
+    for (const auto& c : rep.components) EXPECT_FALSE(c.cavity);
+    EXPECT_LT(static_cast<double>(rep.min_angle_histogram[0]),
+              0.01 * static_cast<double>(m.num_faces()));
+    EXPECT_LE(rep.max_surface_error, 0.01 * rep.spacing);
+    // The SES lies between the vdW and the SAS surfaces.
+    SurfaceReport sas;
+    run(s, SurfaceType::SAS, 1.4, sas);
+    EXPECT_LT(rep.area, sas.area);
+}
+
+INSTANTIATE_TEST_SUITE_P(Proteins, SurfaceFreeSasa,
+                         ::testing::Values("1ubq.pdb", "1d3z.pdb", "1a0q.pdb"));
