@@ -5,7 +5,9 @@
 #    molmra decompose (1 and 2 threads) against OpenMesh's Decimater with ModQuadric reducing
 #    the same file to the same base size; whole commands, medians of RUNS alternating runs.
 # 2. Google Benchmark: in-process decomposition and reconstruction rates.
-# Results go to bench-out/results.md.
+# 3. Molecular surfaces against PyMOL and FreeSASA (benchmarks/surface_bench.sh; skipped with
+#    MOLMRA_BENCH_SURFACE=0, shortened with MOLMRA_BENCH_QUICK=1).
+# Results go to bench-out/results.md and bench-out/surface_results.md.
 set -euo pipefail
 BUILD="${1:-build}"
 NV="${2:-1000000}"
@@ -82,3 +84,7 @@ a1=$(median <"$OUT/t_molmra1_alg.txt"); a2=$(median <"$OUT/t_molmra2_alg.txt")
   "$BIN/molmra_bench" --benchmark_min_time=0.5 2>&1 | grep -E "^(BM_|Benchmark|-)" || true
   echo '```'
 } | tee "$OUT/results.md"
+
+if [ "${MOLMRA_BENCH_SURFACE:-1}" != 0 ]; then
+  bash "$(dirname "$0")/surface_bench.sh" "$BUILD" "$OUT"
+fi

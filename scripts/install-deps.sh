@@ -17,6 +17,7 @@ PACKAGES=(
   gemmi               # the gemmi tool: regenerates tests/data/structures/1ubq.cif (see its README)
   freesasa            # reference radii, atom selection and areas in the tests
   pymol               # peer of the surface benchmark only
+  python3-prody-tests # benchmark inputs only: ProDy's test structures (11k-atom 3p3w, 165k-atom ribosome 6zu5)
 )
 
 missing=()

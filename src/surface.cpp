@@ -1120,9 +1120,13 @@ Mesh Surfacer::run(SurfaceReport* report) {
     stamp("output");
     // Labels of the nearest atom.
     {
-        Attribute& serial = mesh.add_attribute("atom_serial", 1, ScalarType::Int32);
-        Attribute& resnum = mesh.add_attribute("residue_number", 1, ScalarType::Int32);
-        Attribute& chain = mesh.add_attribute("chain_index", 1, ScalarType::Int32);
+        // Add all three first: add_attribute may move the attributes already there.
+        mesh.add_attribute("atom_serial", 1, ScalarType::Int32);
+        mesh.add_attribute("residue_number", 1, ScalarType::Int32);
+        mesh.add_attribute("chain_index", 1, ScalarType::Int32);
+        Attribute& serial = mesh.attribute("atom_serial");
+        Attribute& resnum = mesh.attribute("residue_number");
+        Attribute& chain = mesh.attribute("chain_index");
         CellList atoms;
         double ramax = 0.0;
         std::vector<double> rl(na);
