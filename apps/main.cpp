@@ -1,4 +1,6 @@
 // molmra: multiresolution analysis of macromolecular surfaces (command-line tool).
+#include <malloc.h>
+
 #include <cstdio>
 #include <exception>
 #include <molmra/error.hpp>
@@ -25,6 +27,11 @@ const Subcommand kSubcommands[] = {
 }  // namespace
 
 int main(int argc, char** argv) {
+    // Large blocks from the heap rather than fresh mappings: memory freed by one stage is
+    // reused by the next without new page faults, which cost microseconds per 4 KiB page on
+    // virtual machines. (The library's largest arrays are Buffers, mapped with huge pages.)
+    mallopt(M_MMAP_THRESHOLD, 256 << 20);
+    mallopt(M_TRIM_THRESHOLD, 1 << 30);
     CLI::App app{"molmra: multiresolution (wavelet) analysis of macromolecular surfaces"};
     app.require_subcommand(1);
     app.set_version_flag("--version", "molmra 0.1.0");

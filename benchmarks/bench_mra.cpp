@@ -1,6 +1,7 @@
 // Micro benchmarks of the multiresolution engine (Google Benchmark).
 // Whole-command comparisons with the peer (OpenMesh) are in benchmarks/run.sh.
 #include <benchmark/benchmark.h>
+#include <malloc.h>
 
 #include <map>
 #include <molmra/decompose.hpp>
@@ -73,4 +74,13 @@ BENCHMARK(BM_Reconstruct)
     ->Args({8, 2})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
-BENCHMARK_MAIN();
+int main(int argc, char** argv) {
+    // Large blocks from the heap, so that memory freed by one iteration is reused by the next
+    // without new page faults (as the molmra tool does, apps/main.cpp).
+    mallopt(M_MMAP_THRESHOLD, 256 << 20);
+    mallopt(M_TRIM_THRESHOLD, 1 << 30);
+    benchmark::Initialize(&argc, argv);
+    benchmark::RunSpecifiedBenchmarks();
+    benchmark::Shutdown();
+    return 0;
+}

@@ -105,7 +105,7 @@ std::vector<std::vector<double>> denoised_details(const Hierarchy& h, const std:
     return out;
 }
 
-void synthesize(const Hierarchy& h, const SynthesisOptions& opt, std::vector<double>& values) {
+void synthesize(const Hierarchy& h, const SynthesisOptions& opt, Buffer<double>& values) {
     const int nc = h.num_components();
     const int K = h.num_levels();
     if (opt.level < 0 || opt.level > K)
@@ -116,10 +116,10 @@ void synthesize(const Hierarchy& h, const SynthesisOptions& opt, std::vector<dou
     for (std::size_t i = 0; i < h.base_vertices.size(); ++i)
         std::copy_n(h.base_values.begin() + static_cast<std::ptrdiff_t>(i * nc), nc,
                     values.begin() + static_cast<std::ptrdiff_t>(h.base_vertices[i]) * nc);
-    std::vector<double> tmp;
+    Buffer<double> tmp;
     std::vector<double> gain(nc, 1.0);
-    std::vector<std::uint8_t> mark(h.num_vertices, 0);
-    std::vector<Index> new_rows, old_rows;
+    Buffer<std::uint8_t> mark(h.num_vertices, 0);
+    Buffer<Index> new_rows, old_rows;
     for (int k = K - 1; k >= opt.level; --k) {
         const Level& L = h.levels[k];
         const double* details = opt.details ? (*opt.details)[k].data() : L.details.data();
@@ -208,7 +208,7 @@ std::vector<Face> level_faces(const Hierarchy& h, int k) {
     return faces;
 }
 
-Mesh make_level_mesh(const Hierarchy& h, int k, const std::vector<double>& values) {
+Mesh make_level_mesh(const Hierarchy& h, int k, const Buffer<double>& values) {
     const int nc = h.num_components();
     // rows and base vertices are increasing
     const std::span<const Index> sorted = k == h.num_levels()
@@ -260,7 +260,7 @@ Mesh reconstruct(const Hierarchy& h, const ReconstructOptions& options) {
         denoised = detail::denoised_details(h, so.mask, options.denoise->threshold);
         so.details = &denoised;
     }
-    std::vector<double> values;
+    Buffer<double> values;
     detail::synthesize(h, so, values);
     return detail::make_level_mesh(h, options.level, values);
 }

@@ -30,10 +30,10 @@ std::vector<std::vector<double>> denoised_details(const Hierarchy& h, const std:
                                                   double threshold);
 /// Values of all components at every vertex of M^level (num_vertices x num_components,
 /// entries of vertices not in M^level are unspecified).
-void synthesize(const Hierarchy& h, const SynthesisOptions& opt, std::vector<double>& values);
+void synthesize(const Hierarchy& h, const SynthesisOptions& opt, Buffer<double>& values);
 /// Faces of M^k (M^0 indices), from the ordered rings of level k or the base.
 std::vector<Face> level_faces(const Hierarchy& h, int k);
 /// The mesh M^k with compact vertex numbering (increasing M^0 index).
-Mesh make_level_mesh(const Hierarchy& h, int k, const std::vector<double>& values);
+Mesh make_level_mesh(const Hierarchy& h, int k, const Buffer<double>& values);
 
 }  // namespace molmra::detail
