@@ -537,13 +537,32 @@ private:
     }
 
     // Greedy maximal independent set of collapses; returns removed vertices in collapse order.
+    // Collapses v into its best valid parent (the level's candidate @p first tried first) and
+    // locks v and its 1-ring @p nb (filled by the caller); false if no parent is valid.
+    bool collapse_vertex(Index v, Index first, const std::vector<Index>& nb,
+                         Connectivity::Collapse& rec) {
+        const Index h = best_valid(v, first, nb);
+        if (h == kInvalid) return false;
+        locked_[v] = 1;
+        for (const Index w : nb) locked_[w] = 1;
+        rec = C_.collapse(h, false);
+        if (opt_.cost == CollapseCost::Quadric) Q_[rec.p] += Q_[v];
+        return true;
+    }
+
+    // Appends the collapse of v to the level.
+    void record(Level& L, Buffer<Index>& removed, Index v, const Connectivity::Collapse& c) {
+        removed.push_back(v);
+        L.parent.push_back(c.p);
+        L.left.push_back(c.left);
+        L.right.push_back(c.right);
+        --comp_count_[comp_[v]];
+    }
+
+    // Greedy maximal independent set of collapses in cost order; returns removed vertices in
+    // collapse order.
     Buffer<Index> collapse_set(const std::vector<Candidate>& cands, Level& L) {
-        // Capacity hint: on typical meshes about a quarter of the candidates collapse.
         Buffer<Index> removed;
-        removed.reserve(cands.size() / 2 + 1);
-        L.parent.reserve(removed.capacity());
-        L.left.reserve(removed.capacity());
-        L.right.reserve(removed.capacity());
         std::vector<Index> nb;
         for (const Candidate& c : cands) {
             const Index v = c.v;
@@ -551,22 +570,10 @@ private:
             const Index comp = comp_[v];
             if (comp_count_[comp] <= comp_min_[comp]) continue;
             C_.ring(v, nb);
-            const Index h = best_valid(v, c.h, nb);
-            if (h == kInvalid) continue;
-            locked_[v] = 1;
-            for (Index w : nb) locked_[w] = 1;
-            touched_.push_back(v);
-            touched_.insert(touched_.end(), nb.begin(), nb.end());
-            const Connectivity::Collapse rec = C_.collapse(h, false);
-            if (opt_.cost == CollapseCost::Quadric) Q_[rec.p] += Q_[v];
-            L.parent.push_back(rec.p);
-            L.left.push_back(rec.left);
-            L.right.push_back(rec.right);
-            removed.push_back(v);
-            --comp_count_[comp];
+            Connectivity::Collapse rec;
+            if (collapse_vertex(v, c.h, nb, rec)) record(L, removed, v, rec);
         }
-        for (Index w : touched_) locked_[w] = 0;
-        touched_.clear();
+        for (const Index v : L.rows) locked_[v] = 0;
         return removed;
     }
 
@@ -670,42 +677,23 @@ private:
                         state[r] = 2;
                         continue;
                     }
-                    const Index h = best_valid(v, cands[r].h, nb);
-                    if (h == kInvalid) continue;
-                    locked_[v] = 1;
-                    for (const Index w : nb) locked_[w] = 1;
-                    rec[r] = C_.collapse(h, false);
-                    if (opt_.cost == CollapseCost::Quadric) Q_[rec[r].p] += Q_[v];
-                    state[r] = 1;
+                    if (collapse_vertex(v, cands[r].h, nb, rec[r])) state[r] = 1;
                 }
             }
         }
         Buffer<Index> removed;
-        removed.reserve(nc / 2 + 1);
-        auto record = [&](Index v, const Connectivity::Collapse& c) {
-            removed.push_back(v);
-            L.parent.push_back(c.p);
-            L.left.push_back(c.left);
-            L.right.push_back(c.right);
-            --comp_count_[comp_[v]];
-        };
         for (std::size_t t = 0; t < nc; ++t)
-            if (state[idx[t]] == 1) record(cands[idx[t]].v, rec[idx[t]]);
+            if (state[idx[t]] == 1) record(L, removed, cands[idx[t]].v, rec[idx[t]]);
         blocked_ += static_cast<long long>(nc);
-        for (std::size_t r = 0; r < nc; ++r) deferred_ += state[r] == 2 ? 1 : 0;
         std::vector<Index> nb;
         for (std::size_t r = 0; r < nc; ++r) {
             if (state[r] != 2) continue;
+            ++deferred_;
             const Index v = cands[r].v;
             if (locked_[v]) continue;
             C_.ring(v, nb);
-            const Index h = best_valid(v, cands[r].h, nb);
-            if (h == kInvalid) continue;
-            locked_[v] = 1;
-            for (const Index w : nb) locked_[w] = 1;
-            const Connectivity::Collapse c = C_.collapse(h, false);
-            if (opt_.cost == CollapseCost::Quadric) Q_[c.p] += Q_[v];
-            record(v, c);
+            Connectivity::Collapse c;
+            if (collapse_vertex(v, cands[r].h, nb, c)) record(L, removed, v, c);
         }
         for (const Index v : L.rows) locked_[v] = 0;
         return removed;
@@ -731,7 +719,6 @@ private:
     Buffer<double> values_;
     std::vector<std::uint8_t> locked_;
     std::vector<std::uint8_t> border_;
-    std::vector<Index> touched_;
     std::vector<Index> order_;        // live vertices in Morton order of their positions
     std::vector<Index> blk_;          // spatial block of every live vertex
     std::vector<std::uint8_t> uni1_;  // 1 if the vertex's 1-ring lies in its block
