@@ -34,6 +34,8 @@ struct AnalyzeCli {
     double spacing = 0.0;
     bool cavities = false;
     std::string electrostatics = "coulomb";
+    std::string charges = "parse";
+    std::string dielectric = "auto";
     std::vector<std::string> maps;
     std::vector<int> levels = {1, 4, 6, 9};
     std::vector<int> lowpass = {1, 2, 5, 10};
@@ -234,6 +236,8 @@ int run(const AnalyzeCli& o) {
     sel.hydrophobicity = true;
     sel.electrostatics = o.electrostatics == "none" ? "" : o.electrostatics;
     sel.maps = o.maps;
+    sel.charges = o.charges;
+    sel.dielectric = o.dielectric;
     const std::vector<std::string> props =
         add_properties(mesh, &st, o.input, o.structure, sel, o.global);
     const double t_properties = since(t1);
@@ -404,6 +408,15 @@ std::function<int()> register_analyze(CLI::App& app) {
     cmd->add_option("--electrostatics", o->electrostatics,
                     "Electrostatic potential: coulomb (built-in), apbs (pdb2pqr + APBS) or none")
         ->check(CLI::IsMember({"coulomb", "apbs", "none"}))
+        ->capture_default_str();
+    cmd->add_option("--charges", o->charges,
+                    "Charges of the built-in potential for PDB/mmCIF input: parse (PARSE partial "
+                    "charges) or formal (formal charges of ionizable groups)")
+        ->check(CLI::IsMember({"parse", "formal"}))
+        ->capture_default_str();
+    cmd->add_option("--dielectric", o->dielectric,
+                    "Dielectric of the built-in potential: auto, a constant (e.g. 30) or k r "
+                    "(e.g. 12r)")
         ->capture_default_str();
     cmd->add_option("--map", o->maps,
                     "Volumetric map(s) to sample at the vertices (.dx, .ccp4, "

@@ -80,6 +80,16 @@ std::function<int()> register_properties(CLI::App& app) {
                     "Electrostatic potential in kT/e: coulomb (built-in, screened) or apbs "
                     "(pdb2pqr + APBS)")
         ->check(CLI::IsMember({"coulomb", "apbs"}));
+    cmd->add_option("--charges", o->sel.charges,
+                    "Charges of the built-in potential for PDB/mmCIF input: parse (PARSE partial "
+                    "charges on amino acids, formal rules elsewhere) or formal (formal charges "
+                    "of ionizable groups only); PQR input always uses the file's charges")
+        ->check(CLI::IsMember({"parse", "formal"}))
+        ->capture_default_str();
+    cmd->add_option("--dielectric", o->sel.dielectric,
+                    "Dielectric of the built-in potential: auto (constant 30 off the surface, "
+                    "12 r on it), a constant (e.g. 4) or k r (e.g. 12r)")
+        ->capture_default_str();
     cmd->add_option("--potential-offset", o->sel.potential_offset,
                     "Evaluate the potential this far out along the vertex normals, Angstrom")
         ->check(CLI::Range(-10.0, 10.0))

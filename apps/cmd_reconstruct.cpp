@@ -30,23 +30,8 @@ std::vector<std::string> split(const std::string& s, char sep) {
     return parts;
 }
 
-double parse_double(const std::string& s, const char* what) {
-    std::size_t used = 0;
-    double x = 0;
-    try {
-        x = std::stod(s, &used);
-    } catch (const std::exception&) {
-        used = 0;
-    }
-    if (used != s.size() || s.empty() || !std::isfinite(x))
-        fail<InvalidArgument>(what, ": '", s, "' is not a number");
-    return x;
-}
-
-int parse_int(const std::string& s, const char* what) {
-    const double x = parse_double(s, what);
-    if (x != static_cast<int>(x)) fail<InvalidArgument>(what, ": '", s, "' is not an integer");
-    return static_cast<int>(x);
+int parse_level(const std::string& s, const char* what) {
+    return static_cast<int>(parse_integer(s, what, 0, 1 << 20));
 }
 
 // Fills the filter part of ReconstructOptions from the CLI flags.
@@ -62,10 +47,10 @@ void apply_filters(const Hierarchy& h, const std::string& band, int lowpass, int
     if (!band.empty()) {
         const auto parts = split(band, ':');
         if (parts.size() != 2) fail<InvalidArgument>("--band: expected A:B, got '", band, "'");
-        r.gains = band_gains(K, parse_int(parts[0], "--band"), parse_int(parts[1], "--band"));
+        r.gains = band_gains(K, parse_level(parts[0], "--band"), parse_level(parts[1], "--band"));
     }
     if (!gains.empty()) {
-        for (const auto& g : split(gains, ',')) r.gains.push_back(parse_double(g, "--gains"));
+        for (const auto& g : split(gains, ',')) r.gains.push_back(parse_number(g, "--gains"));
         if (static_cast<int>(r.gains.size()) > K)
             fail<InvalidArgument>("--gains: ", r.gains.size(),
                                   " gains given but the hierarchy has ", K, " detail levels");
@@ -73,7 +58,7 @@ void apply_filters(const Hierarchy& h, const std::string& band, int lowpass, int
     if (!denoise.empty()) {
         Denoise d;
         if (denoise != "auto") {
-            d.threshold = parse_double(denoise, "--denoise");
+            d.threshold = parse_number(denoise, "--denoise");
             if (d.threshold < 0)
                 fail<InvalidArgument>("--denoise: the threshold must be >= 0 or 'auto'");
         }

@@ -22,20 +22,11 @@ namespace {
 // "1600x1200" -> (1600, 1200).
 std::pair<int, int> parse_size(const std::string& s) {
     const auto x = s.find_first_of("xX");
-    auto number = [&](const std::string& t) {
-        std::size_t used = 0;
-        long v = 0;
-        try {
-            v = std::stol(t, &used);
-        } catch (const std::exception&) {
-            used = 0;
-        }
-        if (t.empty() || used != t.size() || v <= 0 || v > 100000)
-            fail<InvalidArgument>("bad --size '", s, "' (expected WIDTHxHEIGHT, e.g. 1600x1200)");
-        return static_cast<int>(v);
-    };
     if (x == std::string::npos)
         fail<InvalidArgument>("bad --size '", s, "' (expected WIDTHxHEIGHT, e.g. 1600x1200)");
+    auto number = [&](const std::string& t) {
+        return static_cast<int>(parse_integer(t, "--size " + s, 1, 100000));
+    };
     return {number(s.substr(0, x)), number(s.substr(x + 1))};
 }
 
@@ -45,18 +36,7 @@ std::pair<double, double> parse_range(const std::string& s) {
     // The separator is the first ':' (numbers contain none).
     const auto c = s.find(':');
     if (c == std::string::npos) fail<InvalidArgument>(bad);
-    auto number = [&](const std::string& t) {
-        std::size_t used = 0;
-        double v = 0.0;
-        try {
-            v = std::stod(t, &used);
-        } catch (const std::exception&) {
-            used = 0;
-        }
-        if (t.empty() || used != t.size() || !std::isfinite(v)) fail<InvalidArgument>(bad);
-        return v;
-    };
-    const double a = number(s.substr(0, c)), b = number(s.substr(c + 1));
+    const double a = parse_number(s.substr(0, c), bad), b = parse_number(s.substr(c + 1), bad);
     if (!(a < b)) fail<InvalidArgument>(bad);
     return {a, b};
 }

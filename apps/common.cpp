@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <cctype>
+#include <charconv>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -12,6 +14,36 @@
 #include <molmra/mesh_io.hpp>
 
 namespace molmra::app {
+
+namespace {
+// @p text without one leading '+' (unless a sign follows it).
+std::string_view strip_plus(std::string_view text) {
+    if (text.size() >= 2 && text[0] == '+' && text[1] != '+' && text[1] != '-')
+        text.remove_prefix(1);
+    return text;
+}
+}  // namespace
+
+double parse_number(std::string_view text, std::string_view what) {
+    const std::string_view t = strip_plus(text);
+    double v = 0.0;
+    const auto [end, ec] = std::from_chars(t.data(), t.data() + t.size(), v);
+    if (t.empty() || ec != std::errc() || end != t.data() + t.size() || !std::isfinite(v))
+        fail<InvalidArgument>(what, ": '", text, "' is not a number");
+    return v;
+}
+
+long long parse_integer(std::string_view text, std::string_view what, long long lo,
+                        long long hi) {
+    const std::string_view t = strip_plus(text);
+    long long v = 0;
+    const auto [end, ec] = std::from_chars(t.data(), t.data() + t.size(), v);
+    if (t.empty() || ec != std::errc() || end != t.data() + t.size())
+        fail<InvalidArgument>(what, ": '", text, "' is not an integer");
+    if (v < lo || v > hi)
+        fail<InvalidArgument>(what, ": ", v, " is outside [", lo, ", ", hi, "]");
+    return v;
+}
 
 void add_global_options(CLI::App& cmd, GlobalOptions& g) {
     cmd.add_flag("-q,--quiet", g.quiet, "No progress bar and no informational messages");

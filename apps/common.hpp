@@ -14,6 +14,15 @@
 
 namespace molmra::app {
 
+/// Parses all of @p text as a finite number (locale independent, an optional leading '+');
+/// throws InvalidArgument "WHAT: 'TEXT' is not a number" otherwise.
+double parse_number(std::string_view text, std::string_view what);
+
+/// Parses all of @p text as an integer in [@p lo, @p hi]; throws InvalidArgument naming
+/// @p what otherwise.
+long long parse_integer(std::string_view text, std::string_view what, long long lo,
+                        long long hi);
+
 /// Flags every subcommand has.
 struct GlobalOptions {
     bool quiet = false;
@@ -96,6 +105,13 @@ struct PropertySelection {
     /// Both potentials are evaluated this far (Angstrom) out along the vertex normals, as
     /// PyMOL's APBS plugin and ChimeraX colour surfaces (see docs/properties.md).
     double potential_offset = 1.4;
+    /// Charges of the built-in potential for structures without file charges: "parse"
+    /// (PARSE partial charges) or "formal" (ionizable groups only).
+    std::string charges = "parse";
+    /// Dielectric of the built-in potential: "auto" (a constant 30 when the potential is
+    /// evaluated off the surface, eps = 12 r on it: the settings that agree best with APBS,
+    /// docs/properties.md), a number (constant eps_r) or a number followed by r (eps = k r).
+    std::string dielectric = "auto";
     std::vector<std::string> maps;    ///< volumetric maps to sample (attribute map_<stem>)
     std::vector<std::string> tables;  ///< CSV tables FILE or FILE:NAME
 };

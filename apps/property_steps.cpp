@@ -18,6 +18,29 @@ namespace molmra::app {
 
 namespace {
 
+// --dielectric: "auto", "30" (constant) or "12r" (distance-dependent); see PropertySelection.
+void set_dielectric(const PropertySelection& sel, ElectrostaticsOptions& eo) {
+    std::string_view d = sel.dielectric;
+    if (d == "auto") {
+        // Evaluated off the surface (default 1.4 A, like the APBS samples) a constant
+        // dielectric of 30 with 0.15 M screening agrees best with APBS; on the vertices
+        // themselves the library default eps = 12 r does (docs/properties.md).
+        if (sel.potential_offset != 0.0) {
+            eo.dielectric_model = DielectricModel::Constant;
+            eo.dielectric = 30.0;
+        }
+        return;
+    }
+    const bool per_r = !d.empty() && (d.back() == 'r' || d.back() == 'R');
+    if (per_r) d.remove_suffix(1);
+    const double k = parse_number(d, "--dielectric");
+    if (!(k > 0.0) || k > 1e4)
+        fail<InvalidArgument>("--dielectric: '", sel.dielectric,
+                              "' must be auto, a number in (0, 1e4] or such a number followed by r");
+    eo.dielectric_model = per_r ? DielectricModel::DistanceDependent : DielectricModel::Constant;
+    eo.dielectric = k;
+}
+
 // "map_" + the file's stem without .gz and extension, with characters outside [A-Za-z0-9_]
 // replaced by '_' (PLY property names).
 std::string map_attribute_name(const std::string& path) {
@@ -59,6 +82,8 @@ std::vector<std::string> add_properties(Mesh& mesh, const Structure* structure,
         need_structure("--electrostatics coulomb");
         ElectrostaticsOptions eo;
         eo.offset = sel.potential_offset;
+        set_dielectric(sel, eo);
+        eo.charges.model = charge_model_from_name(sel.charges);
         eo.threads = g.threads;
         eo.log = make_logger(g);
         ProgressBar bar(g);

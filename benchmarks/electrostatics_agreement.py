@@ -3,10 +3,24 @@
 
 For each structure: the SES (molmra surface, 1 A spacing), then `molmra properties
 --electrostatics coulomb` and `--electrostatics apbs` on the same mesh (both evaluated
---potential-offset out, default 1.4 A; environment OFFSET=D changes it); prints the Pearson
-correlation of the two potentials over the surface vertices and the RMS difference. PDB and
-mmCIF input: the built-in potential uses formal charges of ionizable groups, APBS pdb2pqr's
-PARSE partial charges; PQR input: both use the file's charges.
+--potential-offset out, default 1.4 A; environment OFFSET=D changes it). Prints, per structure,
+the Pearson correlation r of the two potentials over the surface vertices and their RMS
+difference (kT/e), in these columns:
+
+  parse     built-in potential with its default charges (PDB/mmCIF: PARSE partial charges,
+            `--charges parse`; PQR: the file's charges), against APBS (pdb2pqr PARSE + APBS);
+  formal    the same with `--charges formal` (formal charges of ionizable groups only);
+  kept      `parse` over the vertices whose nearest atom (of pdb2pqr's PQR, hydrogens left
+            out) is one the input file has: vertices next to side-chain atoms that pdb2pqr
+            rebuilt (missing from the file, so from molmra's charges and surface) are left out,
+            their count in brackets;
+  pqr       both potentials on pdb2pqr's own PQR output, i.e. on exactly what APBS saw (the
+            surface of its atoms, the built-in potential with its partial charges, hydrogens
+            included): the model alone, with identical charges and atoms.
+
+`kept` and `pqr` run pdb2pqr (--ff=PARSE --keep-chain) on the input, which needs PDB input
+(pdb2pqr 3.5.2 does not read molmra's mmCIF test files; those columns are "-" then, and for PQR
+input, which APBS uses as it is).
 
     benchmarks/electrostatics_agreement.py build/bin/molmra [OUTDIR] [STRUCTURE ...]
 """
@@ -17,8 +31,8 @@ import subprocess
 import sys
 
 
-def read_ply_property(path, name):
-    """Reads one vertex property of a binary little-endian or ASCII PLY (molmra's own output)."""
+def read_ply(path, names):
+    """Reads vertex properties of a binary little-endian or ASCII PLY (molmra's own output)."""
     with open(path, "rb") as f:
         data = f.read()
     end = data.index(b"end_header\n") + len(b"end_header\n")
@@ -36,14 +50,19 @@ def read_ply_property(path, name):
                 nv = int(w[2])
         elif w[0] == "property" and in_vertex:
             props.append((w[-1], sizes[w[1]]))
-    names = [p[0] for p in props]
-    col = names.index(name)
+    cols = [[p[0] for p in props].index(n) for n in names]
     if fmt == "ascii":
         lines = data[end:].decode().splitlines()
-        return [float(lines[i].split()[col]) for i in range(nv)]
+        rows = [lines[i].split() for i in range(nv)]
+        return [[float(r[c]) for r in rows] for c in cols]
     rec = "<" + "".join(p[1] for p in props)
     size = struct.calcsize(rec)
-    return [struct.unpack_from(rec, data, end + i * size)[col] for i in range(nv)]
+    rows = [struct.unpack_from(rec, data, end + i * size) for i in range(nv)]
+    return [[r[c] for r in rows] for c in cols]
+
+
+def read_ply_property(path, name):
+    return read_ply(path, [name])[0]
 
 
 def pearson(a, b):
@@ -55,32 +74,129 @@ def pearson(a, b):
     return sab / math.sqrt(saa * sbb)
 
 
+def rms(a, b):
+    return math.sqrt(sum((x - y) ** 2 for x, y in zip(a, b)) / len(a))
+
+
+def pdb_atoms(path, with_charge=False):
+    """Heavy atoms of the first model of a PDB or PQR file: (chain, resnum+icode, name, xyz)."""
+    atoms = []
+    opener = open
+    if path.endswith(".gz"):
+        import gzip
+        opener = gzip.open
+    with opener(path, "rt") as f:
+        for line in f:
+            if line.startswith("ENDMDL"):
+                break
+            if not line.startswith(("ATOM", "HETATM")):
+                continue
+            name = line[12:16].strip()
+            if with_charge:  # pdb2pqr's PQR: whitespace-separated after the residue number
+                w = line[30:].split()
+                xyz = tuple(float(v) for v in w[:3])
+            else:
+                xyz = (float(line[30:38]), float(line[38:46]), float(line[46:54]))
+            element = line[76:78].strip() if len(line) > 77 and not with_charge else ""
+            if (element or name.lstrip("0123456789")[:1]) in ("H", "D"):
+                continue
+            atoms.append((line[21], line[22:27].strip(), name, xyz))
+    return atoms
+
+
+def nearest(points, atoms, cell=4.0):
+    """Index of the nearest atom of each point (grid hash)."""
+    grid = {}
+    for i, a in enumerate(atoms):
+        key = tuple(int(math.floor(c / cell)) for c in a[3])
+        grid.setdefault(key, []).append(i)
+    out = []
+    for p in points:
+        k = [int(math.floor(c / cell)) for c in p]
+        best, bi, reach = float("inf"), -1, 1
+        while bi < 0 or reach <= 2:
+            for dx in range(-reach, reach + 1):
+                for dy in range(-reach, reach + 1):
+                    for dz in range(-reach, reach + 1):
+                        for i in grid.get((k[0] + dx, k[1] + dy, k[2] + dz), ()):
+                            a = atoms[i][3]
+                            d = (a[0] - p[0]) ** 2 + (a[1] - p[1]) ** 2 + (a[2] - p[2]) ** 2
+                            if d < best:
+                                best, bi = d, i
+            if bi >= 0:
+                break
+            reach += 1
+        out.append(bi)
+    return out
+
+
 OFFSET = os.environ.get("OFFSET") and ["--potential-offset", os.environ["OFFSET"]] or []
+
+
+def run(cmd):
+    subprocess.run(cmd, check=True)
+
+
+def potentials(binary, structure, base, extra_coulomb=()):
+    """SES of @p structure, the built-in and the APBS potential on it (PLY files)."""
+    if not os.path.exists(base + "_ses.ply"):
+        run([binary, "surface", structure, "-o", base + "_ses.ply", "--spacing", "1.0",
+             "--quiet"])
+    if not os.path.exists(base + "_apbs.ply"):
+        run([binary, "properties", base + "_ses.ply", "--structure", structure, "-o",
+             base + "_apbs.ply", "--electrostatics", "apbs", "--quiet"] + OFFSET)
+    out = {}
+    for charges in (["parse"] + list(extra_coulomb)):
+        path = base + "_coulomb_" + charges + ".ply"
+        run([binary, "properties", base + "_ses.ply", "--structure", structure, "-o", path,
+             "--electrostatics", "coulomb", "--charges", charges, "--quiet"] + OFFSET)
+        out[charges] = read_ply_property(path, "potential_coulomb")
+    x, y, z, a = read_ply(base + "_apbs.ply", ["x", "y", "z", "potential_apbs"])
+    return out, a, list(zip(x, y, z))
 
 
 def main():
     binary = sys.argv[1] if len(sys.argv) > 1 else "build/bin/molmra"
     out = sys.argv[2] if len(sys.argv) > 2 else "bench-out/electrostatics"
-    structures = sys.argv[3:] or ["tests/data/structures/1ubq.cif", "examples/1a0q.pdb",
-                                  "/usr/share/freesasa/test-data/1d3z.pdb",
-                                  "tests/data/structures/1ubq.pqr.gz",
-                                  "tests/data/structures/1bbl.pqr"]
+    structures = sys.argv[3:] or [
+        "tests/data/structures/1ubq.cif", "examples/1ubq.pdb", "examples/1a0q.pdb",
+        "/usr/share/freesasa/test-data/1d3z.pdb",
+        "/usr/share/pymol/data/demo/il2.pdb",
+        "tests/data/structures/1ubq.pqr.gz", "tests/data/structures/1bbl.pqr"]
     os.makedirs(out, exist_ok=True)
-    print("| structure | vertices | Pearson r (coulomb vs apbs) | RMS difference (kT/e) | APBS range |")
-    print("|---|---|---|---|---|")
+    print("| structure | vertices | r parse | RMS parse | r formal | RMS formal "
+          "| r kept (vertices left out) | r pqr | RMS pqr | APBS range |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for s in structures:
-        base = os.path.join(out, os.path.basename(s).split(".")[0])
-        subprocess.run([binary, "surface", s, "-o", base + "_ses.ply", "--spacing", "1.0",
-                        "--quiet"], check=True)
-        for method in ("coulomb", "apbs"):
-            subprocess.run([binary, "properties", base + "_ses.ply", "--structure", s, "-o",
-                            base + "_" + method + ".ply", "--electrostatics", method, "--quiet"] + OFFSET,
-                           check=True)
-        c = read_ply_property(base + "_coulomb.ply", "potential_coulomb")
-        a = read_ply_property(base + "_apbs.ply", "potential_apbs")
-        rms = math.sqrt(sum((x - y) ** 2 for x, y in zip(c, a)) / len(a))
-        print("| %s | %d | %.3f | %.2f | %.1f .. %.1f |" % (os.path.basename(s), len(a),
-                                                           pearson(c, a), rms, min(a), max(a)))
+        name = os.path.basename(s)
+        base = os.path.join(out, name.replace(".", "_"))
+        is_pqr = ".pqr" in name
+        is_pdb = not is_pqr and (".pdb" in name or ".ent" in name)
+        pots, a, pts = potentials(binary, s, base, () if is_pqr else ("formal",))
+        c = pots["parse"]
+        row = [name, "%d" % len(a), "%.3f" % pearson(c, a), "%.2f" % rms(c, a)]
+        if "formal" in pots:
+            row += ["%.3f" % pearson(pots["formal"], a), "%.2f" % rms(pots["formal"], a)]
+        else:
+            row += ["-", "-"]
+        if is_pdb:
+            pqr = base + "_pdb2pqr.pqr"
+            if not os.path.exists(pqr):
+                run(["pdb2pqr", "--ff=PARSE", "--keep-chain", "--log-level", "ERROR", s, pqr])
+            mine = {(ch, r, n) for ch, r, n, _ in pdb_atoms(s)}
+            theirs = pdb_atoms(pqr, with_charge=True)
+            chains = {k[0] for k in mine}  # pdb2pqr names a blank chain A
+            added = [(ch if ch in chains else " ", r, n) not in mine for ch, r, n, _ in theirs]
+            near = nearest(pts, theirs)
+            keep = [i for i, k in enumerate(near) if not added[k]]
+            row.append("%.3f (%d)" % (pearson([c[i] for i in keep], [a[i] for i in keep]),
+                                      len(a) - len(keep)))
+            p_pots, p_a, _ = potentials(binary, pqr, base + "_pqr")
+            row += ["%.3f" % pearson(p_pots["parse"], p_a), "%.2f" % rms(p_pots["parse"], p_a)]
+        else:
+            row += ["-", "-", "-"]
+        row.append("%.1f .. %.1f" % (min(a), max(a)))
+        print("| " + " | ".join(row) + " |", flush=True)
 
 
 if __name__ == "__main__":

@@ -12,6 +12,8 @@
 #include <system_error>
 #include <vector>
 
+#include "io_detail.hpp"
+
 namespace molmra {
 
 namespace {
@@ -72,21 +74,17 @@ enum class Num { Ok, Malformed, Overflow };
 // A decimal number taking the whole field (an optional leading '+' is allowed). NaN and
 // infinities parse (the caller rejects them).
 Num parse_double(std::string_view s, double& out) {
-    if (!s.empty() && s[0] == '+') {
-        s.remove_prefix(1);
-        if (!s.empty() && (s[0] == '-' || s[0] == '+')) return Num::Malformed;
+    switch (io_detail::parse_double(s, out)) {
+        case io_detail::NumStatus::Bad:
+            return Num::Malformed;
+        case io_detail::NumStatus::Range:
+            return Num::Overflow;
+        case io_detail::NumStatus::Ok:
+            break;
     }
-    if (s.empty()) return Num::Malformed;
-    const char* end = s.data() + s.size();
-    const auto r = std::from_chars(s.data(), end, out);
-    if (r.ptr != end) return Num::Malformed;
-    if (r.ec == std::errc::result_out_of_range) {
-        // Underflow to a tiny or zero value is fine; overflow is not.
-        const std::string copy(s);
-        out = std::strtod(copy.c_str(), nullptr);
-        return std::isinf(out) ? Num::Overflow : Num::Ok;
-    }
-    return r.ec == std::errc() ? Num::Ok : Num::Malformed;
+    // Magnitudes beyond the double range parse as infinities; only "inf" itself is one.
+    if (std::isinf(out) && s.find_first_of("iI") == std::string_view::npos) return Num::Overflow;
+    return Num::Ok;
 }
 
 std::string unquote(std::string_view s) {

@@ -11,6 +11,7 @@
 #include <molmra/error.hpp>
 #include <molmra/render.hpp>
 
+#include "io_detail.hpp"
 #include "render_detail.hpp"
 
 namespace molmra {
@@ -52,15 +53,8 @@ void check_camera(const Camera& c) {
 }
 
 double parse_number(std::string_view s, std::string_view what, std::string_view whole) {
-    std::string t(s);
-    std::size_t used = 0;
     double v = 0.0;
-    try {
-        v = std::stod(t, &used);
-    } catch (const std::exception&) {
-        used = 0;
-    }
-    if (t.empty() || used != t.size() || !std::isfinite(v))
+    if (io_detail::parse_double(s, v) != io_detail::NumStatus::Ok || !std::isfinite(v))
         fail<InvalidArgument>("bad ", what, " '", whole, "'");
     return v;
 }

@@ -7,6 +7,7 @@
 #include <molmra/reconstruct.hpp>
 #include <molmra/render.hpp>
 
+#include "io_detail.hpp"
 #include "render_detail.hpp"
 
 namespace molmra {
@@ -64,15 +65,10 @@ PanelSpec parse_panel_spec(std::string_view s) {
     std::string_view rest = s.substr(colon + 1);
     while (true) {
         const auto comma = rest.find(',');
-        const std::string item(rest.substr(0, comma));
-        std::size_t used = 0;
-        long v = -1;
-        try {
-            v = std::stol(item, &used);
-        } catch (const std::exception&) {
-            used = 0;
-        }
-        if (item.empty() || used != item.size() || v < 0 || v > 1000000) fail<InvalidArgument>(bad);
+        long long v = -1;
+        if (io_detail::parse_int(rest.substr(0, comma), v) != io_detail::NumStatus::Ok || v < 0 ||
+            v > 1000000)
+            fail<InvalidArgument>(bad);
         spec.values.push_back(static_cast<int>(v));
         if (comma == std::string_view::npos) break;
         rest = rest.substr(comma + 1);

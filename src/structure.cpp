@@ -9,6 +9,8 @@
 #include <molmra/structure.hpp>
 #include <set>
 #include <tuple>
+
+#include "io_detail.hpp"
 #include <unordered_map>
 #include <unordered_set>
 
@@ -84,10 +86,9 @@ UserRadii read_radii_file(const std::string& path) {
             fail<IoError>(path, ":", number,
                           ": expected `RESIDUE ATOM RADIUS` or `ELEMENT RADIUS`, got ", t.size(),
                           " fields");
-        char* end = nullptr;
-        const double r = std::strtod(t.back().c_str(), &end);
-        if (end != t.back().c_str() + t.back().size() || !std::isfinite(r) || r <= 0 ||
-            r > kMaxRadius)
+        double r = 0.0;
+        if (io_detail::parse_double(t.back(), r) != io_detail::NumStatus::Ok ||
+            !std::isfinite(r) || r <= 0 || r > kMaxRadius)
             fail<IoError>(path, ":", number, ": bad radius '", t.back(), "' (a number in (0, ",
                           kMaxRadius, "] Angstrom expected)");
         if (t.size() == 2)

@@ -5,6 +5,7 @@
 #include <molmra/error.hpp>
 #include <string>
 
+#include "io_detail.hpp"
 #include "structure_detail.hpp"
 
 namespace molmra::detail {
@@ -38,14 +39,7 @@ bool parse_double(std::string_view s, double* out) {
     while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
     while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r'))
         s.remove_suffix(1);
-    if (s.empty() || s.size() > 64) return false;
-    const std::string tmp(s);
-    char* end = nullptr;
-    errno = 0;
-    const double v = std::strtod(tmp.c_str(), &end);
-    if (end != tmp.c_str() + tmp.size()) return false;
-    *out = v;
-    return true;
+    return io_detail::parse_double(s, *out) == io_detail::NumStatus::Ok;
 }
 
 bool parse_int(std::string_view s, long long* out) {

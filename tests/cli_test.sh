@@ -279,5 +279,42 @@ expect_fail "analyze bad structure" "nope.pdb" "$BIN" analyze "$TMP/nope.pdb" -o
 [ ! -e "$TMP/an2" ] && ok || bad "no analyze folder after a failure"
 ls "$TMP" | grep -q "partial" && bad "analyze left a partial folder" || ok
 
+# Charge models of the built-in potential (--charges): PARSE partial charges (default) and
+# formal charges give different potentials on a PDB file; a PQR file uses its own charges
+# whatever the option; an unknown model is refused.
+expect_ok "properties --charges parse" "$BIN" properties "$MESH" --structure "$EXAMPLES/1ubq.pdb" \
+  -o "$TMP/q_parse.ply" --electrostatics coulomb --quiet
+expect_ok "properties default charges" "$BIN" properties "$MESH" --structure "$EXAMPLES/1ubq.pdb" \
+  -o "$TMP/q_default.ply" --electrostatics coulomb --quiet
+expect_ok "properties --charges formal" "$BIN" properties "$MESH" --structure "$EXAMPLES/1ubq.pdb" \
+  -o "$TMP/q_formal.ply" --electrostatics coulomb --charges formal --quiet
+cmp -s "$TMP/q_parse.ply" "$TMP/q_default.ply" && ok || bad "--charges parse is the default"
+cmp -s "$TMP/q_parse.ply" "$TMP/q_formal.ply" && bad "--charges formal changes nothing" || ok
+expect_ok "pqr --charges parse" "$BIN" properties "$MESH" --structure "$DATA/structures/1ubq.pqr.gz" \
+  -o "$TMP/q_pqr1.ply" --electrostatics coulomb --quiet
+expect_ok "pqr --charges formal" "$BIN" properties "$MESH" --structure "$DATA/structures/1ubq.pqr.gz" \
+  -o "$TMP/q_pqr2.ply" --electrostatics coulomb --charges formal --quiet
+cmp -s "$TMP/q_pqr1.ply" "$TMP/q_pqr2.ply" && ok || bad "a PQR file's charges ignore --charges"
+expect_fail "unknown charge model" "charges" "$BIN" properties "$MESH" \
+  --structure "$EXAMPLES/1ubq.pdb" -o "$TMP/q_x.ply" --electrostatics coulomb --charges amber
+[ ! -e "$TMP/q_x.ply" ] && ok || bad "no output for an unknown charge model"
+"$BIN" analyze --help | grep -q -- "--charges" && ok || bad "analyze has --charges"
+expect_fail "analyze unknown charge model" "charges" "$BIN" analyze "$EXAMPLES/1ubq.pdb" \
+  -o "$TMP/q_an" --charges amber
+
+# --dielectric: auto (default) is the constant 30 at the default offset; a constant and k r
+# change the potential; nonsense is refused without output.
+expect_ok "properties --dielectric 30" "$BIN" properties "$MESH" --structure "$EXAMPLES/1ubq.pdb" \
+  -o "$TMP/q_d30.ply" --electrostatics coulomb --dielectric 30 --quiet
+cmp -s "$TMP/q_parse.ply" "$TMP/q_d30.ply" && ok || bad "--dielectric auto is 30 at offset 1.4"
+expect_ok "properties --dielectric 12r" "$BIN" properties "$MESH" --structure "$EXAMPLES/1ubq.pdb" \
+  -o "$TMP/q_d12r.ply" --electrostatics coulomb --dielectric 12r --quiet
+cmp -s "$TMP/q_parse.ply" "$TMP/q_d12r.ply" && bad "--dielectric 12r changes nothing" || ok
+for d in 0 -4 abc 12rr inf; do
+  expect_fail "properties --dielectric $d" "dielectric" "$BIN" properties "$MESH" \
+    --structure "$EXAMPLES/1ubq.pdb" -o "$TMP/q_dx.ply" --electrostatics coulomb --dielectric "$d"
+  [ ! -e "$TMP/q_dx.ply" ] && ok || bad "no output for --dielectric $d"
+done
+
 echo "$pass passed, $failed failed"
 [ "$failed" -eq 0 ]

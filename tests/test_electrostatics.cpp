@@ -542,6 +542,7 @@ TEST(Electrostatics, ChargeRulesOnSyntheticResidues) {
 
     std::vector<std::string> warnings;
     ChargeOptions o;
+    o.model = ChargeModel::Formal;
     o.log = [&](LogLevel level, std::string_view msg) {
         if (level == LogLevel::Warning) warnings.emplace_back(msg);
     };
@@ -609,6 +610,7 @@ TEST(Electrostatics, ChargeRulesOnSyntheticResidues) {
 
     // Options: protonated HIS, no termini, no phosphates, no ions.
     ChargeOptions p;
+    p.model = ChargeModel::Formal;
     p.protonate_histidine = true;
     p.n_terminus = p.c_terminus = p.phosphates = p.ions = false;
     ChargeSummary ps;
@@ -634,6 +636,7 @@ TEST(Electrostatics, TerminiAtChainBreaks) {
     gly(10, 30.0);
     gly(11, 40.0);
     ChargeOptions o;
+    o.model = ChargeModel::Formal;
     ChargeSummary s0;
     assign_charges(b.s, o, &s0);
     EXPECT_EQ(s0.n_termini, 1u);
@@ -665,6 +668,7 @@ TEST(Electrostatics, UbiquitinChargesMatchPdb2pqr) {
     ASSERT_GT(lys + arg + asp + glu, 0u);
     std::vector<std::string> warnings;
     ChargeOptions o;
+    o.model = ChargeModel::Formal;
     o.log = [&](LogLevel l, std::string_view m) {
         if (l == LogLevel::Warning) warnings.emplace_back(m);
     };
@@ -717,4 +721,310 @@ TEST(Electrostatics, UbiquitinChargesMatchPdb2pqr) {
     assign_charges(s, o, &ph);
     EXPECT_EQ(ph.his, his);
     EXPECT_DOUBLE_EQ(ph.net_charge, expected + double(his));
+}
+
+// ---------------------------------------------------------------------------------------
+// PARSE partial charges (ChargeModel::Parse)
+// ---------------------------------------------------------------------------------------
+
+namespace {
+
+using ResidueKey = std::tuple<Index, int, char, std::string>;
+
+// Sum of @p q per residue (chain, number, insertion code, name).
+std::map<ResidueKey, double> residue_sums(const Structure& s, const std::vector<double>& q) {
+    std::map<ResidueKey, double> m;
+    for (std::size_t i = 0; i < s.atoms.size(); ++i) {
+        const Atom& a = s.atoms[i];
+        m[{a.chain, a.residue_number, a.insertion_code, a.residue_name}] += q[i];
+    }
+    return m;
+}
+
+// First and last residue numbers of each chain.
+std::map<Index, std::pair<int, int>> chain_ends(const Structure& s) {
+    std::map<Index, std::pair<int, int>> m;
+    for (const Atom& a : s.atoms) {
+        auto it = m.find(a.chain);
+        if (it == m.end())
+            m[a.chain] = {a.residue_number, a.residue_number};
+        else
+            it->second.second = a.residue_number;
+    }
+    return m;
+}
+
+}  // namespace
+
+TEST(ChargeParse, NetChargePerResidueTypeIsIntegral) {
+    // Ubiquitin and a Fab fragment (two chains, CYS disulfides, TRP, and residues with
+    // missing side-chain atoms) cover all 20 amino acids.
+    std::set<std::string> types;
+    for (const std::string& file :
+         {kData + "/1ubq.cif", std::string(MOLMRA_EXAMPLES) + "/1a0q.pdb"}) {
+        const Structure s = read_structure(file);
+        std::vector<std::string> warnings;
+        ChargeOptions o;
+        o.log = [&](LogLevel l, std::string_view m) {
+            if (l == LogLevel::Warning) warnings.emplace_back(m);
+        };
+        ChargeSummary sum;
+        const std::vector<double> q = assign_charges(s, o, &sum);
+        EXPECT_EQ(sum.model, ChargeModel::Parse);
+        EXPECT_EQ(sum.formal_residues, 0u) << file;
+        const auto ends = chain_ends(s);
+        double total = 0.0;
+        for (const auto& [key, net] : residue_sums(s, q)) {
+            const auto& [chain, number, icode, name] = key;
+            types.insert(name);
+            double want = 0.0;
+            if (name == "LYS" || name == "ARG") want = 1.0;
+            if (name == "ASP" || name == "GLU") want = -1.0;
+            if (number == ends.at(chain).first) want += 1.0;
+            if (number == ends.at(chain).second) want -= 1.0;
+            EXPECT_NEAR(net, want, 1e-9) << file << ": " << name << " " << number;
+            total += net;
+        }
+        EXPECT_NEAR(total, sum.net_charge, 1e-9) << file;
+        EXPECT_EQ(sum.parse_residues, residue_sums(s, q).size());
+        // Residues with missing heavy atoms warn and are counted.
+        if (file.find("1a0q") != std::string::npos) {
+            EXPECT_GT(sum.incomplete, 0u);
+            bool arg63 = false;
+            for (const std::string& w : warnings)
+                arg63 |= w.find("ARG L 63: no CG, CD, NE, CZ, NH1, NH2 atom") != std::string::npos;
+            EXPECT_TRUE(arg63) << (warnings.empty() ? std::string() : warnings.front());
+        } else {
+            EXPECT_TRUE(warnings.empty()) << warnings.front();
+        }
+    }
+    for (const char* aa : {"ALA", "ARG", "ASN", "ASP", "CYS", "GLN", "GLU", "GLY", "HIS", "ILE",
+                           "LEU", "LYS", "MET", "PHE", "PRO", "SER", "THR", "TRP", "TYR", "VAL"})
+        EXPECT_TRUE(types.count(aa)) << aa;
+}
+
+TEST(ChargeParse, UbiquitinTotalEqualsPdb2pqr) {
+    const Structure s = read_structure(kData + "/1ubq.cif");
+    ChargeSummary sum;
+    const std::vector<double> q = structure_charges(s, {}, &sum);
+    double total = 0.0;
+    std::size_t nonzero = 0;
+    for (double x : q) {
+        total += x;
+        nonzero += x != 0.0;
+    }
+    ReadStructureOptions ro;
+    ro.hydrogens = true;
+    const Structure pqr = read_structure(kData + "/1ubq.pqr.gz", ro);
+    double pqr_total = 0.0;
+    for (const Atom& a : pqr.atoms) pqr_total += a.charge;
+    EXPECT_NEAR(pqr_total, 0.0, 1e-3);  // pdb2pqr PARSE: ubiquitin is neutral
+    EXPECT_NEAR(total, std::round(pqr_total), 1e-9);
+    EXPECT_DOUBLE_EQ(sum.net_charge, 0.0);
+    EXPECT_GT(nonzero, s.atoms.size() / 3);  // partial charges, not a few groups
+    EXPECT_EQ(sum.lys, 7u);
+    EXPECT_EQ(sum.arg, 4u);
+    EXPECT_NE(sum.line().find("PARSE charges on 76 residues (0 by formal rules), net charge +0 e"),
+              std::string::npos)
+        << sum.line();
+}
+
+TEST(ChargeParse, MatchesPdb2pqrPerAtomWithAndWithoutHydrogens) {
+    // 1ubq.pqr.gz is pdb2pqr's PARSE output for 1UBQ. Read with its hydrogens, every atom
+    // gets exactly the file's charge (HIS 68, which pdb2pqr protonated on ND1, is found to be
+    // HID from its hydrogens); read without them, each heavy atom carries its own charge plus
+    // those of the hydrogens bonded to it (the nearest heavy atom of the residue).
+    ReadStructureOptions ro;
+    ro.hydrogens = true;
+    Structure with_h = read_structure(kData + "/1ubq.pqr.gz", ro);
+    ASSERT_TRUE(with_h.has_charges);
+    std::vector<std::string> warnings;
+    ChargeOptions o;
+    o.log = [&](LogLevel l, std::string_view m) {
+        if (l == LogLevel::Warning) warnings.emplace_back(m);
+    };
+    ChargeSummary sh;
+    const std::vector<double> qh = assign_charges(with_h, o, &sh);
+    EXPECT_TRUE(warnings.empty()) << warnings.front();
+    std::size_t hydrogens = 0;
+    for (std::size_t i = 0; i < with_h.atoms.size(); ++i) {
+        const Atom& a = with_h.atoms[i];
+        hydrogens += a.element == "H";
+        EXPECT_NEAR(qh[i], a.charge, 1e-9)
+            << a.atom_name << " " << a.residue_name << " " << a.residue_number;
+    }
+    EXPECT_EQ(sh.hydrogens, hydrogens);  // every hydrogen keeps its own charge
+    EXPECT_GT(hydrogens, 500u);
+
+    // United atoms: fold the file's hydrogen charges onto their heavy atoms by hand.
+    std::map<std::tuple<int, std::string>, double> folded;
+    for (const Atom& h : with_h.atoms) {
+        const bool is_h = h.element == "H";
+        const Atom* heavy = &h;
+        if (is_h) {
+            double best = INFINITY;
+            for (const Atom& a : with_h.atoms)
+                if (a.element != "H" && a.residue_number == h.residue_number &&
+                    (a.position - h.position).norm() < best) {
+                    best = (a.position - h.position).norm();
+                    heavy = &a;
+                }
+            ASSERT_LT(best, 1.2) << h.atom_name << " " << h.residue_number;
+        }
+        folded[{heavy->residue_number, heavy->atom_name}] += h.charge;
+    }
+    const Structure no_h = read_structure(kData + "/1ubq.pqr.gz");
+    ChargeSummary su;
+    ChargeOptions quiet;
+    const std::vector<double> qu = assign_charges(no_h, quiet, &su);
+    EXPECT_EQ(su.hydrogens, 0u);
+    ASSERT_EQ(no_h.atoms.size() + hydrogens, with_h.atoms.size());
+    double total = 0.0;
+    for (std::size_t i = 0; i < no_h.atoms.size(); ++i) {
+        const Atom& a = no_h.atoms[i];
+        const double want = folded.at({a.residue_number, a.atom_name});
+        // HIS 68 without hydrogens is the default tautomer HIE, not pdb2pqr's HID.
+        if (a.residue_name != "HIS") {
+            EXPECT_NEAR(qu[i], want, 1e-9) << a.atom_name << " " << a.residue_number;
+        }
+        total += qu[i];
+    }
+    EXPECT_NEAR(total, 0.0, 1e-9);
+}
+
+TEST(ChargeParse, HydrogensPresentAreNotCountedTwice) {
+    // LYS with and without its amine hydrogens, and with HN/old names (aliases).
+    Builder b;
+    b.residue("A", 1, "ALA", {"N", "CA", "C", "O", "CB"}, {0, 0, 0});
+    b.residue("A", 2, "LYS", with_backbone({"CB", "CG", "CD", "CE", "NZ", "HZ1", "HZ2", "HZ3"}),
+              {4, 0, 0});
+    b.residue("A", 3, "LYS", with_backbone({"CB", "CG", "CD", "CE", "NZ"}), {8, 0, 0});
+    b.residue("A", 4, "SER", with_backbone({"CB", "OG", "HN", "HG"}), {12, 0, 0});
+    b.residue("A", 5, "GLY", {"N", "CA", "C", "O", "OXT"}, {16, 0, 0});
+    std::vector<std::string> warnings;
+    ChargeOptions o;
+    o.log = [&](LogLevel l, std::string_view m) {
+        if (l == LogLevel::Warning) warnings.emplace_back(m);
+    };
+    ChargeSummary sum;
+    const std::vector<double> q = assign_charges(b.s, o, &sum);
+    EXPECT_TRUE(warnings.empty()) << warnings.front();
+    // PARSE LYS: NZ -0.32, HZ1-3 +0.33 each.
+    EXPECT_NEAR(b.charge(q, "A", 2, "NZ"), -0.32, 1e-12);
+    for (const char* h : {"HZ1", "HZ2", "HZ3"}) EXPECT_NEAR(b.charge(q, "A", 2, h), 0.33, 1e-12);
+    EXPECT_NEAR(b.charge(q, "A", 3, "NZ"), -0.32 + 3 * 0.33, 1e-12);
+    // The amide H (given as HN, an alias of H) keeps +0.40; its N keeps -0.40. The other N
+    // (no H) is united: 0.
+    EXPECT_NEAR(b.charge(q, "A", 4, "HN"), 0.40, 1e-12);
+    EXPECT_NEAR(b.charge(q, "A", 4, "N"), -0.40, 1e-12);
+    EXPECT_NEAR(b.charge(q, "A", 4, "HG"), 0.49, 1e-12);
+    EXPECT_NEAR(b.charge(q, "A", 4, "OG"), -0.49, 1e-12);
+    EXPECT_NEAR(b.charge(q, "A", 2, "N"), 0.0, 1e-12);
+    // Termini: charged N-terminal ALA (N -0.32 + 3 x 0.33, CA +0.33), C-terminal GLY.
+    EXPECT_NEAR(b.charge(q, "A", 1, "N"), 0.67, 1e-12);
+    EXPECT_NEAR(b.charge(q, "A", 1, "CA"), 0.33, 1e-12);
+    EXPECT_NEAR(b.charge(q, "A", 5, "C"), 0.10, 1e-12);
+    EXPECT_NEAR(b.charge(q, "A", 5, "OXT"), -0.55, 1e-12);
+    for (const auto& [key, net] : residue_sums(b.s, q)) {
+        const int n = std::get<1>(key);
+        const double want = n == 1 ? 1.0 : n == 5 ? -1.0 : (n == 2 || n == 3) ? 1.0 : 0.0;
+        EXPECT_NEAR(net, want, 1e-12) << n;
+    }
+    EXPECT_EQ(sum.hydrogens, 5u);
+    EXPECT_DOUBLE_EQ(sum.net_charge, 2.0);
+
+    // Neutral termini give neutral residues.
+    ChargeOptions n;
+    n.n_terminus = n.c_terminus = false;
+    const std::vector<double> qn = assign_charges(b.s, n);
+    for (const auto& [key, net] : residue_sums(b.s, qn)) {
+        const int k = std::get<1>(key);
+        EXPECT_NEAR(net, (k == 2 || k == 3) ? 1.0 : 0.0, 1e-12) << k;
+    }
+}
+
+TEST(ChargeParse, MissingHeavyAtomsKeepTheNetCharge) {
+    Builder b;
+    b.residue("A", 1, "GLY", {"N", "CA", "C", "O"}, {0, 0, 0});
+    b.residue("A", 2, "LYS", with_backbone({"CB", "CG", "CD"}), {4, 0, 0});  // no CE, NZ
+    b.residue("A", 3, "GLU", with_backbone({"CB", "CG", "CD"}), {8, 0, 0});  // no OE1, OE2
+    b.residue("A", 4, "GLY", {"N", "CA", "C", "O"}, {12, 0, 0});             // no OXT
+    std::vector<std::string> warnings;
+    ChargeOptions o;
+    o.log = [&](LogLevel l, std::string_view m) {
+        if (l == LogLevel::Warning) warnings.emplace_back(m);
+    };
+    ChargeSummary sum;
+    const std::vector<double> q = assign_charges(b.s, o, &sum);
+    // LYS: CE (+0.33) and NZ (-0.32 + 0.99) go to CD.
+    EXPECT_NEAR(b.charge(q, "A", 2, "CD"), 1.0, 1e-12);
+    // GLU: CD 0.10 plus both oxygens -1.10.
+    EXPECT_NEAR(b.charge(q, "A", 3, "CD"), -1.0, 1e-12);
+    // C-terminal GLY without OXT: its -0.55 on C (0.10), without a warning.
+    EXPECT_NEAR(b.charge(q, "A", 4, "C"), 0.10 - 0.55, 1e-12);
+    for (const auto& [key, net] : residue_sums(b.s, q)) {
+        const int n = std::get<1>(key);
+        EXPECT_NEAR(net, n == 1 ? 1.0 : n == 2 ? 1.0 : -1.0, 1e-12) << n;
+    }
+    EXPECT_EQ(sum.incomplete, 2u);
+    ASSERT_EQ(warnings.size(), 2u);
+    EXPECT_NE(warnings[0].find("LYS A 2: no CE, NZ atom"), std::string::npos) << warnings[0];
+    EXPECT_NE(warnings[0].find("put on CD"), std::string::npos) << warnings[0];
+    EXPECT_NE(warnings[1].find("GLU A 3: no OE1, OE2 atom"), std::string::npos) << warnings[1];
+}
+
+TEST(ChargeParse, UnknownResiduesWarnOnceAndGetFormalRules) {
+    Builder b;
+    b.residue("A", 1, "ALA", {"N", "CA", "C", "O", "CB"}, {0, 0, 0});
+    b.residue("A", 2, "LYS", with_backbone({"CB", "CG", "CD", "CE", "NZ", "XX"}), {4, 0, 0});
+    b.residue("A", 3, "LYS", with_backbone({"CB", "CG", "CD", "CE", "NZ", "XX"}), {8, 0, 0});
+    b.residue("A", 4, "MSE", with_backbone({"CB", "CG", "SE", "CE"}), {12, 0, 0});  // last
+    b.residue("B", 1, "DC", {"P", "OP1", "OP2", "O5'", "C5'"}, {0, 14, 0});
+    b.residue("B", 2, "DC", {"P", "OP1", "OP2", "O5'", "C5'"}, {0, 18, 0});
+    b.residue("A", 101, "LIG", {"C1", "N1"}, {0, 0, 20}, true);
+    b.residue("A", 102, "LIG", {"C1", "N1"}, {0, 4, 20}, true);
+    b.residue("A", 103, "NA", {"NA"}, {0, 8, 20}, true);
+    b.residue("A", 104, "HOH", {"O"}, {0, 12, 20}, true);
+    std::vector<std::string> warnings;
+    ChargeOptions o;
+    o.log = [&](LogLevel l, std::string_view m) {
+        if (l == LogLevel::Warning) warnings.emplace_back(m);
+    };
+    ChargeSummary sum;
+    const std::vector<double> q = assign_charges(b.s, o, &sum);
+    auto count = [&](const std::string& what) {
+        return std::count_if(warnings.begin(), warnings.end(), [&](const std::string& w) {
+            return w.find(what) != std::string::npos;
+        });
+    };
+    EXPECT_EQ(count("MSE (first MSE A 4): no PARSE charges"), 1);
+    EXPECT_EQ(count("DC (first DC B 1): no PARSE charges"), 1);
+    EXPECT_EQ(count("LIG (first LIG A 101): no PARSE charges"), 1);
+    EXPECT_EQ(count("atom XX is not in the PARSE form LYS"), 1);  // once for both LYS
+    EXPECT_EQ(count("no PARSE charges"), 3);                      // not for NA, HOH
+    EXPECT_EQ(warnings.size(), 4u);
+    // Formal rules: MSE is the C-terminus (-1 on O), phosphodiesters -1, the ion +1.
+    EXPECT_EQ(b.charge(q, "A", 4, "O"), -1.0);
+    EXPECT_EQ(b.charge(q, "B", 1, "OP1"), -0.5);
+    EXPECT_EQ(b.charge(q, "A", 103, "NA"), 1.0);
+    EXPECT_EQ(b.charge(q, "A", 104, "O"), 0.0);
+    EXPECT_EQ(b.charge(q, "A", 101, "N1"), 0.0);
+    EXPECT_EQ(b.charge(q, "A", 2, "XX"), 0.0);
+    EXPECT_EQ(sum.parse_residues, 3u);
+    EXPECT_EQ(sum.formal_residues, 5u);  // MSE, 2 DC, 2 LIG
+    EXPECT_DOUBLE_EQ(sum.net_charge, 1.0 + 2.0 - 1.0 - 2.0 + 1.0);
+
+    // A structure of nothing PARSE or formal rules charge is refused.
+    Builder lig;
+    lig.residue("A", 1, "LIG", {"C1", "N1"});
+    try {
+        structure_charges(lig.s);
+        ADD_FAILURE() << "no exception";
+    } catch (const InvalidArgument& e) {
+        EXPECT_NE(std::string(e.what()).find("built.pdb: no charges"), std::string::npos)
+            << e.what();
+    }
+    EXPECT_EQ(charge_model_from_name("formal"), ChargeModel::Formal);
+    EXPECT_EQ(charge_model_from_name(charge_model_name(ChargeModel::Parse)), ChargeModel::Parse);
+    EXPECT_THROW(charge_model_from_name("amber"), InvalidArgument);
 }

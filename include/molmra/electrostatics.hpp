@@ -1,8 +1,9 @@
 /// @file electrostatics.hpp
 /// @brief Built-in electrostatic potential at mesh vertices: a screened Coulomb
 /// (Debye-Hueckel) sum over atomic point charges with a constant or distance-dependent
-/// dielectric, in units of kT/e, and the assignment of formal charges to the ionizable groups
-/// of a PDB or mmCIF structure. The model, constants, defaults and charge rules are in
+/// dielectric, in units of kT/e, and the assignment of charges to the atoms of a PDB or mmCIF
+/// structure: PARSE partial charges (united-atom when hydrogens are absent) on amino acids, or
+/// formal charges of ionizable groups. The model, constants, defaults and charge rules are in
 /// docs/properties_electrostatics.md.
 ///
 /// For a Poisson-Boltzmann potential use APBS (include/molmra/apbs.hpp); this one is a fast,
@@ -51,42 +52,99 @@ double debye_length(double ionic_strength, double solvent_dielectric = 78.54,
 // Charges
 // ---------------------------------------------------------------------------------------
 
-/// Options of assign_charges(): formal charges of ionizable groups at pH ~7 (the rules are
-/// listed at assign_charges() and in docs/properties_electrostatics.md).
+/// How assign_charges() charges a structure without file charges.
+enum class ChargeModel {
+    /// PARSE partial charges (Sitkoff, Sharp & Honig 1994, as in pdb2pqr 3.5.2 --ff=PARSE) on
+    /// the atoms of the 20 amino acids (and their protonation-state names, the termini and the
+    /// ACE/NME caps); residues without PARSE parameters get the Formal rules. Default.
+    Parse,
+    /// Formal charges of ionizable groups only (the rules at assign_charges()).
+    Formal,
+};
+
+/// "parse" or "formal".
+const char* charge_model_name(ChargeModel model);
+
+/// The model named @p name ("parse" or "formal", case-sensitive). Throws InvalidArgument
+/// naming it for anything else.
+ChargeModel charge_model_from_name(const std::string& name);
+
+/// Options of assign_charges(): PARSE partial charges or formal charges of ionizable groups
+/// at pH ~7 (the rules are listed at assign_charges() and in
+/// docs/properties_electrostatics.md).
 struct ChargeOptions {
+    ChargeModel model = ChargeModel::Parse;  ///< see ChargeModel
     /// Protonate histidines (HIS +1 split over ND1 and NE2); false (default) leaves HIS
     /// neutral, as at pH 7 most are. Residues named HIP, HSP or HSH are charged either way.
     bool protonate_histidine = false;
-    bool n_terminus = true;  ///< +1 on N of the first amino acid of each chain
-    bool c_terminus = true;  ///< -1 on O/OXT of the last amino acid of each chain
+    /// +1 on N of the first amino acid of each chain (Parse: its charged N-terminal form;
+    /// false gives the neutral form, NH2)
+    bool n_terminus = true;
+    /// -1 on O/OXT of the last amino acid of each chain (Parse: its charged C-terminal form;
+    /// false gives the neutral form, COOH)
+    bool c_terminus = true;
     /// Also treat peptide breaks inside a chain (C(i)-N(i+1) farther than 2.0 Angstrom, or
     /// either atom missing) as termini. Off by default: a break is usually a stretch of
     /// residues missing from the model, not a real end of the chain.
     bool termini_at_breaks = false;
     bool phosphates = true;  ///< -1 per phosphodiester (OP1/OP2), -2 per monoester
     bool ions = true;        ///< formal charges of monatomic ions (kept HETATM records)
-    /// Warnings: every residue lacking atoms that a rule needs.
+    /// Warnings: every residue lacking atoms that a rule needs (Parse: heavy atoms of its
+    /// PARSE form); Parse also warns once per residue name without PARSE parameters and once
+    /// per unknown atom name of a residue name.
     Logger log;
 };
 
 /// What assign_charges() did: how many groups each rule charged.
 struct ChargeSummary {
-    double net_charge = 0.0;  ///< sum of the group charges, e (an integer)
-    std::size_t lys = 0, arg = 0, his = 0, asp = 0, glu = 0;  ///< charged side chains
+    ChargeModel model = ChargeModel::Parse;  ///< the model used
+    /// Sum of the group charges (Formal) or of the residues' integer net charges (Parse), e
+    /// (an integer)
+    double net_charge = 0.0;
+    /// Parse: residues charged with PARSE parameters, residues given the Formal rules (no
+    /// PARSE parameters; waters and ions not counted), and hydrogen atoms of the input that
+    /// carry their own PARSE charge (the other hydrogens' charges are on their heavy atoms).
+    std::size_t parse_residues = 0, formal_residues = 0, hydrogens = 0;
+    /// Charged side chains (Parse: residues LYS, ARG, HIP, ASP, GLU of the PARSE table).
+    std::size_t lys = 0, arg = 0, his = 0, asp = 0, glu = 0;
+    /// Charged termini, phosphates, ions (Parse: termini in their charged PARSE form too).
     std::size_t n_termini = 0, c_termini = 0, phosphates = 0, ions = 0;
     std::size_t positive = 0, negative = 0;  ///< groups of charge > 0, < 0
     /// Groups not charged because every atom their rule needs is missing (each warned).
     std::size_t skipped = 0;
     /// Groups charged on fewer atoms than their rule names (e.g. ARG without NH2; each
-    /// warned); their charge is split over the atoms present.
+    /// warned); their charge is split over the atoms present. Parse: residues lacking heavy
+    /// atoms of their PARSE form (other than a C-terminal OXT), whose charges were moved to
+    /// the nearest present atoms.
     std::size_t incomplete = 0;
-    /// One line, e.g. "net charge +0 e: 12 positive, 12 negative groups (7 LYS, 4 ARG, ...)".
+    /// One line, e.g. "net charge +0 e: 12 positive, 12 negative groups (7 LYS, 4 ARG, ...)",
+    /// preceded for Parse by "PARSE charges on 76 residues (0 by formal rules), ".
     std::string line() const;
 };
 
-/// Formal charges (e) of the atoms of @p structure, one per atom, zero on atoms of no rule.
+/// Charges (e) of the atoms of @p structure, one per atom, by ChargeOptions::model.
 /// Residues are runs of atoms with the same chain, residue number, insertion code and name.
-/// The rules (each charge split equally over the named atoms that are present; if none is
+///
+/// ChargeModel::Parse (the table in src/charges_parse.inc, generated from pdb2pqr's PARSE
+/// files by scripts/charges_parse_generate.py): each residue of the table gets the charges of its
+/// PARSE form, chosen as pdb2pqr does: the tautomer HIE for HIS (HIP with
+/// protonate_histidine), CYX for a CYS whose SG is within 2.5 Angstrom of another SG, the
+/// N- and C-terminal forms for the residues that the Formal rules give termini, and, when the
+/// residue has hydrogens, the state they show (HIS with HD1 and/or HE2; ASP with HD2 is ASH,
+/// GLU with HE2 is GLH, LYS without HZ3 is LYN, ARG without HE is ARN, TYR without HH is
+/// TYM). Charges of the form's hydrogens that are not in the structure are added to the heavy
+/// atom they are bonded to (the united-atom form), so every complete residue carries its
+/// integer net charge (LYS, ARG +1; ASP, GLU -1; HIS 0; termini +1 / -1) and hydrogens that
+/// are present keep their own charge, never counted twice. Alternative atom names (1HB, HN,
+/// OT1, ...) are recognised. A heavy atom of the form that is missing passes its charge (with
+/// its hydrogens') to the nearest present atom towards CA, so the residue keeps its net
+/// charge (warned, counted as incomplete; a missing C-terminal OXT is not warned); atoms of
+/// names the form does not have get 0 (warned once per residue and atom name). Residues not
+/// in the table (ligands, nucleic acids, modified residues) get the Formal rules below
+/// (warned once per residue name); waters get 0, ions their formal charge.
+///
+/// ChargeModel::Formal: formal charges of ionizable groups, zero on atoms of no rule. The
+/// rules (each charge split equally over the named atoms that are present; if none is
 /// present the group is skipped; both cases warn):
 ///
 /// - LYS: +1 on NZ. ARG: +1 over NE, NH1, NH2 (1/3 each; the guanidinium charge is
@@ -108,15 +166,15 @@ struct ChargeSummary {
 ///   CU1 AG +1, F CL BR IOD -1.
 /// - Anything else (other ligands, modified residues' extra groups) is neutral.
 ///
-/// Fills @p summary if given. Never throws: a structure without ionizable groups gets all
-/// zeros (structure_charges() refuses it).
+/// Fills @p summary if given. Never throws: a structure without charged atoms gets all zeros
+/// (structure_charges() refuses it).
 std::vector<double> assign_charges(const Structure& structure, const ChargeOptions& options = {},
                                    ChargeSummary* summary = nullptr);
 
 /// The charges of @p structure: the file's own (PQR, Structure::has_charges) or else
 /// assign_charges(). Throws InvalidArgument naming Structure::source for a NaN or infinite
 /// file charge (with the atom), for an empty structure, and when a structure without file
-/// charges has no ionizable group. Fills @p summary (only when the charges are assigned).
+/// charges gets no non-zero charge. Fills @p summary (only when the charges are assigned).
 std::vector<double> structure_charges(const Structure& structure, const ChargeOptions& options = {},
                                       ChargeSummary* summary = nullptr);
 
