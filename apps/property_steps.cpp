@@ -78,6 +78,11 @@ std::vector<std::string> add_properties(Mesh& mesh, const Structure* structure,
         added.push_back(hydropathy_attribute_name(ho.scale));
         added.push_back(hydrophobicity_field_attribute_name(ho.scale));
     }
+    // The potentials need the mesh to be a surface of the structure (hydrophobicity makes the
+    // same test on its own nearest-atom pass).
+    if (!sel.electrostatics.empty() && !sel.hydrophobicity && structure)
+        check_mesh_fits(mesh, *structure, "--electrostatics " + sel.electrostatics,
+                        MeshFitOptions{.log = make_logger(g)});
     if (sel.electrostatics == "coulomb") {
         need_structure("--electrostatics coulomb");
         ElectrostaticsOptions eo;

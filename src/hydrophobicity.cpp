@@ -226,6 +226,44 @@ std::string fmt_box(const Vec3& lo, const Vec3& hi) {
                           ", ", hi.z(), "]");
 }
 
+// The bounding-box part of the mesh/structure test (MeshFitOptions).
+void check_boxes(const Vec3& mlo, const Vec3& mhi, const AtomGrid& grid, double max_distance,
+                 std::string_view who, const Structure& s) {
+    Vec3 alo = grid.centre(0), ahi = alo;
+    for (Index i = 1; i < grid.size(); ++i) {
+        alo = alo.cwiseMin(grid.centre(i));
+        ahi = ahi.cwiseMax(grid.centre(i));
+    }
+    const double grow = grid.max_radius() + max_distance;
+    const Vec3 glo = alo - Vec3::Constant(grow), ghi = ahi + Vec3::Constant(grow);
+    if ((mhi.array() < glo.array()).any() || (mlo.array() > ghi.array()).any())
+        fail<InvalidArgument>(who, ": ", what(s),
+                              ": the mesh does not belong to the structure: its bounding box ",
+                              fmt_box(mlo, mhi), " is disjoint from the atoms' ", fmt_box(alo, ahi),
+                              " grown by ", grow, " Angstrom");
+}
+
+// The far-vertex part of the mesh/structure test, on the per-vertex distances to the nearest
+// atom surface.
+void check_far(const std::vector<double>& dist, const MeshFitOptions& o, std::string_view who,
+               const Structure& s) {
+    const std::size_t n = dist.size();
+    std::size_t far = 0, worst = 0;
+    for (std::size_t v = 0; v < n; ++v) {
+        if (dist[v] > o.max_distance) ++far;
+        if (dist[v] > dist[worst]) worst = v;
+    }
+    if (far == 0) return;
+    const std::string msg =
+        detail::concat(far, " of ", n, " mesh vertices are farther than ", o.max_distance,
+                       " Angstrom from every atom surface (the farthest, vertex ", worst, ", by ",
+                       dist[worst], " Angstrom)");
+    if (static_cast<double>(far) > o.max_far_fraction * static_cast<double>(n))
+        fail<InvalidArgument>(who, ": ", what(s), ": the mesh does not belong to the structure: ",
+                              msg, "; allowed are ", o.max_far_fraction * 100.0, " %");
+    log_message(o.log, LogLevel::Warning, detail::concat(who, ": ", what(s), ": ", msg));
+}
+
 // Both modes of hydrophobicity(); either output may be null.
 void compute(const Mesh& mesh, const Structure& s, const HydrophobicityOptions& o,
              std::vector<double>* nearest_out, std::vector<double>* field_out) {
@@ -244,18 +282,7 @@ void compute(const Mesh& mesh, const Structure& s, const HydrophobicityOptions& 
         mhi = mhi.cwiseMax(p);
     }
     const AtomGrid grid(s);
-    Vec3 alo = grid.centre(0), ahi = alo;
-    for (Index i = 1; i < grid.size(); ++i) {
-        alo = alo.cwiseMin(grid.centre(i));
-        ahi = ahi.cwiseMax(grid.centre(i));
-    }
-    const double grow = grid.max_radius() + o.max_distance;
-    const Vec3 glo = alo - Vec3::Constant(grow), ghi = ahi + Vec3::Constant(grow);
-    if ((mhi.array() < glo.array()).any() || (mlo.array() > ghi.array()).any())
-        fail<InvalidArgument>("hydrophobicity: ", what(s),
-                              ": the mesh does not belong to the structure: its bounding box ",
-                              fmt_box(mlo, mhi), " is disjoint from the atoms' ", fmt_box(alo, ahi),
-                              " grown by ", grow, " Angstrom");
+    check_boxes(mlo, mhi, grid, o.max_distance, "hydrophobicity", s);
 
     // Per-atom values; one warning per unknown residue name.
     std::vector<double> h(s.atoms.size());
@@ -325,24 +352,8 @@ void compute(const Mesh& mesh, const Structure& s, const HydrophobicityOptions& 
         for (Index v = 0; v < n; ++v) near[v] = grid.nearest(mesh.position(v), &dist[v]);
     }
 
-    std::size_t far = 0;
-    Index worst = 0;
-    for (Index v = 0; v < n; ++v) {
-        if (dist[v] > o.max_distance) ++far;
-        if (dist[v] > dist[worst]) worst = v;
-    }
-    if (far > 0) {
-        const std::string msg =
-            detail::concat(far, " of ", n, " mesh vertices are farther than ", o.max_distance,
-                           " Angstrom from every atom surface (the farthest, vertex ", worst,
-                           ", by ", dist[worst], " Angstrom)");
-        if (static_cast<double>(far) > o.max_far_fraction * static_cast<double>(n))
-            fail<InvalidArgument>("hydrophobicity: ", what(s),
-                                  ": the mesh does not belong to the structure: ", msg,
-                                  "; allowed are ", o.max_far_fraction * 100.0, " %");
-        log_message(o.log, LogLevel::Warning,
-                    detail::concat("hydrophobicity: ", what(s), ": ", msg));
-    }
+    check_far(dist, MeshFitOptions{o.max_distance, o.max_far_fraction, o.log}, "hydrophobicity",
+              s);
 
     if (nearest_out) {
         nearest_out->resize(n);
@@ -487,6 +498,34 @@ std::vector<Index> nearest_atoms(const Mesh& mesh, const Structure& structure,
     for (Index v = 0; v < n; ++v)
         out[v] = grid.nearest(mesh.position(v), dist ? dist + v : nullptr);
     return out;
+}
+
+void check_mesh_fits(const Mesh& mesh, const Structure& structure, std::string_view who,
+                     const MeshFitOptions& o) {
+    if (!(o.max_distance > 0.0 && std::isfinite(o.max_distance)))
+        fail<InvalidArgument>(who, ": max_distance must be > 0 (got ", o.max_distance, ")");
+    if (!(o.max_far_fraction >= 0.0 && o.max_far_fraction <= 1.0))
+        fail<InvalidArgument>(who, ": max_far_fraction must be in [0, 1] (got ",
+                              o.max_far_fraction, ")");
+    if (structure.atoms.empty())
+        fail<InvalidArgument>(who, ": ", what(structure), ": the structure has no atoms");
+    if (mesh.num_vertices() == 0)
+        fail<InvalidArgument>(who, ": ", what(structure), ": the mesh has no vertices");
+    Vec3 mlo = Vec3::Constant(std::numeric_limits<double>::infinity()), mhi = -mlo;
+    for (Index v = 0; v < mesh.num_vertices(); ++v) {
+        const Vec3 p = mesh.position(v);
+        if (!p.allFinite())
+            fail<InvalidArgument>(who, ": ", what(structure), ": mesh vertex ", v,
+                                  " has a non-finite position");
+        mlo = mlo.cwiseMin(p);
+        mhi = mhi.cwiseMax(p);
+    }
+    const AtomGrid grid(structure);
+    check_boxes(mlo, mhi, grid, o.max_distance, who, structure);
+    std::vector<double> dist(mesh.num_vertices());
+#pragma omp parallel for schedule(dynamic, 4096)
+    for (Index v = 0; v < mesh.num_vertices(); ++v) grid.nearest(mesh.position(v), &dist[v]);
+    check_far(dist, o, who, structure);
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -256,6 +256,8 @@ grep -a -q "property double map_ramp" "$TMP/pm.ply" && ok || bad "properties --m
 expect_fail "properties hydrophobicity without structure" "--structure" "$BIN" properties "$TMP/ps.ply" -o "$TMP/x.ply" --hydrophobicity
 expect_fail "properties missing structure" "nope.pdb" "$BIN" properties "$TMP/ps.ply" --structure "$TMP/nope.pdb" -o "$TMP/x.ply" --all
 expect_fail "properties mismatched structure" "1bbl.pqr" "$BIN" properties "$TMP/ps.ply" --structure "$DATA/structures/1bbl.pqr" -o "$TMP/x.ply" --hydrophobicity
+expect_fail "properties coulomb mismatched structure" "does not belong" "$BIN" properties "$TMP/ps.ply" --structure "$DATA/structures/1bbl.pqr" -o "$TMP/x.ply" --electrostatics coulomb
+[ ! -e "$TMP/x.ply" ] && ok || bad "no output for a mismatched structure"
 printf 'object 1 class gridpositions counts 2 2 2\norigin 0 0 0\n' >"$TMP/broken.dx"
 expect_fail "properties broken map" "broken.dx" "$BIN" properties "$TMP/ps.ply" -o "$TMP/x.ply" --map "$TMP/broken.dx"
 printf 'object 1 class gridpositions counts 2 2 2\norigin 1000 1000 1000\ndelta 1 0 0\ndelta 0 1 0\ndelta 0 0 1\nobject 3 class array type double rank 0 items 8 data follows\n0 0 0 0 0 0 0 0\n' >"$TMP/far.dx"
@@ -282,20 +284,21 @@ ls "$TMP" | grep -q "partial" && bad "analyze left a partial folder" || ok
 # Charge models of the built-in potential (--charges): PARSE partial charges (default) and
 # formal charges give different potentials on a PDB file; a PQR file uses its own charges
 # whatever the option; an unknown model is refused.
-expect_ok "properties --charges parse" "$BIN" properties "$MESH" --structure "$EXAMPLES/1ubq.pdb" \
+expect_ok "surface of 1ubq.pdb" "$BIN" surface "$EXAMPLES/1ubq.pdb" -o "$TMP/q_mesh.ply" --spacing 1.2 --quiet
+expect_ok "properties --charges parse" "$BIN" properties "$TMP/q_mesh.ply" --structure "$EXAMPLES/1ubq.pdb" \
   -o "$TMP/q_parse.ply" --electrostatics coulomb --quiet
-expect_ok "properties default charges" "$BIN" properties "$MESH" --structure "$EXAMPLES/1ubq.pdb" \
+expect_ok "properties default charges" "$BIN" properties "$TMP/q_mesh.ply" --structure "$EXAMPLES/1ubq.pdb" \
   -o "$TMP/q_default.ply" --electrostatics coulomb --quiet
-expect_ok "properties --charges formal" "$BIN" properties "$MESH" --structure "$EXAMPLES/1ubq.pdb" \
+expect_ok "properties --charges formal" "$BIN" properties "$TMP/q_mesh.ply" --structure "$EXAMPLES/1ubq.pdb" \
   -o "$TMP/q_formal.ply" --electrostatics coulomb --charges formal --quiet
 cmp -s "$TMP/q_parse.ply" "$TMP/q_default.ply" && ok || bad "--charges parse is the default"
 cmp -s "$TMP/q_parse.ply" "$TMP/q_formal.ply" && bad "--charges formal changes nothing" || ok
-expect_ok "pqr --charges parse" "$BIN" properties "$MESH" --structure "$DATA/structures/1ubq.pqr.gz" \
+expect_ok "pqr --charges parse" "$BIN" properties "$TMP/q_mesh.ply" --structure "$DATA/structures/1ubq.pqr.gz" \
   -o "$TMP/q_pqr1.ply" --electrostatics coulomb --quiet
-expect_ok "pqr --charges formal" "$BIN" properties "$MESH" --structure "$DATA/structures/1ubq.pqr.gz" \
+expect_ok "pqr --charges formal" "$BIN" properties "$TMP/q_mesh.ply" --structure "$DATA/structures/1ubq.pqr.gz" \
   -o "$TMP/q_pqr2.ply" --electrostatics coulomb --charges formal --quiet
 cmp -s "$TMP/q_pqr1.ply" "$TMP/q_pqr2.ply" && ok || bad "a PQR file's charges ignore --charges"
-expect_fail "unknown charge model" "charges" "$BIN" properties "$MESH" \
+expect_fail "unknown charge model" "charges" "$BIN" properties "$TMP/q_mesh.ply" \
   --structure "$EXAMPLES/1ubq.pdb" -o "$TMP/q_x.ply" --electrostatics coulomb --charges amber
 [ ! -e "$TMP/q_x.ply" ] && ok || bad "no output for an unknown charge model"
 "$BIN" analyze --help | grep -q -- "--charges" && ok || bad "analyze has --charges"
@@ -304,14 +307,14 @@ expect_fail "analyze unknown charge model" "charges" "$BIN" analyze "$EXAMPLES/1
 
 # --dielectric: auto (default) is the constant 30 at the default offset; a constant and k r
 # change the potential; nonsense is refused without output.
-expect_ok "properties --dielectric 30" "$BIN" properties "$MESH" --structure "$EXAMPLES/1ubq.pdb" \
+expect_ok "properties --dielectric 30" "$BIN" properties "$TMP/q_mesh.ply" --structure "$EXAMPLES/1ubq.pdb" \
   -o "$TMP/q_d30.ply" --electrostatics coulomb --dielectric 30 --quiet
 cmp -s "$TMP/q_parse.ply" "$TMP/q_d30.ply" && ok || bad "--dielectric auto is 30 at offset 1.4"
-expect_ok "properties --dielectric 12r" "$BIN" properties "$MESH" --structure "$EXAMPLES/1ubq.pdb" \
+expect_ok "properties --dielectric 12r" "$BIN" properties "$TMP/q_mesh.ply" --structure "$EXAMPLES/1ubq.pdb" \
   -o "$TMP/q_d12r.ply" --electrostatics coulomb --dielectric 12r --quiet
 cmp -s "$TMP/q_parse.ply" "$TMP/q_d12r.ply" && bad "--dielectric 12r changes nothing" || ok
 for d in 0 -4 abc 12rr inf; do
-  expect_fail "properties --dielectric $d" "dielectric" "$BIN" properties "$MESH" \
+  expect_fail "properties --dielectric $d" "dielectric" "$BIN" properties "$TMP/q_mesh.ply" \
     --structure "$EXAMPLES/1ubq.pdb" -o "$TMP/q_dx.ply" --electrostatics coulomb --dielectric "$d"
   [ ! -e "$TMP/q_dx.ply" ] && ok || bad "no output for --dielectric $d"
 done

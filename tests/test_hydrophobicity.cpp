@@ -516,6 +516,32 @@ TEST(HydroField, DecayAlongALine) {
 // ---------------------------------------------------------------------------------------------
 // Errors
 
+TEST(MeshFits, AcceptsTheSurfaceAndRefusesOthers) {
+    const Structure s = make_structure({make_atom(Vec3(0, 0, 0), "ILE", 1)}, "protein.pdb");
+    // A sphere 1 A outside the atom surface fits.
+    EXPECT_NO_THROW(check_mesh_fits(sphere_at(Vec3::Zero(), 3.0), s, "test"));
+    expect_error<InvalidArgument>(
+        [&] { check_mesh_fits(sphere_at(Vec3(500, 0, 0), 3.0), s, "electrostatics"); },
+        {"electrostatics", "protein.pdb", "does not belong", "disjoint"});
+    expect_error<InvalidArgument>(
+        [&] { check_mesh_fits(sphere_at(Vec3::Zero(), 22.0), s, "electrostatics"); },
+        {"electrostatics", "protein.pdb", "does not belong", "farther than 10"});
+    // Below the allowed fraction of far vertices: one warning, no error.
+    std::vector<std::string> warnings;
+    MeshFitOptions o;
+    o.max_far_fraction = 1.0;
+    o.log = [&](LogLevel l, std::string_view m) {
+        if (l == LogLevel::Warning) warnings.emplace_back(m);
+    };
+    EXPECT_NO_THROW(check_mesh_fits(sphere_at(Vec3::Zero(), 22.0), s, "test", o));
+    ASSERT_EQ(warnings.size(), 1u);
+    EXPECT_NE(warnings[0].find("farther than 10"), std::string::npos);
+    expect_error<InvalidArgument>([&] { check_mesh_fits(Mesh(), s, "test"); }, {"no vertices"});
+    o.max_far_fraction = 2.0;
+    expect_error<InvalidArgument>([&] { check_mesh_fits(sphere_at(Vec3::Zero(), 3.0), s, "t", o); },
+                                  {"max_far_fraction"});
+}
+
 TEST(HydroErrors, PreconditionsNameTheSource) {
     const Structure s = make_structure({make_atom(Vec3(0, 0, 0), "ILE", 1)}, "protein.pdb");
     const Mesh m = sphere_at(Vec3::Zero(), 3.0);

@@ -157,6 +157,26 @@ private:
 std::vector<Index> nearest_atoms(const Mesh& mesh, const Structure& structure,
                                  std::vector<double>* distances = nullptr);
 
+/// Options of check_mesh_fits().
+struct MeshFitOptions {
+    /// A vertex farther than this from every atom surface (|x - c_i| - r_i, Angstrom, > 0)
+    /// is "far".
+    double max_distance = 10.0;
+    /// More than this fraction of far vertices (in [0, 1]) is an error; fewer give one warning.
+    double max_far_fraction = 0.01;
+    Logger log;  ///< the warning for far vertices below the limit
+};
+
+/// Checks that @p mesh belongs to @p structure (is a surface of its atoms, in its
+/// coordinates), as every per-atom property needs; @p who prefixes the messages (e.g.
+/// "electrostatics"). Throws InvalidArgument naming structure.source when the bounding boxes
+/// are disjoint (the atoms' grown by the largest radius + max_distance), when more than
+/// max_far_fraction of the vertices are farther than max_distance from every atom surface, for
+/// an empty structure or mesh, a non-finite vertex, bad atoms (see AtomGrid) or options out of
+/// range. hydrophobicity() makes the same test on its own nearest-atom pass.
+void check_mesh_fits(const Mesh& mesh, const Structure& structure, std::string_view who,
+                     const MeshFitOptions& options = {});
+
 /// Residue hydrophobicity scales; see the file comment for values and sources.
 enum class HydrophobicityScale { KyteDoolittle, Eisenberg, WimleyWhiteOctanol, HoppWoods };
 
