@@ -6,6 +6,7 @@ option(MOLMRA_BUILD_TESTS "Build the tests" ON)
 option(MOLMRA_BUILD_BENCHMARKS "Build the benchmarks (needs Google Benchmark; OpenMesh for the peer)" ON)
 option(MOLMRA_WERROR "Treat warnings as errors" OFF)
 option(MOLMRA_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(MOLMRA_BUILD_VIEWER "Build the browser viewer page (viewer/: node, npm, viewer/node_modules) into molmra view" ON)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -90,6 +91,42 @@ target_link_libraries(molmra PUBLIC Eigen3::Eigen PRIVATE ZLIB::ZLIB OpenMP::Ope
 target_link_libraries(molmra PRIVATE PNG::PNG Freetype::Freetype)
 target_include_directories(molmra SYSTEM PRIVATE $<BUILD_INTERFACE:${GEMMI_INCLUDE_DIR}> $<BUILD_INTERFACE:${PEGTL_INCLUDE_DIR}>)
 
+# The viewer page (docs/viewer.md): `npm run build` in viewer/ makes one HTML file, which is
+# compiled into the library as a char array (src/view.cpp). No network at build time: the
+# npm packages must already be in viewer/node_modules (scripts/install-deps.sh runs npm ci).
+target_sources(molmra PRIVATE src/view.cpp)
+if(MOLMRA_BUILD_VIEWER)
+  set(_viewer ${PROJECT_SOURCE_DIR}/viewer)
+  find_program(MOLMRA_NPM npm)
+  find_program(MOLMRA_NODE node)
+  if(NOT MOLMRA_NPM OR NOT MOLMRA_NODE)
+    message(FATAL_ERROR "the viewer needs node and npm: run scripts/install-deps.sh (or configure with -DMOLMRA_BUILD_VIEWER=OFF)")
+  endif()
+  if(NOT EXISTS ${_viewer}/node_modules/three/package.json OR NOT EXISTS ${_viewer}/node_modules/esbuild/package.json)
+    message(FATAL_ERROR "viewer/node_modules is missing: run scripts/install-deps.sh (npm ci in viewer/), or configure with -DMOLMRA_BUILD_VIEWER=OFF")
+  endif()
+  if(${_viewer}/package-lock.json IS_NEWER_THAN ${_viewer}/node_modules)
+    message(FATAL_ERROR "viewer/node_modules is older than viewer/package-lock.json: run scripts/install-deps.sh")
+  endif()
+  set(MOLMRA_VIEWER_SOURCES
+    ${_viewer}/package.json ${_viewer}/package-lock.json ${_viewer}/build.mjs
+    ${_viewer}/src/index.html ${_viewer}/src/main.js ${_viewer}/src/load.js ${_viewer}/src/mra.js
+    ${_viewer}/src/reconstruct.js ${_viewer}/src/colormap.js)
+  set(_page ${CMAKE_BINARY_DIR}/viewer/viewer.html)
+  add_custom_command(OUTPUT ${_page}
+    COMMAND ${MOLMRA_NPM} run --silent --no-update-notifier build -- ${_page}
+    WORKING_DIRECTORY ${_viewer}
+    DEPENDS ${MOLMRA_VIEWER_SOURCES}
+    COMMENT "Building the viewer page (npm run build in viewer/)" VERBATIM)
+  add_custom_command(OUTPUT ${CMAKE_BINARY_DIR}/viewer/viewer_page.cpp
+    COMMAND ${CMAKE_COMMAND} -DINPUT=${_page} -DOUTPUT=${CMAKE_BINARY_DIR}/viewer/viewer_page.cpp -P ${_viewer}/embed.cmake
+    DEPENDS ${_page} ${_viewer}/embed.cmake
+    COMMENT "Embedding the viewer page" VERBATIM)
+  target_sources(molmra PRIVATE ${CMAKE_BINARY_DIR}/viewer/viewer_page.cpp)
+  # only view.cpp needs to know: toggling the option recompiles nothing else
+  set_source_files_properties(src/view.cpp PROPERTIES COMPILE_DEFINITIONS MOLMRA_HAVE_VIEWER)
+endif()
+
 if(MOLMRA_BUILD_APPS)
   find_package(CLI11 REQUIRED)
   add_executable(molmra_cli
@@ -104,6 +141,7 @@ if(MOLMRA_BUILD_APPS)
     apps/property_steps.cpp
     apps/cmd_analyze.cpp
     apps/cmd_render.cpp
+    apps/cmd_view.cpp
   )
   set_target_properties(molmra_cli PROPERTIES OUTPUT_NAME molmra)
   target_link_libraries(molmra_cli PRIVATE molmra::molmra CLI11::CLI11 molmra_build_flags)

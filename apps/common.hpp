@@ -141,5 +141,6 @@ std::function<int()> register_properties(CLI::App& app);
 std::function<int()> register_analyze(CLI::App& app);
 std::function<int()> register_render(CLI::App& app);
 std::function<int()> register_plot(CLI::App& app);
+std::function<int()> register_view(CLI::App& app);
 
 }  // namespace molmra::app

@@ -25,6 +25,7 @@ const Subcommand kSubcommands[] = {
     {"analyze", molmra::app::register_analyze},
     {"render", molmra::app::register_render},
     {"plot", molmra::app::register_plot},
+    {"view", molmra::app::register_view},
 };
 
 }  // namespace

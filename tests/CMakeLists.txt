@@ -30,3 +30,9 @@ if(MOLMRA_BUILD_APPS)
   add_test(NAME cli_end_to_end
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:molmra_cli> ${CMAKE_CURRENT_SOURCE_DIR}/data ${PROJECT_SOURCE_DIR}/examples)
 endif()
+
+# The viewer end to end in headless chromium (tests/viewer_test.mjs, docs/viewer.md).
+if(MOLMRA_BUILD_APPS AND MOLMRA_BUILD_VIEWER)
+  add_test(NAME viewer_end_to_end
+    COMMAND ${MOLMRA_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/viewer_test.mjs $<TARGET_FILE:molmra_cli> ${CMAKE_CURRENT_SOURCE_DIR}/data ${PROJECT_SOURCE_DIR}/viewer)
+endif()

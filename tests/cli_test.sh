@@ -281,6 +281,35 @@ expect_fail "analyze bad structure" "nope.pdb" "$BIN" analyze "$TMP/nope.pdb" -o
 [ ! -e "$TMP/an2" ] && ok || bad "no analyze folder after a failure"
 ls "$TMP" | grep -q "partial" && bad "analyze left a partial folder" || ok
 
+# view: the browser viewer page (issue 5; the page itself is tested by viewer_test.mjs).
+expect_ok "view --help" "$BIN" view --help
+if "$BIN" view "$TMP/u.mra" -o "$TMP/v.html" --quiet 2>"$TMP/err"; then
+  [ -s "$TMP/v.html" ] && grep -q 'id="molmra-data"' "$TMP/v.html" && ok || bad "view wrote the page"
+  grep -q '<!--MOLMRA_DATA-->' "$TMP/v.html" && bad "view left the data placeholder" || ok
+  expect_ok "view title" "$BIN" view "$TMP/u.mra" -o "$TMP/v.html" --title 'a <b> & "c"' --quiet
+  grep -q '<title>a &lt;b&gt; &amp; &quot;c&quot;</title>' "$TMP/v.html" && ok || bad "view escapes the title"
+  expect_fail "view missing input" "nope.mra" "$BIN" view "$TMP/nope.mra" -o "$TMP/vx.html"
+  cp "$TMP/u.mra" "$TMP/vcorrupt.mra"
+  printf '\xff\xff\xff\xff' | dd of="$TMP/vcorrupt.mra" bs=1 seek=400 conv=notrunc 2>/dev/null
+  expect_fail "view corrupt mra" "vcorrupt.mra" "$BIN" view "$TMP/vcorrupt.mra" -o "$TMP/vx.html"
+  head -c 300 "$TMP/u.mra" >"$TMP/vcut.mra"
+  expect_fail "view truncated mra" "vcut.mra" "$BIN" view "$TMP/vcut.mra" -o "$TMP/vx.html"
+  expect_fail "view of a mesh" "decompose" "$BIN" view "$MESH" -o "$TMP/vx.html"
+  expect_fail "view output extension" "vx.png" "$BIN" view "$TMP/u.mra" -o "$TMP/vx.png"
+  expect_fail "view unwritable output" "vx.html" "$BIN" view "$TMP/u.mra" -o "$TMP/no/such/dir/vx.html"
+  mkdir -p "$TMP/ro" && chmod 555 "$TMP/ro"
+  if [ "$(id -u)" -ne 0 ]; then
+    expect_fail "view read-only folder" "vx.html" "$BIN" view "$TMP/u.mra" -o "$TMP/ro/vx.html"
+  fi
+  [ -z "$(ls -A "$TMP/ro")" ] && ok || bad "view left files in a read-only folder"
+  [ ! -e "$TMP/vx.html" ] && [ ! -e "$TMP/vx.png" ] && ok || bad "no view output after failures"
+  ls "$TMP" | grep -q 'vx.html.tmp' && bad "view left a temporary file" || ok
+else
+  # a build without the viewer (MOLMRA_BUILD_VIEWER=OFF): exit 1 and say so
+  grep -q "built without the viewer" "$TMP/err" && ok || bad "view without the viewer: $(cat "$TMP/err")"
+  [ ! -e "$TMP/v.html" ] && ok || bad "no view output without the viewer"
+fi
+
 # Charge models of the built-in potential (--charges): PARSE partial charges (default) and
 # formal charges give different potentials on a PDB file; a PQR file uses its own charges
 # whatever the option; an unknown model is refused.
