@@ -33,15 +33,13 @@ double parse_number(std::string_view text, std::string_view what) {
     return v;
 }
 
-long long parse_integer(std::string_view text, std::string_view what, long long lo,
-                        long long hi) {
+long long parse_integer(std::string_view text, std::string_view what, long long lo, long long hi) {
     const std::string_view t = strip_plus(text);
     long long v = 0;
     const auto [end, ec] = std::from_chars(t.data(), t.data() + t.size(), v);
     if (t.empty() || ec != std::errc() || end != t.data() + t.size())
         fail<InvalidArgument>(what, ": '", text, "' is not an integer");
-    if (v < lo || v > hi)
-        fail<InvalidArgument>(what, ": ", v, " is outside [", lo, ", ", hi, "]");
+    if (v < lo || v > hi) fail<InvalidArgument>(what, ": ", v, " is outside [", lo, ", ", hi, "]");
     return v;
 }
 

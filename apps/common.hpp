@@ -20,8 +20,7 @@ double parse_number(std::string_view text, std::string_view what);
 
 /// Parses all of @p text as an integer in [@p lo, @p hi]; throws InvalidArgument naming
 /// @p what otherwise.
-long long parse_integer(std::string_view text, std::string_view what, long long lo,
-                        long long hi);
+long long parse_integer(std::string_view text, std::string_view what, long long lo, long long hi);
 
 /// Flags every subcommand has.
 struct GlobalOptions {

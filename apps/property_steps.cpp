@@ -35,8 +35,9 @@ void set_dielectric(const PropertySelection& sel, ElectrostaticsOptions& eo) {
     if (per_r) d.remove_suffix(1);
     const double k = parse_number(d, "--dielectric");
     if (!(k > 0.0) || k > 1e4)
-        fail<InvalidArgument>("--dielectric: '", sel.dielectric,
-                              "' must be auto, a number in (0, 1e4] or such a number followed by r");
+        fail<InvalidArgument>(
+            "--dielectric: '", sel.dielectric,
+            "' must be auto, a number in (0, 1e4] or such a number followed by r");
     eo.dielectric_model = per_r ? DielectricModel::DistanceDependent : DielectricModel::Constant;
     eo.dielectric = k;
 }

@@ -259,8 +259,9 @@ void check_far(const std::vector<double>& dist, const MeshFitOptions& o, std::st
                        " Angstrom from every atom surface (the farthest, vertex ", worst, ", by ",
                        dist[worst], " Angstrom)");
     if (static_cast<double>(far) > o.max_far_fraction * static_cast<double>(n))
-        fail<InvalidArgument>(who, ": ", what(s), ": the mesh does not belong to the structure: ",
-                              msg, "; allowed are ", o.max_far_fraction * 100.0, " %");
+        fail<InvalidArgument>(who, ": ", what(s),
+                              ": the mesh does not belong to the structure: ", msg,
+                              "; allowed are ", o.max_far_fraction * 100.0, " %");
     log_message(o.log, LogLevel::Warning, detail::concat(who, ": ", what(s), ": ", msg));
 }
 
@@ -352,8 +353,7 @@ void compute(const Mesh& mesh, const Structure& s, const HydrophobicityOptions& 
         for (Index v = 0; v < n; ++v) near[v] = grid.nearest(mesh.position(v), &dist[v]);
     }
 
-    check_far(dist, MeshFitOptions{o.max_distance, o.max_far_fraction, o.log}, "hydrophobicity",
-              s);
+    check_far(dist, MeshFitOptions{o.max_distance, o.max_far_fraction, o.log}, "hydrophobicity", s);
 
     if (nearest_out) {
         nearest_out->resize(n);
@@ -505,8 +505,8 @@ void check_mesh_fits(const Mesh& mesh, const Structure& structure, std::string_v
     if (!(o.max_distance > 0.0 && std::isfinite(o.max_distance)))
         fail<InvalidArgument>(who, ": max_distance must be > 0 (got ", o.max_distance, ")");
     if (!(o.max_far_fraction >= 0.0 && o.max_far_fraction <= 1.0))
-        fail<InvalidArgument>(who, ": max_far_fraction must be in [0, 1] (got ",
-                              o.max_far_fraction, ")");
+        fail<InvalidArgument>(who, ": max_far_fraction must be in [0, 1] (got ", o.max_far_fraction,
+                              ")");
     if (structure.atoms.empty())
         fail<InvalidArgument>(who, ": ", what(structure), ": the structure has no atoms");
     if (mesh.num_vertices() == 0)

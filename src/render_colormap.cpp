@@ -302,9 +302,15 @@ ColorScale make_color_scale(std::string_view name, ScalarType type,
     double lo = quantile(v, 0.02), hi = quantile(v, 0.98);
     const bool shape_index = name == "shape_index";
     if (shape_index) lo = -1.0, hi = 1.0;
-    if (map == Colormap::Auto)
-        map =
-            signed_by_name(name) || (lo < 0.0 && hi > 0.0) ? Colormap::Coolwarm : Colormap::Viridis;
+    if (map == Colormap::Auto) {
+        // Electrostatic potentials in the colours of APBS, PyMOL and ChimeraX: red negative,
+        // blue positive.
+        if (lower(name).find("potential") != std::string::npos)
+            map = Colormap::RdBu;
+        else
+            map = signed_by_name(name) || (lo < 0.0 && hi > 0.0) ? Colormap::Coolwarm
+                                                                 : Colormap::Viridis;
+    }
     s.colormap = map;
     if (range) {
         s.lo = range->first;

@@ -289,6 +289,12 @@ TEST(RenderColorScale, AutoRules) {
     EXPECT_NEAR(s.hi, 68.0, 1e-9);
     EXPECT_NEAR(s.lo, -68.0, 1e-9);
     EXPECT_NEAR(s.color(0.0)[0], colormap_color(Colormap::Coolwarm, 0.5)[0], 1e-12);
+    // Potentials: red negative, blue positive (RdBu), centred on zero.
+    s = make_color_scale("potential_coulomb", ScalarType::Float64, {-2.0, 0.5, 1.0});
+    EXPECT_EQ(s.colormap, Colormap::RdBu);
+    EXPECT_NEAR(s.lo, -s.hi, 1e-12);
+    EXPECT_GT(s.color(s.lo)[0], s.color(s.lo)[2]);  // red end
+    EXPECT_GT(s.color(s.hi)[2], s.color(s.hi)[0]);  // blue end
     s = make_color_scale("chain_index", ScalarType::Int32, {0, 1, 1, 2, 0});
     EXPECT_EQ(s.colormap, Colormap::Categorical);
     EXPECT_EQ(s.categories, (std::vector<double>{0, 1, 2}));

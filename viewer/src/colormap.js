@@ -151,7 +151,11 @@ export function colorScale(name, values, map) {
     if (shapeIndex) (lo = -1), (hi = 1);
     const l = name.toLowerCase();
     const signed = SIGNED.includes(name) || l.includes('potential') || l.includes('charge');
-    if (map === 'auto') map = signed || (lo < 0 && hi > 0) ? 'coolwarm' : 'viridis';
+    // Electrostatic potentials in the colours of APBS, PyMOL and ChimeraX: red negative.
+    if (map === 'auto') {
+        if (l.includes('potential')) map = 'rdbu';
+        else map = signed || (lo < 0 && hi > 0) ? 'coolwarm' : 'viridis';
+    }
     const diverging = COLORMAPS[map].diverging;
     if (diverging && !shapeIndex) {
         const a = Math.max(Math.abs(lo), Math.abs(hi));
