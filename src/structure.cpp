@@ -9,11 +9,10 @@
 #include <molmra/structure.hpp>
 #include <set>
 #include <tuple>
-
-#include "io_detail.hpp"
 #include <unordered_map>
 #include <unordered_set>
 
+#include "io_detail.hpp"
 #include "structure_detail.hpp"
 
 namespace molmra {
@@ -87,8 +86,8 @@ UserRadii read_radii_file(const std::string& path) {
                           ": expected `RESIDUE ATOM RADIUS` or `ELEMENT RADIUS`, got ", t.size(),
                           " fields");
         double r = 0.0;
-        if (io_detail::parse_double(t.back(), r) != io_detail::NumStatus::Ok ||
-            !std::isfinite(r) || r <= 0 || r > kMaxRadius)
+        if (io_detail::parse_double(t.back(), r) != io_detail::NumStatus::Ok || !std::isfinite(r) ||
+            r <= 0 || r > kMaxRadius)
             fail<IoError>(path, ":", number, ": bad radius '", t.back(), "' (a number in (0, ",
                           kMaxRadius, "] Angstrom expected)");
         if (t.size() == 2)
@@ -113,6 +112,17 @@ StructureFormat sniff(std::string_view bytes) {
     if (bytes.size() - i >= 5 && lower(std::string(bytes.substr(i, 5))) == "data_")
         return StructureFormat::Mmcif;
     return StructureFormat::Pdb;
+}
+
+/// Amino acids and nucleotides (with the Amber and CHARMM names of their protonation states):
+/// their atoms are H, C, N, O, S or P, never a two-letter element.
+bool is_polymer_residue(const std::string& residue) {
+    static const std::unordered_set<std::string> kPolymer = {
+        "ALA", "ARG", "ASN", "ASP", "CYS", "GLN", "GLU", "GLY", "HIS", "ILE", "LEU", "LYS",
+        "MET", "PHE", "PRO", "SER", "THR", "TRP", "TYR", "VAL", "HID", "HIE", "HIP", "HSD",
+        "HSE", "HSP", "CYX", "CYM", "ASH", "GLH", "LYN", "ACE", "NME", "NMA", "A",   "C",
+        "G",   "U",   "DA",  "DC",  "DG",  "DT",  "DU",  "RA",  "RC",  "RG",  "RU"};
+    return kPolymer.count(upper_trim(residue)) != 0;
 }
 
 std::string where(const std::string& path, const detail::RawAtom& a) {
@@ -190,11 +200,35 @@ Structure read_structure(const std::string& path, const ReadStructureOptions& op
         case StructureFormat::Mmcif:
             models = detail::read_with_gemmi(path, bytes, true);
             break;
-        default:
+        default: {
             detail::check_pdb_records(path, bytes);
-            models = detail::read_with_gemmi(path, bytes, false);
+            std::size_t bad_charges = 0, first_line = 0;
+            std::string first_field;
+            const std::string repaired =
+                detail::blank_invalid_pdb_charges(bytes, &bad_charges, &first_line, &first_field);
+            if (bad_charges)
+                log_message(options.log, LogLevel::Warning,
+                            detail::concat(path, ":", first_line, ": '", first_field,
+                                           "' in columns 79-80 is not a charge; ignoring these "
+                                           "columns in ",
+                                           bad_charges, bad_charges == 1 ? " record" : " records"));
+            models = detail::read_with_gemmi(path, bad_charges ? repaired : bytes, false);
             break;
+        }
     }
+    // An atom name starting in column 13 without an element column (Amber and other MD
+    // files) reads as a two-letter element: "HG2 " of ARG as mercury, "CA  " as calcium.
+    std::vector<std::size_t> element_repairs(models.size(), 0);
+    if (format == StructureFormat::Pdb)
+        for (std::size_t m = 0; m < models.size(); ++m)
+            for (auto& a : models[m].atoms)
+                if (a.element.size() == 2 && is_polymer_residue(a.residue_name)) {
+                    const std::string e = detail::element_from_name(a.atom_name, std::string());
+                    if (!e.empty() && e != a.element) {
+                        a.element = e;
+                        ++element_repairs[m];
+                    }
+                }
     const bool any_atom =
         std::any_of(models.begin(), models.end(), [](const auto& m) { return !m.atoms.empty(); });
     if (!any_atom)
@@ -222,6 +256,12 @@ Structure read_structure(const std::string& path, const ReadStructureOptions& op
         }
     }
     if (model->atoms.empty()) fail<IoError>(path, ": model ", model->number, " has no atoms");
+    if (const std::size_t n = element_repairs[static_cast<std::size_t>(model - models.data())])
+        log_message(options.log, LogLevel::Warning,
+                    detail::concat(path, ": ", n, n == 1 ? " atom" : " atoms",
+                                   " of amino acids or nucleotides read as a two-letter element "
+                                   "(atom name from column 13, no element column): using the "
+                                   "first letter of the name instead"));
 
     const bool pqr = format == StructureFormat::Pqr;
     for (const auto& a : model->atoms) {
@@ -346,6 +386,30 @@ Structure read_structure(const std::string& path, const ReadStructureOptions& op
         }
         out.radius = r;
         s.atoms.push_back(std::move(out));
+    }
+    // Atoms at exactly the position of an earlier atom (files with every atom twice, such as
+    // doubled CHARMM/NAMD systems): coincident balls bury each other in the surface.
+    {
+        std::unordered_set<std::string> seen;
+        seen.reserve(s.atoms.size());
+        std::size_t dropped = 0, first = 0;
+        std::vector<Atom> unique;
+        unique.reserve(s.atoms.size());
+        for (Atom& a : s.atoms) {
+            std::string key(reinterpret_cast<const char*>(a.position.data()), 3 * sizeof(double));
+            if (!seen.insert(std::move(key)).second) {
+                if (!dropped++) first = static_cast<std::size_t>(a.serial);
+                continue;
+            }
+            unique.push_back(std::move(a));
+        }
+        s.atoms = std::move(unique);
+        if (dropped)
+            log_message(options.log, LogLevel::Warning,
+                        detail::concat(path, ": ", dropped, dropped == 1 ? " atom" : " atoms",
+                                       " at the same position as an earlier atom dropped (first: "
+                                       "atom ",
+                                       first, ")"));
     }
     sum.used = s.atoms.size();
     if (s.atoms.empty()) {

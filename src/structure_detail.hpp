@@ -43,6 +43,12 @@ std::vector<RawModel> read_pqr_text(const std::string& path, std::string_view by
 /// columns 31-54. Throws IoError naming @p path and the line.
 void check_pdb_records(const std::string& path, std::string_view bytes);
 
+/// A copy of PDB text @p bytes whose ATOM/HETATM records with something other than a charge
+/// in columns 79-80 (old-format files keep a serial number in columns 73-80) have these
+/// columns blanked; "" if there is none. @p count: how many, @p first_line and
+/// @p first_field: the first of them.
+std::string blank_invalid_pdb_charges(std::string_view bytes, std::size_t* count,
+                                      std::size_t* first_line, std::string* first_field);
 /// The element of an atom from its name when the file has none (PQR): "1HB" -> "H",
 /// " CA " -> "C"; residue == name for one-atom ions ("ZN", "CL").
 std::string element_from_name(const std::string& atom_name, const std::string& residue_name);

@@ -4,6 +4,7 @@
 #include <cstdlib>
 #include <molmra/error.hpp>
 #include <string>
+#include <utility>
 
 #include "io_detail.hpp"
 #include "structure_detail.hpp"
@@ -121,6 +122,35 @@ void check_pdb_records(const std::string& path, std::string_view bytes) {
                               std::string(field), "' (finite values expected)");
         }
     });
+}
+
+std::string blank_invalid_pdb_charges(std::string_view bytes, std::size_t* count,
+                                      std::size_t* first_line, std::string* first_field) {
+    // As gemmi::read_charge (gemmi 0.5.7), which throws on these: "2+", "+2", "2", blank are
+    // charges; two digits or a digit and another character are not.
+    auto invalid = [](char digit, char sign) {
+        if (sign >= '0' && sign <= '9') std::swap(digit, sign);
+        return digit >= '0' && digit <= '9' && sign != '+' && sign != '-' && sign != '\0' &&
+               !std::isspace(static_cast<unsigned char>(sign));
+    };
+    std::string out;
+    *count = 0;
+    for_each_line(bytes, [&](std::string_view line, std::size_t number) {
+        bool het = false;
+        if (line.size() < 79 || !is_atom_record(line, &het)) return;
+        const char digit = line[78], sign = line.size() > 79 ? line[79] : ' ';
+        if (!invalid(digit, sign)) return;
+        if (*count == 0) {
+            out.assign(bytes);
+            *first_line = number;
+            *first_field = std::string(line.substr(78, 2));
+        }
+        ++*count;
+        const std::size_t at = static_cast<std::size_t>(line.data() - bytes.data()) + 78;
+        out[at] = ' ';
+        if (line.size() > 79) out[at + 1] = ' ';
+    });
+    return out;
 }
 
 std::vector<RawModel> read_pqr_text(const std::string& path, std::string_view bytes) {

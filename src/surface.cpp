@@ -1198,7 +1198,18 @@ Mesh Surfacer::run(SurfaceReport* report) {
 
 Mesh surface(const Structure& structure, const SurfaceOptions& options, SurfaceReport* report) {
     Surfacer s(structure, options);
-    return s.run(report);
+    Mesh mesh = s.run(report);
+    // The promise of the pipeline: a closed 2-manifold, or an error (never a broken mesh).
+    ValidateOptions vo;
+    vo.require_closed = true;
+    try {
+        validate(mesh, vo);
+    } catch (const MeshError& e) {
+        fail<MeshError>(structure.source.empty() ? std::string("surface") : structure.source,
+                        ": the surface is not a closed 2-manifold (", e.what(),
+                        "); please report this structure");
+    }
+    return mesh;
 }
 
 }  // namespace molmra
