@@ -10,6 +10,7 @@
 #include <fstream>
 #include <memory>
 #include <molmra/decompose.hpp>
+#include <molmra/electrostatics.hpp>
 #include <molmra/error.hpp>
 #include <molmra/hierarchy.hpp>
 #include <molmra/mesh_io.hpp>
@@ -238,6 +239,22 @@ int run(const AnalyzeCli& o) {
     sel.maps = o.maps;
     sel.charges = o.charges;
     sel.dielectric = o.dielectric;
+    std::vector<std::string> skipped;  // outputs left out, listed in summary.json
+    if (sel.electrostatics == "coulomb" && !st.has_charges) {
+        // A structure without charged atoms (a small neutral ligand, say) has no built-in
+        // potential: the rest of the job goes on without it.
+        ChargeOptions co;
+        co.model = charge_model_from_name(sel.charges);
+        const std::vector<double> q = assign_charges(st, co);
+        if (std::all_of(q.begin(), q.end(), [](double x) { return x == 0.0; })) {
+            std::fprintf(stderr,
+                         "warning: %s: no atom gets a charge (%s charges; use a PQR file for "
+                         "your own), so potential_coulomb is skipped\n",
+                         o.input.c_str(), sel.charges.c_str());
+            sel.electrostatics.clear();
+            skipped.push_back("potential_coulomb");
+        }
+    }
     const std::vector<std::string> props =
         add_properties(mesh, &st, o.input, o.structure, sel, o.global);
     const double t_properties = since(t1);
@@ -276,7 +293,7 @@ int run(const AnalyzeCli& o) {
     std::vector<std::string> filtered;  // position and every non-label property
     for (const AttributeInfo& a : h.attributes)
         if (!is_label(a.type)) filtered.push_back(a.name);
-    std::vector<std::string> skipped;
+    const std::size_t first_level_skip = skipped.size();
     auto write_reconstruction = [&](const std::string& name, ReconstructOptions r) {
         r.threads = o.global.threads;
         r.filter_attributes = filtered;
@@ -316,9 +333,9 @@ int run(const AnalyzeCli& o) {
         write_mesh(dir.file("details_" + std::to_string(k) + ".ply"), m, wo);
         written.push_back("details_" + std::to_string(k) + ".ply");
     }
-    for (const std::string& s : skipped)
-        std::fprintf(stderr, "warning: %s skipped: the hierarchy has %d detail levels\n", s.c_str(),
-                     K);
+    for (std::size_t i = first_level_skip; i < skipped.size(); ++i)
+        std::fprintf(stderr, "warning: %s skipped: the hierarchy has %d detail levels\n",
+                     skipped[i].c_str(), K);
     const double t_filters = since(t3);
 
     // 5. Figures.

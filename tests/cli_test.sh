@@ -368,5 +368,15 @@ expect_ok "amber names" "$BIN" surface "$TMP/amber.pdb" -o "$TMP/amber.ply" --sp
 grep -q "two-letter element" "$TMP/err" && ok || bad "warning for two-letter elements of amino acids"
 grep -q '"hydrogens": 629' "$TMP/out" && ok || bad "left-justified HG2, HE... are hydrogens"
 
+# analyze on a structure without charged atoms: the built-in potential is skipped with a
+# warning (and listed in summary.json), the rest of the job goes on.
+printf '%s\nEND\n' "ATOM      1  C1  MTH A   1       0.000   0.000   0.000  1.00  0.00           C" >"$TMP/neutral.pdb"
+"$BIN" analyze "$TMP/neutral.pdb" -o "$TMP/an_neutral" --quiet >"$TMP/out" 2>"$TMP/err" \
+  && ok || bad "analyze without charges: exit $? ($(tail -2 "$TMP/err"))"
+grep -q "potential_coulomb is skipped" "$TMP/err" && ok || bad "analyze without charges warns"
+grep -q '"skipped": \[[^]]*"potential_coulomb"' "$TMP/an_neutral/summary.json" && ok \
+  || bad "summary.json lists potential_coulomb as skipped"
+[ -f "$TMP/an_neutral/hierarchy.mra" ] && ok || bad "analyze without charges writes the hierarchy"
+
 echo "$pass passed, $failed failed"
 [ "$failed" -eq 0 ]
