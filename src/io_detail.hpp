@@ -87,6 +87,35 @@ inline std::string quote(std::string_view s) {
     return r;
 }
 
+/// @p s with the five characters that XML and HTML text and attribute values must not hold
+/// raw (& < > " ') replaced by entities.
+inline std::string escape_xml(std::string_view s) {
+    std::string out;
+    out.reserve(s.size());
+    for (const char c : s) {
+        switch (c) {
+            case '&':
+                out += "&amp;";
+                break;
+            case '<':
+                out += "&lt;";
+                break;
+            case '>':
+                out += "&gt;";
+                break;
+            case '"':
+                out += "&quot;";
+                break;
+            case '\'':
+                out += "&#39;";
+                break;
+            default:
+                out += c;
+        }
+    }
+    return out;
+}
+
 // ---- Number parsing (locale independent, std::from_chars) -----------------------------
 
 /// Outcome of parsing one number.

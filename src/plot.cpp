@@ -9,6 +9,7 @@
 #include <molmra/reconstruct.hpp>
 #include <sstream>
 
+#include "io_detail.hpp"
 #include "render_detail.hpp"
 
 namespace molmra {
@@ -338,29 +339,6 @@ std::string hex(const Vec3& c) {
     return buf;
 }
 
-std::string escape(std::string_view s) {
-    std::string out;
-    for (char ch : s) {
-        switch (ch) {
-            case '&':
-                out += "&amp;";
-                break;
-            case '<':
-                out += "&lt;";
-                break;
-            case '>':
-                out += "&gt;";
-                break;
-            case '"':
-                out += "&quot;";
-                break;
-            default:
-                out += ch;
-        }
-    }
-    return out;
-}
-
 std::string num(double v) {
     char buf[32];
     std::snprintf(buf, sizeof buf, "%.2f", v);
@@ -405,7 +383,7 @@ std::string to_svg(const Chart& c) {
                                                                   : "end";
                 s << "<text x=\"" << num(p.xy[0]) << "\" y=\"" << num(p.xy[1]) << "\" font-size=\""
                   << num(p.size) << "\" text-anchor=\"" << anchor << "\" fill=\"" << hex(p.color)
-                  << "\">" << escape(p.text) << "</text>\n";
+                  << "\">" << io_detail::escape_xml(p.text) << "</text>\n";
                 break;
             }
         }

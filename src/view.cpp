@@ -9,6 +9,8 @@
 #include <molmra/view.hpp>
 #include <string_view>
 
+#include "io_detail.hpp"
+
 #ifdef MOLMRA_HAVE_VIEWER
 namespace molmra::detail {
 // Generated at build time from the built viewer page (viewer_page.cpp in the build tree).
@@ -80,29 +82,6 @@ std::string base64(std::string_view in) {
     return out;
 }
 
-std::string escape_html(std::string_view s) {
-    std::string out;
-    for (const char c : s) {
-        switch (c) {
-            case '&':
-                out += "&amp;";
-                break;
-            case '<':
-                out += "&lt;";
-                break;
-            case '>':
-                out += "&gt;";
-                break;
-            case '"':
-                out += "&quot;";
-                break;
-            default:
-                out += c;
-        }
-    }
-    return out;
-}
-
 // The page with the one occurrence of @p mark replaced by @p text.
 void replace_mark(std::string& page, std::string_view mark, std::string_view text) {
     const std::size_t at = page.find(mark);
@@ -139,7 +118,7 @@ std::string viewer_html(const Hierarchy& h, const ViewOptions& options) {
     const std::string data = base64(gzip(serialize_hierarchy(h), options.compression));
     // Title first: the title mark precedes the data mark in the page.
     replace_mark(page, kTitleMark,
-                 escape_html(options.title.empty() ? "molmra hierarchy" : options.title));
+                 io_detail::escape_xml(options.title.empty() ? "molmra hierarchy" : options.title));
     replace_mark(page, kDataMark, data);
     return page;
 }
