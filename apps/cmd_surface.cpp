@@ -69,6 +69,7 @@ std::string json_summary(const SurfaceCli& o, const Structure& st, const Mesh& m
       << ", \"hydrogens\": " << st.summary.hydrogens << ", \"hetatm\": " << st.summary.hetatm
       << ", \"altlocs\": " << st.summary.altlocs
       << ", \"other_chains\": " << st.summary.other_chains
+      << ", \"duplicates\": " << st.summary.duplicates
       << ", \"unknown_radii\": " << st.summary.unknown_radii
       << ", \"line\": " << json_string(st.summary.line()) << "}, \"chains\": [";
     for (std::size_t i = 0; i < st.chains.size(); ++i)

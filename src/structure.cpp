@@ -164,6 +164,7 @@ std::string SelectionSummary::line() const {
     add(hetatm, "HETATM", "HETATM");
     add(altlocs, "alternate location", "alternate locations");
     add(other_chains, "atom of other chains", "atoms of other chains");
+    add(duplicates, "duplicate atom", "duplicate atoms");
     if (parts.empty()) {
         s += " (nothing dropped)";
     } else {
@@ -404,6 +405,7 @@ Structure read_structure(const std::string& path, const ReadStructureOptions& op
             unique.push_back(std::move(a));
         }
         s.atoms = std::move(unique);
+        sum.duplicates = dropped;
         if (dropped)
             log_message(options.log, LogLevel::Warning,
                         detail::concat(path, ": ", dropped, dropped == 1 ? " atom" : " atoms",

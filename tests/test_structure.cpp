@@ -203,7 +203,8 @@ TEST(StructureSelection, FabClassesAndChains) {
     EXPECT_EQ(s.summary.hetatm, 26u);
     EXPECT_EQ(s.summary.hydrogens, 0u);
     EXPECT_EQ(s.summary.read, s.summary.used + s.summary.waters + s.summary.hetatm +
-                                  s.summary.hydrogens + s.summary.altlocs + s.summary.other_chains);
+                                  s.summary.hydrogens + s.summary.altlocs + s.summary.other_chains +
+                                  s.summary.duplicates);
     EXPECT_EQ(s.chains, (std::vector<std::string>{"L", "H"}));
 
     ReadStructureOptions h;
@@ -287,6 +288,31 @@ TEST(StructureSelection, AltlocHighestOccupancyThenFirst) {
     EXPECT_EQ(s.summary.read, 9u);
     EXPECT_EQ(s.atoms[1].altloc, 'B');
     EXPECT_EQ(s.summary.line(), "4 of 9 atoms used (dropped: 1 hydrogen, 4 alternate locations)");
+}
+
+TEST(StructureSelection, DuplicateAtomsDroppedCountedAndWarned) {
+    TempDir dir;
+    std::string pdb;
+    pdb += pdb_line("ATOM", 1, " N  ", ' ', "SER", 'A', 1, 0, 0, 0, 1.0, "N");
+    pdb += pdb_line("ATOM", 2, " CA ", ' ', "SER", 'A', 1, 1.5, 0, 0, 1.0, "C");
+    pdb += pdb_line("ATOM", 3, " N  ", ' ', "SER", 'A', 1, 0, 0, 0, 1.0, "N");  // copy of 1
+    pdb += pdb_line("ATOM", 4, " CA ", ' ', "SER", 'A', 1, 1.5, 0, 0, 1.0, "C");  // copy of 2
+    pdb += pdb_line("ATOM", 5, " C  ", ' ', "SER", 'A', 1, 2.5, 1, 0, 1.0, "C");
+    std::vector<std::string> warnings;
+    ReadStructureOptions o;
+    o.log = [&](LogLevel l, std::string_view m) {
+        if (l == LogLevel::Warning) warnings.emplace_back(m);
+    };
+    const Structure s = read_structure(write_file(dir, "dup.pdb", pdb), o);
+    std::vector<int> serials;
+    for (const Atom& a : s.atoms) serials.push_back(a.serial);
+    EXPECT_EQ(serials, (std::vector<int>{1, 2, 5}));
+    EXPECT_EQ(s.summary.duplicates, 2u);
+    EXPECT_EQ(s.summary.read, s.summary.used + s.summary.duplicates);
+    EXPECT_EQ(s.summary.line(), "3 of 5 atoms used (dropped: 2 duplicate atoms)");
+    ASSERT_EQ(warnings.size(), 1u);
+    EXPECT_NE(warnings[0].find("2 atoms at the same position"), std::string::npos);
+    EXPECT_NE(warnings[0].find("first: atom 3"), std::string::npos);
 }
 
 // ---- Radii ------------------------------------------------------------------------------------

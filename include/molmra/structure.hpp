@@ -33,12 +33,15 @@ struct Atom {
 
 /// How many atoms of the chosen model each selection rule dropped. Every dropped atom is
 /// counted once, in the first class that drops it, in this order: other_chains, waters,
-/// hydrogens, hetatm, altlocs. So `read == used + other_chains + waters + hydrogens +
-/// hetatm + altlocs`.
+/// hydrogens, hetatm, altlocs, duplicates. So `read == used + other_chains + waters +
+/// hydrogens + hetatm + altlocs + duplicates`.
 struct SelectionSummary {
     std::size_t read = 0;  ///< atoms of the chosen model
     std::size_t used = 0;  ///< atoms selected
     std::size_t hydrogens = 0, waters = 0, hetatm = 0, altlocs = 0, other_chains = 0;
+    /// Selected atoms at exactly the position of an earlier selected atom (a file listing its
+    /// atoms twice): coincident balls have no surface between them.
+    std::size_t duplicates = 0;
     std::size_t unknown_radii = 0;  ///< selected atoms that got an element (fallback) radius
     int model = 0;                  ///< number of the model read (1 when the file has none)
     /// One line, e.g. "602 of 660 atoms used (dropped: 58 waters)" or "... (nothing dropped)".
@@ -69,7 +72,7 @@ struct ReadStructureOptions {
     /// PQR input: use the file's radii (true) or the chosen set (false). Charges are always
     /// read.
     bool pqr_radii = true;
-    Logger log;  ///< one warning per unknown atom type that got an element radius
+    Logger log;  ///< warnings: every unknown atom type that got an element radius, every repair
 };
 
 /// A selected set of atoms with its provenance.
