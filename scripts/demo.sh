@@ -19,6 +19,8 @@ echo "== one filter by hand: per-level gains that enhance the mid levels, on geo
   --attributes position,potential_coulomb -o "$OUT/enhanced.ply"
 "$BIN" render "$OUT/enhanced.ply" --color potential_coulomb -o "$OUT/enhanced_potential.png" \
   --title "mid levels x2 (geometry and potential)"
+echo "== the interactive viewer: one HTML page with the whole hierarchy"
+"$BIN" view "$OUT/1a0q/hierarchy.mra" -o "$OUT/1a0q_viewer.html" --title "1A0Q (Fab), SES"
 echo
 echo "demo outputs in $OUT/:"
 echo "  $OUT/1a0q/summary.json           what was done, with every figure"
@@ -30,3 +32,4 @@ echo "  $OUT/1a0q/figure_highpass.png    high-pass filters (fig. 6.4)"
 echo "  $OUT/1a0q/surface_*.png          the surface coloured by each property"
 echo "  $OUT/1a0q/plot_*.svg             vertices, detail energy and detail histogram per level"
 echo "  $OUT/enhanced_potential.png      the enhanced surface"
+echo "  $OUT/1a0q_viewer.html            open in a browser: levels, live per-level gains, properties"
