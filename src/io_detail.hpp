@@ -35,6 +35,10 @@ std::string write_off(const std::string& path, const Mesh& mesh);
 /// num_vertices() * width values and every face index is below num_vertices().
 void check_writable(const std::string& path, const Mesh& mesh);
 
+/// @p in as one gzip stream at zlib compression @p level (1..9, or Z_DEFAULT_COMPRESSION =
+/// -1), any size (fed to zlib in 1 GiB chunks). Throws IoError prefixed by @p path.
+std::string gzip_compress(const std::string& path, std::string_view in, int level = -1);
+
 // ---- Text scanning --------------------------------------------------------------------
 
 /// ' ', '\t', '\n', '\v', '\f' or '\r'.

@@ -264,36 +264,6 @@ Buffer load_file(const std::string& path) {
     }
 }
 
-std::string gzip_compress(const std::string& path, const std::string& in) {
-    z_stream zs{};
-    if (deflateInit2(&zs, Z_DEFAULT_COMPRESSION, Z_DEFLATED, 15 + 16, 8, Z_DEFAULT_STRATEGY) !=
-        Z_OK)
-        fail<IoError>(path, ": cannot initialize zlib");
-    struct DeflateEnd {
-        z_stream* z;
-        ~DeflateEnd() { deflateEnd(z); }
-    } guard{&zs};
-    std::string out(in.size() / 3 + 1024, '\0');
-    std::size_t in_pos = 0, out_len = 0;
-    for (;;) {
-        if (out_len == out.size()) out.resize(out.size() * 2);
-        const std::size_t in_avail = std::min(in.size() - in_pos, kZlibChunk);
-        const std::size_t out_avail = std::min(out.size() - out_len, kZlibChunk);
-        zs.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(in.data() + in_pos));
-        zs.avail_in = static_cast<uInt>(in_avail);
-        zs.next_out = reinterpret_cast<Bytef*>(out.data() + out_len);
-        zs.avail_out = static_cast<uInt>(out_avail);
-        const bool last = in_pos + in_avail == in.size();
-        const int rc = deflate(&zs, last ? Z_FINISH : Z_NO_FLUSH);
-        in_pos += in_avail - zs.avail_in;
-        out_len += out_avail - zs.avail_out;
-        if (rc == Z_STREAM_END) break;
-        if (rc != Z_OK && rc != Z_BUF_ERROR) fail<IoError>(path, ": gzip compression failed");
-    }
-    out.resize(out_len);
-    return out;
-}
-
 /// Permission bits for a new file: those of the file being replaced, else 0666 & ~umask.
 mode_t new_file_mode(const std::string& path) {
     struct stat st {};
@@ -408,7 +378,7 @@ void write_mesh(const std::string& path, const Mesh& mesh, const WriteMeshOption
                               ": unknown mesh format (use the extension .ply, .obj or .off, or set "
                               "the format)");
         }
-        if (ends_with_ci(path, ".gz")) bytes = gzip_compress(path, bytes);
+        if (ends_with_ci(path, ".gz")) bytes = io_detail::gzip_compress(path, bytes);
     } catch (const std::bad_alloc&) {
         fail<IoError>(path, ": out of memory while writing");
     }
@@ -416,6 +386,35 @@ void write_mesh(const std::string& path, const Mesh& mesh, const WriteMeshOption
 }
 
 namespace io_detail {
+
+std::string gzip_compress(const std::string& path, std::string_view in, int level) {
+    z_stream zs{};
+    if (deflateInit2(&zs, level, Z_DEFLATED, 15 + 16, 8, Z_DEFAULT_STRATEGY) != Z_OK)
+        fail<IoError>(path, ": cannot initialize zlib");
+    struct DeflateEnd {
+        z_stream* z;
+        ~DeflateEnd() { deflateEnd(z); }
+    } guard{&zs};
+    std::string out(in.size() / 3 + 1024, '\0');
+    std::size_t in_pos = 0, out_len = 0;
+    for (;;) {
+        if (out_len == out.size()) out.resize(out.size() * 2);
+        const std::size_t in_avail = std::min(in.size() - in_pos, kZlibChunk);
+        const std::size_t out_avail = std::min(out.size() - out_len, kZlibChunk);
+        zs.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(in.data() + in_pos));
+        zs.avail_in = static_cast<uInt>(in_avail);
+        zs.next_out = reinterpret_cast<Bytef*>(out.data() + out_len);
+        zs.avail_out = static_cast<uInt>(out_avail);
+        const bool last = in_pos + in_avail == in.size();
+        const int rc = deflate(&zs, last ? Z_FINISH : Z_NO_FLUSH);
+        in_pos += in_avail - zs.avail_in;
+        out_len += out_avail - zs.avail_out;
+        if (rc == Z_STREAM_END) break;
+        if (rc != Z_OK && rc != Z_BUF_ERROR) fail<IoError>(path, ": gzip compression failed");
+    }
+    out.resize(out_len);
+    return out;
+}
 
 void check_writable(const std::string& path, const Mesh& mesh) {
     const auto& attrs = mesh.attributes();

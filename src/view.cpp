@@ -1,7 +1,5 @@
 // The viewer page: the page built from viewer/ (embedded by CMake as a char array, see
 // viewer/embed.cmake) with the title and the gzip-compressed, base64-encoded .mra bytes filled in.
-#include <zlib.h>
-
 #include <algorithm>
 #include <cstddef>
 #include <molmra/error.hpp>
@@ -25,40 +23,6 @@ namespace {
 
 constexpr std::string_view kTitleMark = "<!--MOLMRA_TITLE-->";
 constexpr std::string_view kDataMark = "<!--MOLMRA_DATA-->";
-
-std::string gzip(std::string_view in, int level) {
-    z_stream zs{};
-    if (deflateInit2(&zs, level, Z_DEFLATED, 15 + 16, 8, Z_DEFAULT_STRATEGY) != Z_OK)
-        fail<Error>("view: cannot initialise zlib");
-    std::string out;
-    out.resize(deflateBound(&zs, static_cast<uLong>(std::min<std::size_t>(in.size(), 1u << 30))) +
-               64);
-    std::size_t used = 0, done = 0;
-    constexpr std::size_t kChunk = std::size_t{1} << 30;  // avail_in is 32 bits
-    int rc = Z_OK;
-    do {
-        const std::size_t take = std::min(kChunk, in.size() - done);
-        zs.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(in.data() + done));
-        zs.avail_in = static_cast<uInt>(take);
-        done += take;
-        const int flush = done == in.size() ? Z_FINISH : Z_NO_FLUSH;
-        do {
-            if (out.size() - used < 65536) out.resize(out.size() * 2);
-            const std::size_t room = std::min(out.size() - used, kChunk);
-            zs.next_out = reinterpret_cast<Bytef*>(out.data() + used);
-            zs.avail_out = static_cast<uInt>(room);
-            rc = deflate(&zs, flush);
-            used += room - zs.avail_out;
-            if (rc == Z_STREAM_ERROR) {
-                deflateEnd(&zs);
-                fail<Error>("view: zlib compression failed");
-            }
-        } while (zs.avail_out == 0 || (flush == Z_FINISH && rc != Z_STREAM_END));
-    } while (done < in.size());
-    deflateEnd(&zs);
-    out.resize(used);
-    return out;
-}
 
 // Base64 (RFC 4648, with padding) in lines of 76 characters.
 std::string base64(std::string_view in) {
@@ -115,7 +79,8 @@ std::string viewer_html(const Hierarchy& h, const ViewOptions& options) {
         fail<InvalidArgument>("view: compression level ", options.compression, " is outside 1..9");
     std::string page(viewer_page());
     // serialize_hierarchy() validates; its bytes and the gzip stream are freed at the ';'
-    const std::string data = base64(gzip(serialize_hierarchy(h), options.compression));
+    const std::string data =
+        base64(io_detail::gzip_compress("view", serialize_hierarchy(h), options.compression));
     // Title first: the title mark precedes the data mark in the page.
     replace_mark(page, kTitleMark,
                  io_detail::escape_xml(options.title.empty() ? "molmra hierarchy" : options.title));

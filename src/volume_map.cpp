@@ -6,7 +6,6 @@
 // byte offset (CCP4/MRC).
 
 #include <omp.h>
-#include <zlib.h>
 
 #include <algorithm>
 #include <cmath>
@@ -606,37 +605,6 @@ VolumeMap read_ccp4(const std::string& path, const std::string& bytes,
     return m;
 }
 
-std::string gzip(const std::string& path, const std::string& in) {
-    z_stream zs{};
-    if (deflateInit2(&zs, 6, Z_DEFLATED, 15 + 16, 8, Z_DEFAULT_STRATEGY) != Z_OK)
-        fail<IoError>(path, ": gzip compression failed");
-    std::string out;
-    out.resize(deflateBound(&zs, static_cast<uLong>(std::min<std::size_t>(in.size(), 1u << 30))) +
-               64);
-    std::size_t in_pos = 0, out_pos = 0;
-    int rc = Z_OK;
-    while (rc != Z_STREAM_END) {
-        if (out.size() - out_pos < 65536) out.resize(out.size() * 2 + 65536);
-        const std::size_t in_avail = std::min<std::size_t>(in.size() - in_pos, 1u << 30);
-        const std::size_t out_avail = std::min<std::size_t>(out.size() - out_pos, 1u << 30);
-        zs.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(in.data() + in_pos));
-        zs.avail_in = static_cast<uInt>(in_avail);
-        zs.next_out = reinterpret_cast<Bytef*>(out.data() + out_pos);
-        zs.avail_out = static_cast<uInt>(out_avail);
-        const bool last = in_pos + in_avail == in.size();
-        rc = deflate(&zs, last ? Z_FINISH : Z_NO_FLUSH);
-        in_pos += in_avail - zs.avail_in;
-        out_pos += out_avail - zs.avail_out;
-        if (rc != Z_OK && rc != Z_STREAM_END && rc != Z_BUF_ERROR) {
-            deflateEnd(&zs);
-            fail<IoError>(path, ": gzip compression failed");
-        }
-    }
-    deflateEnd(&zs);
-    out.resize(out_pos);
-    return out;
-}
-
 }  // namespace
 
 // ---- VolumeMap ------------------------------------------------------------------------
@@ -780,7 +748,7 @@ void write_dx(const std::string& path, const VolumeMap& map) {
     line("component \"positions\" value 1\ncomponent \"connections\" value 2\n");
     line("component \"data\" value 3\n");
     w.finish();
-    if (ends_with_ci(path, ".gz")) out = gzip(path, out);
+    if (ends_with_ci(path, ".gz")) out = io_detail::gzip_compress(path, out, 6);
     write_file_atomic(path, out);
 }
 
