@@ -33,6 +33,8 @@
 #include <utility>
 #include <vector>
 
+#include "structure_detail.hpp"
+
 namespace molmra {
 
 // ---------------------------------------------------------------------------------------
@@ -89,12 +91,11 @@ bool same_residue(const Atom& a, const Atom& b) {
            a.insertion_code == b.insertion_code && a.residue_name == b.residue_name;
 }
 
-const std::unordered_set<std::string_view>& amino_acid_names() {
-    static const std::unordered_set<std::string_view> s = {
-        "ALA", "ARG", "ASN", "ASP", "CYS", "GLN", "GLU", "GLY", "HIS", "ILE", "LEU", "LYS", "MET",
-        "PHE", "PRO", "SER", "THR", "TRP", "TYR", "VAL", "MSE", "SEC", "PYL", "HID", "HIE", "HIP",
-        "HSD", "HSE", "HSP", "HSH", "ASH", "GLH", "LYN", "ARN", "CYX", "CYM", "ASX", "GLX", "UNK"};
-    return s;
+// The standard amino acids and their protonation-state names, and the non-standard ones
+// that are still amino acids for the termini rules.
+bool is_amino_acid_name(std::string_view name) {
+    return detail::is_standard_amino_acid(name) || name == "MSE" || name == "SEC" ||
+           name == "PYL" || name == "ASX" || name == "GLX" || name == "UNK";
 }
 
 bool is_n_cap(std::string_view r) {
@@ -271,7 +272,7 @@ private:
 
     bool is_amino_acid(const Residue& r) const {
         const std::string& name = s_.atoms[r.begin].residue_name;
-        if (amino_acid_names().count(name)) return true;
+        if (is_amino_acid_name(name)) return true;
         return find(r, "N") && find(r, "CA") && find(r, "C");
     }
 

@@ -17,6 +17,14 @@
 
 namespace molmra {
 
+bool detail::is_standard_amino_acid(std::string_view name) {
+    static const std::unordered_set<std::string_view> kNames = {
+        "ALA", "ARG", "ASN", "ASP", "CYS", "GLN", "GLU", "GLY", "HIS", "ILE", "LEU",
+        "LYS", "MET", "PHE", "PRO", "SER", "THR", "TRP", "TYR", "VAL", "HID", "HIE",
+        "HIP", "HSD", "HSE", "HSP", "HSH", "ASH", "GLH", "LYN", "ARN", "CYX", "CYM"};
+    return kNames.count(name) != 0;
+}
+
 namespace {
 
 constexpr double kMaxCoordinate = 1e5;  // Angstrom
@@ -114,15 +122,14 @@ StructureFormat sniff(std::string_view bytes) {
     return StructureFormat::Pdb;
 }
 
-/// Amino acids and nucleotides (with the Amber and CHARMM names of their protonation states):
-/// their atoms are H, C, N, O, S or P, never a two-letter element.
+/// Amino acids (with the Amber and CHARMM names of their protonation states), caps and
+/// nucleotides: their atoms are H, C, N, O, S or P, never a two-letter element.
 bool is_polymer_residue(const std::string& residue) {
-    static const std::unordered_set<std::string> kPolymer = {
-        "ALA", "ARG", "ASN", "ASP", "CYS", "GLN", "GLU", "GLY", "HIS", "ILE", "LEU", "LYS",
-        "MET", "PHE", "PRO", "SER", "THR", "TRP", "TYR", "VAL", "HID", "HIE", "HIP", "HSD",
-        "HSE", "HSP", "CYX", "CYM", "ASH", "GLH", "LYN", "ACE", "NME", "NMA", "A",   "C",
-        "G",   "U",   "DA",  "DC",  "DG",  "DT",  "DU",  "RA",  "RC",  "RG",  "RU"};
-    return kPolymer.count(upper_trim(residue)) != 0;
+    static const std::unordered_set<std::string> kCapsAndNucleotides = {
+        "ACE", "NME", "NMA", "A",  "C",  "G",  "U",  "DA",
+        "DC",  "DG",  "DT",  "DU", "RA", "RC", "RG", "RU"};
+    const std::string r = upper_trim(residue);
+    return detail::is_standard_amino_acid(r) || kCapsAndNucleotides.count(r) != 0;
 }
 
 std::string where(const std::string& path, const detail::RawAtom& a) {

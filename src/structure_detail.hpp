@@ -36,6 +36,11 @@ struct RawModel {
 /// for malformed input.
 std::vector<RawModel> read_with_gemmi(const std::string& path, const std::string& bytes, bool cif);
 
+/// True for the 20 standard amino acids and the Amber/CHARMM names of their protonation
+/// states (HID, HIE, HIP, HSD, HSE, HSP, HSH, ASH, GLH, LYN, ARN, CYX, CYM); @p name as
+/// written in the file (upper case, no padding).
+bool is_standard_amino_acid(std::string_view name);
+
 /// PQR text: whitespace-separated fields. Throws IoError naming @p path and the line.
 std::vector<RawModel> read_pqr_text(const std::string& path, std::string_view bytes);
 
