@@ -89,6 +89,9 @@ target_include_directories(molmra
   PRIVATE ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(molmra PUBLIC Eigen3::Eigen PRIVATE ZLIB::ZLIB OpenMP::OpenMP_CXX $<BUILD_INTERFACE:molmra_build_flags>)
 target_link_libraries(molmra PRIVATE PNG::PNG Freetype::Freetype)
+# sqrt without errno, so that the fan arithmetic of the decomposition vectorizes (the library
+# never reads errno after a math function).
+target_compile_options(molmra PRIVATE -fno-math-errno)
 target_include_directories(molmra SYSTEM PRIVATE $<BUILD_INTERFACE:${GEMMI_INCLUDE_DIR}> $<BUILD_INTERFACE:${PEGTL_INCLUDE_DIR}>)
 
 # The viewer page (docs/viewer.md): `npm run build` in viewer/ makes one HTML file, which is

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <limits>
 #include <memory>
 #include <molmra/decompose.hpp>
@@ -23,7 +24,7 @@ namespace {
 constexpr double kPi = 3.14159265358979323846;
 // Loops shorter than this run on one thread: spawning threads costs more than it saves.
 constexpr std::ptrdiff_t kParallelMin = 16384;
-// A cost bound that never stops a cost evaluation early.
+// Larger than every cost.
 constexpr double kNoBound = std::numeric_limits<double>::infinity();
 // Live vertices per spatial block of the collapse pass (collapse_blocks()).
 constexpr std::size_t kBlockSize = 8192;
@@ -61,6 +62,183 @@ Index min_triangulation_vertices(long long genus) {
     if (genus == 2) return 10;
     const double v = (7.0 + std::sqrt(1.0 + 48.0 * static_cast<double>(genus))) / 2.0;
     return static_cast<Index>(std::ceil(v - 1e-9));
+}
+
+// The faces of one vertex's fan as structure-of-arrays lanes, so that the per-face
+// arithmetic vectorizes (4 doubles per AVX2 register). Face j is (v, a, b) with
+// a = ring[j], b = ring[j + 1 mod k]. Three arrays of lanes, all `stride` entries long:
+// the points (input), the per-face quantities (computed once per fan) and per-parent
+// scratch. For closed fans the lanes AX..BZ and OX..LAB are stored twice (entries k..2k-1
+// repeat 0..k-1), so that the faces of any parent are contiguous.
+constexpr std::size_t kLanes = 4;
+enum PointLane : std::size_t {
+    AX, AY, AZ,  // position of a
+    BX, BY, BZ,  // position of b
+    CX, CY, CZ,  // position of the vertex across (a, b), or a's if there is no face there
+    kPointLanes
+};
+enum FaceLane : std::size_t {
+    OX, OY, OZ,  // unit normal of (v, a, b), or zero
+    UX, UY, UZ,  // unit normal of the face across (a, b), or zero
+    LAB,         // |a - b| if the face across (a, b) exists and is not degenerate, else 0
+    CA, CB,      // the face's cotangent contributions to a and to b
+    OK,          // 1 if the face is not degenerate for the cotangent weights, else 0
+    kFaceLanes
+};
+enum ScratchLane : std::size_t { COST, kScratchLanes };  // per-parent results
+
+inline std::size_t round_lanes(std::size_t n) { return (n + kLanes - 1) / kLanes * kLanes; }
+
+// Four lanes in one value (GCC vector extension: two SSE2 or one AVX2 register). Only used
+// inside always-inlined kernels, so the ABI of passing it (-Wpsabi) never matters; GCC
+// reports that warning at the end of the file, so it stays off to the end.
+#pragma GCC diagnostic ignored "-Wpsabi"
+using V4 = double __attribute__((vector_size(32)));
+[[gnu::always_inline]] inline V4 load4(const double* p) {
+    V4 r;
+    std::memcpy(&r, p, sizeof r);
+    return r;
+}
+[[gnu::always_inline]] inline void store4(double* p, const V4& x) {
+    std::memcpy(p, &x, sizeof x);
+}
+[[gnu::always_inline]] inline V4 sqrt4(const V4& x) {
+    V4 r;
+    for (int l = 0; l < 4; ++l) r[l] = std::sqrt(x[l]);
+    return r;
+}
+// x . y in the summation order of Eigen's Vec3::dot ((x0 y0 + x1 y1) + x2 y2), so that
+// these kernels give the same bits as Vec3 arithmetic.
+[[gnu::always_inline]] inline V4 dot3(const V4& x0, const V4& x1, const V4& x2, const V4& y0,
+                                      const V4& y1, const V4& y2) {
+    return (x0 * y0 + x1 * y1) + x2 * y2;
+}
+
+// Face lanes of faces [0, n) around the vertex at (vx, vy, vz), from the point lanes
+// @p P; n is a multiple of kLanes.
+[[gnu::always_inline]] inline void face_lanes_kernel(const double* P, double* F,
+                                                     std::size_t stride, std::size_t n,
+                                                     double vx, double vy, double vz) {
+    const V4 zero = {0.0, 0.0, 0.0, 0.0}, one = {1.0, 1.0, 1.0, 1.0};
+    for (std::size_t j = 0; j < n; j += kLanes) {
+        const V4 ax = load4(P + AX * stride + j), ay = load4(P + AY * stride + j),
+                 az = load4(P + AZ * stride + j);
+        const V4 bx = load4(P + BX * stride + j), by = load4(P + BY * stride + j),
+                 bz = load4(P + BZ * stride + j);
+        // u = a - v, w = b - v, e = b - a, n = u x w
+        const V4 u0 = ax - vx, u1 = ay - vy, u2 = az - vz;
+        const V4 w0 = bx - vx, w1 = by - vy, w2 = bz - vz;
+        const V4 e0 = bx - ax, e1 = by - ay, e2 = bz - az;
+        const V4 n0 = u1 * w2 - u2 * w1, n1 = u2 * w0 - u0 * w2, n2 = u0 * w1 - u1 * w0;
+        const V4 area2 = dot3(n0, n1, n2, n0, n1, n2);
+        const V4 lu = dot3(u0, u1, u2, u0, u1, u2), lw = dot3(w0, w1, w2, w0, w1, w2),
+                 le = dot3(e0, e1, e2, e0, e1, e2);
+        // The angle at b is opposite edge (v, a), the angle at a is opposite edge (v, b);
+        // degenerate when a corner's sine is below 1e-10.
+        const auto ok = (area2 > 1e-20 * lu * lw) & (area2 > 1e-20 * lu * le) &
+                        (area2 > 1e-20 * lw * le);
+        const V4 nn = sqrt4(area2);
+        const V4 inv = 1.0 / nn;
+        store4(F + OK * stride + j, ok ? one : zero);
+        store4(F + CA * stride + j, dot3(w0, w1, w2, e0, e1, e2) * inv);
+        store4(F + CB * stride + j, dot3(u0, u1, u2, e0, e1, e2) * inv);
+        const V4 io = nn > 0.0 ? inv : zero;
+        store4(F + OX * stride + j, n0 * io);
+        store4(F + OY * stride + j, n1 * io);
+        store4(F + OZ * stride + j, n2 * io);
+        // The face across (a, b) is (b, a, c): normal (a - b) x (c - b).
+        const V4 s0 = -e0, s1 = -e1, s2 = -e2;
+        const V4 t0 = load4(P + CX * stride + j) - bx, t1 = load4(P + CY * stride + j) - by,
+                 t2 = load4(P + CZ * stride + j) - bz;
+        const V4 m0 = s1 * t2 - s2 * t1, m1 = s2 * t0 - s0 * t2, m2 = s0 * t1 - s1 * t0;
+        const V4 nno = sqrt4(dot3(m0, m1, m2, m0, m1, m2));
+        const V4 io2 = nno > 0.0 ? 1.0 / nno : zero;
+        store4(F + UX * stride + j, m0 * io2);
+        store4(F + UY * stride + j, m1 * io2);
+        store4(F + UZ * stride + j, m2 * io2);
+        store4(F + LAB * stride + j, nno > 0.0 ? sqrt4(le) : zero);
+    }
+}
+
+// Dihedral costs of the parents ring[0 .. np) into scratch lane COST (1e30 where a new
+// face would be degenerate): for parent i, the sum over the m faces i + 1 .. i + m of
+// (1 - n_new . n_outer) |a - b| + (1 - n_new . n_old) |p - a|, with n_new the unit normal
+// of (p, a, b). The lanes must hold faces up to np + m + kLanes.
+[[gnu::always_inline]] inline void dihedral_kernel(const double* P, const double* F, double* S,
+                                                   std::size_t stride, std::size_t np,
+                                                   std::size_t m) {
+    const V4 zero = {0.0, 0.0, 0.0, 0.0};
+    const V4 iota = {0.0, 1.0, 2.0, 3.0};
+    for (std::size_t i = 0; i < np; ++i) {
+        const double x0 = P[AX * stride + i], x1 = P[AY * stride + i], x2 = P[AZ * stride + i];
+        V4 sum = zero, bad = zero;
+        for (std::size_t j = 0; j < m; j += kLanes) {
+            const std::size_t q = i + 1 + j;
+            const V4 d0 = load4(P + AX * stride + q) - x0, d1 = load4(P + AY * stride + q) - x1,
+                     d2 = load4(P + AZ * stride + q) - x2;
+            const V4 g0 = load4(P + BX * stride + q) - x0, g1 = load4(P + BY * stride + q) - x1,
+                     g2 = load4(P + BZ * stride + q) - x2;
+            const V4 n0 = d1 * g2 - d2 * g1, n1 = d2 * g0 - d0 * g2, n2 = d0 * g1 - d1 * g0;
+            const V4 nn = sqrt4(dot3(n0, n1, n2, n0, n1, n2));
+            const V4 inv = 1.0 / nn;
+            const V4 cos_outer =
+                inv * dot3(n0, n1, n2, load4(F + UX * stride + q), load4(F + UY * stride + q),
+                           load4(F + UZ * stride + q));
+            const V4 cos_old =
+                inv * dot3(n0, n1, n2, load4(F + OX * stride + q), load4(F + OY * stride + q),
+                           load4(F + OZ * stride + q));
+            const V4 term = (1.0 - cos_outer) * load4(F + LAB * stride + q) +
+                            (1.0 - cos_old) * sqrt4(dot3(d0, d1, d2, d0, d1, d2));
+            const auto in = iota < static_cast<double>(m - j);
+            sum += in ? term : zero;
+            bad = (in & ~(nn > 0.0)) ? bad + 1.0 : bad;
+        }
+        const double total = ((sum[0] + sum[1]) + sum[2]) + sum[3];
+        const double nbad = ((bad[0] + bad[1]) + bad[2]) + bad[3];
+        S[COST * stride + i] = nbad > 0.0 ? 1e30 : total;
+    }
+}
+
+// x[k .. 2k) = x[0 .. k), written in blocks of kLanes (up to x[k + round_lanes(k))).
+inline void repeat_lane(double* x, std::size_t k) {
+    for (std::size_t j = 0; j < k; j += kLanes) store4(x + k + j, load4(x + j));
+}
+
+// Each kernel twice: for the baseline ISA and for AVX2 (without FMA, so that both give the
+// same bits), chosen once at run time.
+using FaceLanesFn = void (*)(const double*, double*, std::size_t, std::size_t, double, double,
+                             double);
+using DihedralFn = void (*)(const double*, const double*, double*, std::size_t, std::size_t,
+                            std::size_t);
+void face_lanes_base(const double* __restrict P, double* __restrict F, std::size_t st,
+                     std::size_t n, double x, double y, double z) {
+    face_lanes_kernel(P, F, st, n, x, y, z);
+}
+void dihedral_base(const double* __restrict P, const double* __restrict F, double* __restrict S,
+                   std::size_t st, std::size_t np, std::size_t m) {
+    dihedral_kernel(P, F, S, st, np, m);
+}
+#if defined(__x86_64__) && defined(__GNUC__)
+[[gnu::target("avx2")]] void face_lanes_avx2(const double* __restrict P, double* __restrict F,
+                                             std::size_t st, std::size_t n, double x, double y,
+                                             double z) {
+    face_lanes_kernel(P, F, st, n, x, y, z);
+}
+[[gnu::target("avx2")]] void dihedral_avx2(const double* __restrict P,
+                                           const double* __restrict F, double* __restrict S,
+                                           std::size_t st, std::size_t np, std::size_t m) {
+    dihedral_kernel(P, F, S, st, np, m);
+}
+#endif
+struct FanKernels {
+    FaceLanesFn face_lanes;
+    DihedralFn dihedral;
+};
+FanKernels fan_kernels() {
+#if defined(__x86_64__) && defined(__GNUC__)
+    if (__builtin_cpu_supports("avx2")) return {face_lanes_avx2, dihedral_avx2};
+#endif
+    return {face_lanes_base, dihedral_base};
 }
 
 struct Candidate {
@@ -269,25 +447,21 @@ private:
         return ok;
     }
 
-    // The faces around v with what the dihedral cost needs of them, computed once per vertex
-    // and shared by all its candidate parents.
-    struct FanFace {
-        Index a, b;
-        Vec3 pa, pb;    // positions of a and b
-        Vec3 n_old;     // unit normal of (v, a, b)
-        Vec3 n_outer;   // unit normal of the face across (a, b), or zero
-        double len_ab;  // |a - b| if the face across (a, b) exists and is not degenerate, else 0
-    };
     // Everything one traversal of v's fan gathers.
     struct Fan {
-        std::vector<Index> ring;     // ordered ccw 1-ring (as Connectivity::ring), k entries
-        std::vector<Vec3> pos;       // positions of ring
-        std::vector<Index> out;      // outgoing half-edges, out[j] points to ring[j]
-        std::vector<FanFace> faces;  // face (v, ring[j], ring[j+1]) of out[j] (dihedral cost only)
-        std::vector<double> cot;     // cotangent weights (closed fans, Cotangent scheme only)
-        std::size_t nout = 0;        // k for a closed fan, k - 1 for a border fan
+        std::vector<Index> ring;  // ordered ccw 1-ring (as Connectivity::ring), k entries
+        std::vector<Vec3> pos;    // positions of ring
+        std::vector<Index> out;   // outgoing half-edges, out[j] points to ring[j]
+        std::vector<double> cot;  // cotangent weights (closed fans, Cotangent scheme only)
+        std::vector<double> points, face, scratch;  // lanes of stride entries (PointLane...)
+        std::size_t stride = 0;
+        std::size_t k = 0;     // ring size
+        std::size_t nout = 0;  // k for a closed fan, k - 1 for a border fan
         bool closed = true;
         bool cot_ok = false;  // cot holds usable, unnormalized cotangent weights
+        double* point(PointLane l) { return points.data() + l * stride; }
+        double* lane(FaceLane l) { return face.data() + l * stride; }
+        double* lane(ScratchLane l) { return scratch.data() + l * stride; }
     };
 
     // Gathers v's fan; with @p rows, also its unnormalized cotangent weights (closed fans).
@@ -297,107 +471,107 @@ private:
             f.ring.resize(cap);
             f.pos.resize(cap);
             f.out.resize(cap);
-            f.faces.resize(cap);
             f.cot.resize(cap);
+            f.stride = round_lanes(2 * cap + kLanes);
+            f.points.assign(kPointLanes * f.stride, 0.0);
+            f.face.assign(kFaceLanes * f.stride, 0.0);
+            f.scratch.assign(kScratchLanes * f.stride, 0.0);
         }
+        const bool dihedral = opt_.cost == CollapseCost::Dihedral;
+        double* c[3] = {f.point(CX), f.point(CY), f.point(CZ)};
         const Index start = C_.outgoing(v);
         Index h = start, last = start;
         std::size_t k = 0;
         do {
             f.out[k] = h;
-            f.ring[k++] = C_.to(h);
+            f.ring[k] = C_.to(h);
+            if (dihedral) {
+                // The vertex across ring edge (a, b), i.e. opposite(next(h)).
+                const Index o = C_.opposite(Connectivity::next(h));
+                const Vec3& q = P_[o != kInvalid ? C_.to(Connectivity::next(o)) : f.ring[k]];
+                for (int d = 0; d < 3; ++d) c[d][k] = q[d];
+            }
+            ++k;
             last = h;
             h = C_.rotate_ccw(h);
         } while (h != kInvalid && h != start);
         f.nout = k;
         f.closed = h != kInvalid;
         if (!f.closed) f.ring[k++] = C_.from(Connectivity::prev(last));
-        for (std::size_t j = 0; j < k; ++j) f.pos[j] = P_[f.ring[j]];
-        const bool dihedral = opt_.cost == CollapseCost::Dihedral;
+        f.k = k;
+        double* a[3] = {f.point(AX), f.point(AY), f.point(AZ)};
+        double* b[3] = {f.point(BX), f.point(BY), f.point(BZ)};
+        for (std::size_t j = 0; j < k; ++j) {
+            const Vec3& p = P_[f.ring[j]];
+            f.pos[j] = p;
+            for (int d = 0; d < 3; ++d) a[d][j] = p[d];
+        }
+        for (std::size_t j = 0; j < f.nout; ++j) {
+            const std::size_t jb = j + 1 == k ? 0 : j + 1;
+            for (int d = 0; d < 3; ++d) b[d][j] = a[d][jb];
+        }
         const bool cot = rows && f.closed && opt_.weights == WeightScheme::Cotangent;
         f.cot_ok = cot;
         if (!dihedral && !cot) return;
-        if (cot) std::fill_n(f.cot.begin(), k, 0.0);
         const Vec3& xv = P_[v];
-        for (std::size_t j = 0; j < f.nout; ++j) {
-            const std::size_t jb = j + 1 == k ? 0 : j + 1;
-            const Vec3& pa = f.pos[j];
-            const Vec3& pb = f.pos[jb];
-            const Vec3 u = pa - xv, w = pb - xv;
-            const Vec3 n = u.cross(w);
-            const double area2 = n.squaredNorm();
-            if (cot) {
-                // Triangle (v, a, b): the angle at b is opposite edge (v, a), the angle at a
-                // is opposite edge (v, b); degenerate when a corner's sine is below 1e-10.
-                const Vec3 e = pb - pa;
-                const double lu = u.squaredNorm(), lw = w.squaredNorm(), le = e.squaredNorm();
-                if (!(area2 > 1e-20 * lu * lw) || !(area2 > 1e-20 * lu * le) ||
-                    !(area2 > 1e-20 * lw * le)) {
+        kernels_.face_lanes(f.points.data(), f.face.data(), f.stride, round_lanes(f.nout),
+                            xv.x(), xv.y(), xv.z());
+        if (dihedral && f.closed) {
+            // Repeat the lanes that the parents' faces read (in blocks of kLanes: short
+            // copies, which memcpy calls would make slower).
+            for (std::size_t l = AX; l <= BZ; ++l) repeat_lane(f.points.data() + l * f.stride, k);
+            for (std::size_t l = OX; l <= LAB; ++l) repeat_lane(f.face.data() + l * f.stride, k);
+        }
+        if (cot) {
+            const double* ca = f.lane(CA);
+            const double* cb = f.lane(CB);
+            const double* ok = f.lane(OK);
+            std::fill_n(f.cot.begin(), k, 0.0);
+            for (std::size_t j = 0; j < f.nout; ++j) {
+                if (ok[j] == 0.0) {
                     f.cot_ok = false;
-                } else {
-                    const double inv = 1.0 / std::sqrt(area2);
-                    f.cot[j] += w.dot(e) * inv;
-                    f.cot[jb] -= u.dot(e) * inv;
+                    continue;
                 }
-            }
-            if (!dihedral) continue;
-            FanFace& F = f.faces[j];
-            F.a = f.ring[j];
-            F.b = f.ring[jb];
-            F.pa = pa;
-            F.pb = pb;
-            const double nn = std::sqrt(area2);
-            F.n_old = nn > 0.0 ? Vec3(n * (1.0 / nn)) : Vec3::Zero();
-            F.n_outer = Vec3::Zero();
-            F.len_ab = 0.0;
-            const Index o = C_.opposite(Connectivity::next(f.out[j]));
-            if (o != kInvalid) {
-                const Vec3& q = P_[C_.from(o)];
-                const Vec3 no = (P_[C_.to(o)] - q).cross(P_[C_.to(Connectivity::next(o))] - q);
-                const double nno = no.norm();
-                if (nno > 0.0) {
-                    F.n_outer = no * (1.0 / nno);
-                    F.len_ab = (pa - pb).norm();
-                }
+                f.cot[j] += ca[j];
+                f.cot[j + 1 == k ? 0 : j + 1] -= cb[j];
             }
         }
     }
 
-    // Integrated bending of the re-triangulated neighbourhood of p after v -> p: for every
-    // new face (p, a, b), (1 - n_new . n_outer) |a - b| across the ring edge plus
-    // (1 - n_new . n_old) |p - a| against the face it replaces. Every term is non-negative,
-    // so the sum stops early (returning a value above @p bound) once it exceeds @p bound.
-    double dihedral_cost(Index v, Index p, const Fan& fan, double bound) const {
-        const Vec3& x = P_[p];
-        double cost = 0.0;
-        for (std::size_t j = 0; j < fan.nout; ++j) {
-            const FanFace& f = fan.faces[j];
-            if (f.a == p || f.b == p) continue;
-            const Vec3 da = f.pa - x;
-            const Vec3 n_new = da.cross(f.pb - x);
-            const double nn = n_new.norm();
-            if (!(nn > 0.0)) return 1e30;
-            const double inv = 1.0 / nn;
-            cost += (1.0 - inv * n_new.dot(f.n_outer)) * f.len_ab +
-                    (1.0 - inv * n_new.dot(f.n_old)) * da.norm();
-            if (cost > bound) return cost;
-        }
-        return cost + 1e-9 * (P_[v] - x).norm();
-    }
-
-    double cost(Index v, Index p, const Fan& fan, double bound) const {
+    // The cost of collapsing v into each of its possible parents ring[j] (every j < nout of
+    // a closed fan, j = 0 of a border fan) into fan.lane(COST)[j]. Dihedral: the integrated
+    // bending of the re-triangulated neighbourhood of p after v -> p, i.e. for every new
+    // face (p, a, b), (1 - n_new . n_outer) |a - b| across the ring edge plus
+    // (1 - n_new . n_old) |p - a| against the face it replaces (dihedral_kernel()), plus
+    // 1e-9 |v - p| to prefer the nearer parent among equals.
+    void parent_costs(Index v, Fan& f) const {
+        const std::size_t np = f.closed ? f.nout : std::min<std::size_t>(f.nout, 1);
+        const Vec3& xv = P_[v];
+        double* cost = f.lane(COST);
         switch (opt_.cost) {
             case CollapseCost::Edge:
-                return (P_[v] - P_[p]).squaredNorm();  // monotone in |v - p|
-            case CollapseCost::Quadric: {
-                Quadric q = Q_[v];
-                q += Q_[p];
-                return std::max(0.0, q.eval(P_[p])) + 1e-12 * (P_[v] - P_[p]).squaredNorm();
+                for (std::size_t j = 0; j < np; ++j)
+                    cost[j] = (xv - f.pos[j]).squaredNorm();  // monotone in |v - p|
+                return;
+            case CollapseCost::Quadric:
+                for (std::size_t j = 0; j < np; ++j) {
+                    Quadric q = Q_[v];
+                    q += Q_[f.ring[j]];
+                    cost[j] = std::max(0.0, q.eval(f.pos[j])) +
+                              1e-12 * (xv - f.pos[j]).squaredNorm();
+                }
+                return;
+            case CollapseCost::Dihedral: {
+                // The faces without p = ring[i]: i + 1 .. i + k - 2 (mod k) of a closed fan
+                // (the lanes repeat, see PointLane), 1 .. nout - 1 of a border fan.
+                const std::size_t m = f.closed ? f.k - 2 : f.nout - 1;
+                kernels_.dihedral(f.points.data(), f.face.data(), f.scratch.data(), f.stride, np,
+                                  m);
+                for (std::size_t j = 0; j < np; ++j)
+                    if (cost[j] < 1e30) cost[j] += 1e-9 * (xv - f.pos[j]).norm();
+                return;
             }
-            case CollapseCost::Dihedral:
-                return dihedral_cost(v, p, fan, bound);
         }
-        return 0.0;
     }
 
     std::uint8_t penalty(Index v, Index h) const {
@@ -419,11 +593,11 @@ private:
         out.clear();
         thread_local Fan fan;
         gather(v, fan, false);
-        const bool border = !fan.closed;
-        for (std::size_t j = 0; j < fan.nout; ++j) {
+        parent_costs(v, fan);
+        const std::size_t np = fan.closed ? fan.nout : std::min<std::size_t>(fan.nout, 1);
+        for (std::size_t j = 0; j < np; ++j) {
             const Index h = fan.out[j];
-            if (border && C_.opposite(h) != kInvalid) continue;
-            out.push_back({cost(v, C_.to(h), fan, kNoBound), v, h, penalty(v, h)});
+            out.push_back({fan.lane(COST)[j], v, h, penalty(v, h)});
         }
         std::sort(out.begin(), out.end(), [](const Candidate& a, const Candidate& b) {
             return a.penalty < b.penalty || (a.penalty == b.penalty && a.cost < b.cost);
@@ -431,19 +605,17 @@ private:
     }
 
     // The cheapest parent of v by (penalty, cost) given its gathered fan, the first in ccw
-    // order among equals (h == kInvalid if v has none). Costs stop early once they exceed
-    // the best so far.
-    Candidate best_parent(Index v, const Fan& fan) const {
-        const bool border = !fan.closed;
+    // order among equals (h == kInvalid if v has none).
+    Candidate best_parent(Index v, Fan& fan) const {
+        parent_costs(v, fan);
+        const std::size_t np = fan.closed ? fan.nout : std::min<std::size_t>(fan.nout, 1);
+        const double* cost = fan.lane(COST);
         Candidate best{kNoBound, v, kInvalid, 255};
-        for (std::size_t j = 0; j < fan.nout; ++j) {
+        for (std::size_t j = 0; j < np; ++j) {
             const Index h = fan.out[j];
-            if (border && C_.opposite(h) != kInvalid) continue;
             const std::uint8_t pen = penalty(v, h);
-            if (pen > best.penalty) continue;
-            const double bound = pen == best.penalty ? best.cost : kNoBound;
-            const double c = cost(v, C_.to(h), fan, bound);
-            if (pen < best.penalty || c < best.cost) best = {std::max(c, 0.0), v, h, pen};
+            if (pen < best.penalty || (pen == best.penalty && cost[j] < best.cost))
+                best = {std::max(cost[j], 0.0), v, h, pen};
         }
         return best;
     }
@@ -714,6 +886,7 @@ private:
     int ncomp_;
     int threads_ = 1;
     double min_sin2_ = 0.0;
+    FanKernels kernels_ = fan_kernels();
     Connectivity C_;
     Buffer<Vec3> P_;
     Buffer<double> values_;
