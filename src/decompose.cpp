@@ -244,8 +244,9 @@ FanKernels fan_kernels() {
 struct Candidate {
     double cost;
     Index v;
-    Index h;
+    Index h;  // the half-edge v -> parent
     std::uint8_t penalty;
+    Index row = 0;  // v's row in the level (where its ring is stored)
 };
 
 class Decomposer {
@@ -320,8 +321,7 @@ public:
             analyze_level(live, L, cands);
             auto t1 = std::chrono::steady_clock::now();
             if (cands.empty()) break;
-            sort_candidates(cands);
-            auto t2 = std::chrono::steady_clock::now();
+            auto t2 = t1;  // sorting is part of the collapse pass
             Buffer<Index> removed = collapse_blocks(cands, L);
             auto t3 = std::chrono::steady_clock::now();
             if (removed.empty()) break;
@@ -679,6 +679,7 @@ private:
                 }
                 cands[i] = {0.0, v, kInvalid, 0};
                 if (comp_count_[comp_[v]] > comp_min_[comp_[v]]) cands[i] = best_parent(v, fan);
+                cands[i].row = static_cast<Index>(i);
             }
         }
         cands.erase(std::remove_if(cands.begin(), cands.end(),
@@ -688,30 +689,36 @@ private:
 
     // The best valid collapse of v (kInvalid if none), given v's ring; @p first is the
     // cheapest candidate found when the level started (v's fan has not changed since).
-    Index best_valid(Index v, Index first, const std::vector<Index>& ring_v) {
-        if (C_.collapse_ok(first, &ring_v) && geometry_ok(v, C_.to(first))) return first;
+    Index best_valid(Index v, Index first, std::span<const Index> ring_v) {
+        if (C_.collapse_ok(first, ring_v) && geometry_ok(v, C_.to(first))) return first;
         thread_local std::vector<Candidate> others;
         parents(v, others);
         for (const Candidate& c : others)
-            if (c.h != first && C_.collapse_ok(c.h, &ring_v) && geometry_ok(v, C_.to(c.h)))
+            if (c.h != first && C_.collapse_ok(c.h, ring_v) && geometry_ok(v, C_.to(c.h)))
                 return c.h;
         return kInvalid;
     }
 
-    // Orders the candidates by (penalty, cost, index).
-    static void sort_candidates(std::vector<Candidate>& cands) {
-        // Stable radix sort on (penalty, cost): costs are non-negative, so their bit patterns
-        // order like their values and the sign bit is free for the penalty; stability keeps
-        // index order among equal keys.
-        detail::radix_sort_by_key(cands, [](const Candidate& c) {
+    // Orders candidates [first, first + n) by (penalty, cost), stably; @p tmp holds n.
+    static void sort_candidates(Candidate* first, std::size_t n, Candidate* tmp) {
+        // Radix sort on (penalty, cost): costs are non-negative, so their bit patterns order
+        // like their values and the sign bit is free for the penalty.
+        detail::radix_sort_by_key(first, n, tmp, [](const Candidate& c) {
             return (std::uint64_t{c.penalty} << 63) | std::bit_cast<std::uint64_t>(c.cost);
         });
+    }
+
+    // The ring of the candidate's vertex as the level stored it: a vertex that is not locked
+    // has the same ring as when the level started, since a collapse changes only the rings
+    // of the removed vertex's neighbours, and locks them.
+    static std::span<const Index> stored_ring(const Level& L, const Candidate& c) {
+        return {L.ring.data() + L.offsets[c.row], L.offsets[c.row + 1] - L.offsets[c.row]};
     }
 
     // Greedy maximal independent set of collapses; returns removed vertices in collapse order.
     // Collapses v into its best valid parent (the level's candidate @p first tried first) and
     // locks v and its 1-ring @p nb (filled by the caller); false if no parent is valid.
-    bool collapse_vertex(Index v, Index first, const std::vector<Index>& nb,
+    bool collapse_vertex(Index v, Index first, std::span<const Index> nb,
                          Connectivity::Collapse& rec) {
         const Index h = best_valid(v, first, nb);
         if (h == kInvalid) return false;
@@ -731,19 +738,19 @@ private:
         --comp_count_[comp_[v]];
     }
 
-    // Greedy maximal independent set of collapses in cost order; returns removed vertices in
-    // collapse order.
-    Buffer<Index> collapse_set(const std::vector<Candidate>& cands, Level& L) {
+    // Greedy maximal independent set of collapses in order of (penalty, cost, index);
+    // returns removed vertices in collapse order.
+    Buffer<Index> collapse_set(std::vector<Candidate>& cands, Level& L) {
+        std::vector<Candidate> tmp(cands.size());
+        sort_candidates(cands.data(), cands.size(), tmp.data());
         Buffer<Index> removed;
-        std::vector<Index> nb;
         for (const Candidate& c : cands) {
             const Index v = c.v;
             if (locked_[v]) continue;
             const Index comp = comp_[v];
             if (comp_count_[comp] <= comp_min_[comp]) continue;
-            C_.ring(v, nb);
             Connectivity::Collapse rec;
-            if (collapse_vertex(v, c.h, nb, rec)) record(L, removed, v, rec);
+            if (collapse_vertex(v, c.h, stored_ring(L, c), rec)) record(L, removed, v, rec);
         }
         for (const Index v : L.rows) locked_[v] = 0;
         return removed;
@@ -817,55 +824,61 @@ private:
     // interact: the result depends on the blocks (fixed by the geometry), never on the
     // thread count. Levels where a component may reach its minimal size use the plain
     // sequential pass (collapse_set()).
-    Buffer<Index> collapse_blocks(const std::vector<Candidate>& cands, Level& L) {
+    Buffer<Index> collapse_blocks(std::vector<Candidate>& cands, Level& L) {
         if (nblocks_ <= 1 || !far_from_minimum(cands)) return collapse_set(cands, L);
+        // Candidates grouped by block, in index order within a block (a stable counting
+        // sort); each block is then sorted on its own, so that visiting block b in its order
+        // is visiting the level's (penalty, cost, index) order restricted to b.
         const std::size_t nc = cands.size();
-        std::vector<Index> start(nblocks_ + 1, 0), idx(nc);
+        std::vector<Index> start(nblocks_ + 1, 0);
         for (const Candidate& c : cands) ++start[blk_[c.v] + 1];
         for (std::size_t b = 0; b < nblocks_; ++b) start[b + 1] += start[b];
+        std::vector<Candidate> by_block(nc), tmp(nc);
         {
             std::vector<Index> fill(start.begin(), start.end() - 1);
-            for (std::size_t r = 0; r < nc; ++r)
-                idx[fill[blk_[cands[r].v]]++] = static_cast<Index>(r);
+            for (const Candidate& c : cands) by_block[fill[blk_[c.v]]++] = c;
         }
-        // Per candidate: 0 skipped, 1 collapsed in its block, 2 deferred.
+        // Per candidate (in by_block order): 0 skipped, 1 collapsed in its block, 2 deferred.
         std::vector<std::uint8_t> state(nc, 0);
         std::vector<Connectivity::Collapse> rec(nc);
         const std::ptrdiff_t nb_blocks = static_cast<std::ptrdiff_t>(nblocks_);
-#pragma omp parallel num_threads(threads_)
-        {
-            std::vector<Index> nb;
-#pragma omp for schedule(dynamic, 1)
-            for (std::ptrdiff_t b = 0; b < nb_blocks; ++b) {
-                for (Index t = start[b]; t < start[b + 1]; ++t) {
-                    const Index r = idx[t];
-                    const Index v = cands[r].v;
-                    if (locked_[v]) continue;
-                    C_.ring(v, nb);
-                    bool inside = uni1_[v] != 0;
-                    for (std::size_t j = 0; inside && j < nb.size(); ++j)
-                        inside = uni1_[nb[j]] != 0 && blk_[nb[j]] == static_cast<Index>(b);
-                    if (!inside) {
-                        state[r] = 2;
-                        continue;
-                    }
-                    if (collapse_vertex(v, cands[r].h, nb, rec[r])) state[r] = 1;
+#pragma omp parallel for num_threads(threads_) schedule(dynamic, 1)
+        for (std::ptrdiff_t b = 0; b < nb_blocks; ++b) {
+            sort_candidates(by_block.data() + start[b], start[b + 1] - start[b],
+                            tmp.data() + start[b]);
+            for (Index t = start[b]; t < start[b + 1]; ++t) {
+                const Candidate& c = by_block[t];
+                const Index v = c.v;
+                if (locked_[v]) continue;
+                const std::span<const Index> nb = stored_ring(L, c);
+                bool inside = uni1_[v] != 0;
+                for (std::size_t j = 0; inside && j < nb.size(); ++j)
+                    inside = uni1_[nb[j]] != 0 && blk_[nb[j]] == static_cast<Index>(b);
+                if (!inside) {
+                    state[t] = 2;
+                    continue;
                 }
+                if (collapse_vertex(v, c.h, nb, rec[t])) state[t] = 1;
             }
         }
         Buffer<Index> removed;
         for (std::size_t t = 0; t < nc; ++t)
-            if (state[idx[t]] == 1) record(L, removed, cands[idx[t]].v, rec[idx[t]]);
+            if (state[t] == 1) record(L, removed, by_block[t].v, rec[t]);
         blocked_ += static_cast<long long>(nc);
-        std::vector<Index> nb;
-        for (std::size_t r = 0; r < nc; ++r) {
-            if (state[r] != 2) continue;
-            ++deferred_;
-            const Index v = cands[r].v;
+        // The deferred candidates, in the level's order: by (penalty, cost), then index.
+        std::vector<Candidate> deferred;
+        for (std::size_t t = 0; t < nc; ++t)
+            if (state[t] == 2) deferred.push_back(by_block[t]);
+        std::sort(deferred.begin(), deferred.end(), [](const Candidate& a, const Candidate& b) {
+            return a.row < b.row;
+        });
+        sort_candidates(deferred.data(), deferred.size(), tmp.data());
+        deferred_ += static_cast<long long>(deferred.size());
+        for (const Candidate& c : deferred) {
+            const Index v = c.v;
             if (locked_[v]) continue;
-            C_.ring(v, nb);
-            Connectivity::Collapse c;
-            if (collapse_vertex(v, cands[r].h, nb, c)) record(L, removed, v, c);
+            Connectivity::Collapse cr;
+            if (collapse_vertex(v, c.h, stored_ring(L, c), cr)) record(L, removed, v, cr);
         }
         for (const Index v : L.rows) locked_[v] = 0;
         return removed;

@@ -11,36 +11,44 @@
 
 namespace molmra::detail {
 
-/// Stable sort of @p a by the 64-bit key `key(element)`: LSD radix sort on 8-bit digits
-/// (digits equal in every key are skipped), std::stable_sort for small inputs.
-template <class T, class A, class Key>
-void radix_sort_by_key(std::vector<T, A>& a, Key&& key) {
-    if (a.size() < 256) {
-        std::stable_sort(a.begin(), a.end(),
-                         [&](const T& x, const T& y) { return key(x) < key(y); });
+/// Stable sort of a[0 .. n) by the 64-bit key `key(element)`: LSD radix sort on 8-bit
+/// digits (digits equal in every key are skipped), std::stable_sort for small inputs.
+/// @p tmp is scratch space for n elements.
+template <class T, class Key>
+void radix_sort_by_key(T* a, std::size_t n, T* tmp, Key&& key) {
+    if (n < 256) {
+        std::stable_sort(a, a + n, [&](const T& x, const T& y) { return key(x) < key(y); });
         return;
     }
     std::uint64_t any = 0, all = ~std::uint64_t{0};
-    for (const T& x : a) {
-        any |= key(x);
-        all &= key(x);
+    for (std::size_t i = 0; i < n; ++i) {
+        any |= key(a[i]);
+        all &= key(a[i]);
     }
     const std::uint64_t varying = any ^ all;
-    std::vector<T, A> tmp(a.size());
+    T *src = a, *dst = tmp;
     std::size_t count[256];
     for (int shift = 0; shift < 64; shift += 8) {
         if (((varying >> shift) & 0xff) == 0) continue;
         std::fill(std::begin(count), std::end(count), std::size_t{0});
-        for (const T& x : a) ++count[(key(x) >> shift) & 0xff];
+        for (std::size_t i = 0; i < n; ++i) ++count[(key(src[i]) >> shift) & 0xff];
         std::size_t sum = 0;
         for (auto& c : count) {
-            const std::size_t n = c;
+            const std::size_t k = c;
             c = sum;
-            sum += n;
+            sum += k;
         }
-        for (const T& x : a) tmp[count[(key(x) >> shift) & 0xff]++] = x;
-        a.swap(tmp);
+        for (std::size_t i = 0; i < n; ++i) dst[count[(key(src[i]) >> shift) & 0xff]++] = src[i];
+        std::swap(src, dst);
     }
+    if (src != a) std::copy_n(src, n, a);
+}
+
+/// The same for a whole vector.
+template <class T, class A, class Key>
+void radix_sort_by_key(std::vector<T, A>& a, Key&& key) {
+    std::vector<T, A> tmp(a.size());
+    radix_sort_by_key(a.data(), a.size(), tmp.data(), key);
 }
 
 /// Half-edges grouped by undirected edge, see sort_half_edges().

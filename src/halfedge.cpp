@@ -93,7 +93,7 @@ Index Connectivity::find_halfedge(Index v, Index p) const {
     return kInvalid;
 }
 
-bool Connectivity::collapse_ok(Index h, const std::vector<Index>* ring_of_v) const {
+bool Connectivity::collapse_ok(Index h, std::span<const Index> ring_of_v) const {
     if (h == kInvalid || !face_alive(face_of(h))) return false;
     const Index v = from(h), p = to(h);
     const Index ho = opp_[h];
@@ -115,13 +115,13 @@ bool Connectivity::collapse_ok(Index h, const std::vector<Index>* ring_of_v) con
     }
     // Link condition: the common neighbours of v and p are exactly l (and r).
     thread_local std::vector<Index> rv_local, rp;
-    const std::vector<Index>* rv = ring_of_v;
-    if (!rv) {
+    std::span<const Index> rv = ring_of_v;
+    if (rv.empty()) {
         ring(v, rv_local);
-        rv = &rv_local;
+        rv = rv_local;
     }
     ring(p, rp);
-    for (Index a : *rv) {
+    for (Index a : rv) {
         if (a == p || a == l || a == r) continue;
         if (std::find(rp.begin(), rp.end(), a) != rp.end()) return false;
     }

@@ -8,6 +8,7 @@
 
 #include <molmra/buffer.hpp>
 #include <molmra/mesh.hpp>
+#include <span>
 #include <vector>
 
 namespace molmra {
@@ -70,9 +71,9 @@ public:
 
     /// True if the half-edge collapse of from(h) into to(h) keeps a 2-manifold: the link
     /// condition holds, a border vertex moves only along the border, and the result is not
-    /// smaller than a tetrahedron. Geometry is not checked. @p ring_of_v, if given, is the
+    /// smaller than a tetrahedron. Geometry is not checked. @p ring_of_v, if not empty, is the
     /// ring of from(h) as ring() returns it (saves recomputing it).
-    bool collapse_ok(Index h, const std::vector<Index>* ring_of_v = nullptr) const;
+    bool collapse_ok(Index h, std::span<const Index> ring_of_v = {}) const;
 
     /// The record of a collapse, enough for split().
     struct Collapse {
