@@ -829,18 +829,27 @@ private:
         // Candidates grouped by block, in index order within a block (a stable counting
         // sort); each block is then sorted on its own, so that visiting block b in its order
         // is visiting the level's (penalty, cost, index) order restricted to b.
+        // The scratch arrays are members, reused from level to level: fresh memory costs a
+        // page fault per 4 KiB on first touch.
         const std::size_t nc = cands.size();
-        std::vector<Index> start(nblocks_ + 1, 0);
+        std::vector<Index>& start = scratch_.start;
+        start.assign(nblocks_ + 1, 0);
         for (const Candidate& c : cands) ++start[blk_[c.v] + 1];
         for (std::size_t b = 0; b < nblocks_; ++b) start[b + 1] += start[b];
-        std::vector<Candidate> by_block(nc), tmp(nc);
+        std::vector<Candidate>& by_block = scratch_.by_block;
+        std::vector<Candidate>& tmp = scratch_.tmp;
+        by_block.resize(nc);
+        tmp.resize(nc);
         {
-            std::vector<Index> fill(start.begin(), start.end() - 1);
+            std::vector<Index>& fill = scratch_.fill;
+            fill.assign(start.begin(), start.end() - 1);
             for (const Candidate& c : cands) by_block[fill[blk_[c.v]]++] = c;
         }
         // Per candidate (in by_block order): 0 skipped, 1 collapsed in its block, 2 deferred.
-        std::vector<std::uint8_t> state(nc, 0);
-        std::vector<Connectivity::Collapse> rec(nc);
+        std::vector<std::uint8_t>& state = scratch_.state;
+        state.assign(nc, 0);
+        std::vector<Connectivity::Collapse>& rec = scratch_.rec;
+        rec.resize(nc);
         const std::ptrdiff_t nb_blocks = static_cast<std::ptrdiff_t>(nblocks_);
 #pragma omp parallel for num_threads(threads_) schedule(dynamic, 1)
         for (std::ptrdiff_t b = 0; b < nb_blocks; ++b) {
@@ -866,7 +875,8 @@ private:
             if (state[t] == 1) record(L, removed, by_block[t].v, rec[t]);
         blocked_ += static_cast<long long>(nc);
         // The deferred candidates, in the level's order: by (penalty, cost), then index.
-        std::vector<Candidate> deferred;
+        std::vector<Candidate>& deferred = scratch_.deferred;
+        deferred.clear();
         for (std::size_t t = 0; t < nc; ++t)
             if (state[t] == 2) deferred.push_back(by_block[t]);
         std::sort(deferred.begin(), deferred.end(), [](const Candidate& a, const Candidate& b) {
@@ -909,6 +919,12 @@ private:
     std::vector<Index> blk_;          // spatial block of every live vertex
     std::vector<std::uint8_t> uni1_;  // 1 if the vertex's 1-ring lies in its block
     std::size_t nblocks_ = 0;
+    struct CollapseScratch {
+        std::vector<Index> start, fill;
+        std::vector<Candidate> by_block, tmp, deferred;
+        std::vector<std::uint8_t> state;
+        std::vector<Connectivity::Collapse> rec;
+    } scratch_;  // collapse_blocks()
     long long blocked_ = 0, deferred_ = 0;  // candidates of block passes, deferred ones (Debug log)
     double tm_[4] = {0, 0, 0, 0};
     std::vector<Index> comp_;
