@@ -289,10 +289,12 @@ public:
         for (Index f = 0; f < faces.size(); ++f) {
             const Vec3& a = P_[faces[f][0]];
             if ((P_[faces[f][1]] - a).cross(P_[faces[f][2]] - a).squaredNorm() == 0.0) ++zero;
-            const Index o0 = C_.opposite(3 * f), o1 = C_.opposite(3 * f + 1),
-                        o2 = C_.opposite(3 * f + 2);
-            if (o0 != kInvalid && o1 != kInvalid && o2 != kInvalid && o0 / 3 == o1 / 3 &&
-                o1 / 3 == o2 / 3)
+            const Index o0 = C_.opposite(Connectivity::halfedge(f, 0)),
+                        o1 = C_.opposite(Connectivity::halfedge(f, 1)),
+                        o2 = C_.opposite(Connectivity::halfedge(f, 2));
+            if (o0 != kInvalid && o1 != kInvalid && o2 != kInvalid &&
+                Connectivity::face_of(o0) == Connectivity::face_of(o1) &&
+                Connectivity::face_of(o1) == Connectivity::face_of(o2))
                 ++pillows;
         }
         for (Index v = 0; v < n_; ++v)

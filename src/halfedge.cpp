@@ -8,24 +8,29 @@
 namespace molmra {
 
 Connectivity::Connectivity(Index num_vertices, const std::vector<Face>& faces)
-    : faces_(faces.begin(), faces.end()),
-      opp_(faces.size() * 3, kInvalid),
-      out_(num_vertices, kInvalid) {
-    if (faces.size() >= kInvalid / 3)
+    : out_(num_vertices, kInvalid) {
+    if (faces.size() >= kInvalid / 4)
         fail<MeshError>("connectivity: too many faces for 32-bit half-edge indices");
-    for (Index f = 0; f < faces_.size(); ++f)
+    corner_.resize(4 * faces.size());
+    opp_.assign(4 * faces.size(), kInvalid);
+    for (Index f = 0; f < faces.size(); ++f) {
         for (int i = 0; i < 3; ++i) {
-            const Index a = faces_[f][i], b = faces_[f][(i + 1) % 3];
+            const Index a = faces[f][i], b = faces[f][(i + 1) % 3];
             if (a >= num_vertices || b >= num_vertices)
                 fail<MeshError>("connectivity: face ", f, " has an index out of range");
             if (a == b) fail<MeshError>("connectivity: face ", f, " is degenerate");
+            corner_[4 * f + i] = a;
         }
-    const detail::HalfEdgeOrder order = detail::sort_half_edges(faces_, num_vertices);
+        corner_[4 * f + 3] = kInvalid;
+    }
+    // sort_half_edges() numbers half-edges 3 f + i.
+    const auto ours = [](Index h3) { return halfedge(h3 / 3, static_cast<int>(h3 % 3)); };
+    const detail::HalfEdgeOrder order = detail::sort_half_edges(faces, num_vertices);
     for (Index g = 0; g < order.num_groups(); ++g) {
         const Index n = order.count(g);
-        const Index h0 = order.he[order.start[g]];
+        const Index h0 = ours(order.he[order.start[g]]);
         if (n == 2) {
-            const Index h1 = order.he[order.start[g] + 1];
+            const Index h1 = ours(order.he[order.start[g] + 1]);
             if (from(h0) == from(h1))
                 fail<MeshError>("connectivity: inconsistent orientation at edge (", from(h0), ", ",
                                 to(h0), ")");
@@ -37,12 +42,13 @@ Connectivity::Connectivity(Index num_vertices, const std::vector<Face>& faces)
     }
     // One outgoing half-edge per vertex; the border one where it exists.
     for (Index h = 0; h < opp_.size(); ++h) {
+        if ((h & 3) == 3) continue;
         const Index v = from(h);
         if (out_[v] == kInvalid || opp_[h] == kInvalid) out_[v] = h;
     }
     // Every vertex must be a single fan: count corners reached by rotation.
     std::vector<Index> corners(num_vertices, 0);
-    for (const Face& f : faces_)
+    for (const Face& f : faces)
         for (Index c : f) ++corners[c];
     for (Index v = 0; v < num_vertices; ++v) {
         if (out_[v] == kInvalid) continue;
@@ -59,9 +65,9 @@ Connectivity::Connectivity(Index num_vertices, const std::vector<Face>& faces)
 
 std::vector<Face> Connectivity::live_faces() const {
     std::vector<Face> out;
-    out.reserve(faces_.size());
-    for (const Face& f : faces_)
-        if (f[0] != kInvalid) out.push_back(f);
+    out.reserve(num_face_slots());
+    for (Index f = 0; f < num_face_slots(); ++f)
+        if (face_alive(f)) out.push_back(face(f));
     return out;
 }
 
@@ -94,7 +100,8 @@ Index Connectivity::find_halfedge(Index v, Index p) const {
 }
 
 bool Connectivity::collapse_ok(Index h, std::span<const Index> ring_of_v) const {
-    if (h == kInvalid || !face_alive(face_of(h))) return false;
+    if (h == kInvalid || (h & 3) == 3 || h >= opp_.size() || !face_alive(face_of(h)))
+        return false;
     const Index v = from(h), p = to(h);
     const Index ho = opp_[h];
     const bool v_border = is_border(v);
@@ -167,7 +174,7 @@ Connectivity::Collapse Connectivity::collapse(Index h, bool recycle) {
         Index hv = start;
         do {
             const Index f = face_of(hv);
-            if (f != f0 && f != f1) faces_[f][hv % 3] = p;
+            if (f != f0 && f != f1) corner_[hv] = p;
             hv = rotate_ccw(hv);
         } while (hv != kInvalid && hv != start);
     }
@@ -185,8 +192,8 @@ Connectivity::Collapse Connectivity::collapse(Index h, bool recycle) {
     for (Index f : {f0, f1}) {
         if (f == kInvalid) continue;
         for (int i = 0; i < 3; ++i) {
-            faces_[f][i] = kInvalid;
-            opp_[3 * f + i] = kInvalid;
+            corner_[4 * f + i] = kInvalid;
+            opp_[4 * f + i] = kInvalid;
         }
         if (recycle) free_faces_.push_back(f);
     }
@@ -249,7 +256,7 @@ void Connectivity::split(const Collapse& c, const std::vector<Index>& ring, bool
         if (a == l) first_vl = hpv;      // v -> l
         if (b == c.right) last_rv = hc;  // r -> v
     }
-    for (Index hpv : renamed) faces_[face_of(hpv)][hpv % 3] = v;
+    for (Index hpv : renamed) corner_[hpv] = v;
 
     auto new_face = [&](Index a, Index b, Index d) {
         Index f;
@@ -257,17 +264,19 @@ void Connectivity::split(const Collapse& c, const std::vector<Index>& ring, bool
             f = free_faces_.back();
             free_faces_.pop_back();
         } else {
-            f = static_cast<Index>(faces_.size());
-            faces_.push_back({kInvalid, kInvalid, kInvalid});
-            opp_.resize(opp_.size() + 3, kInvalid);
+            f = num_face_slots();
+            corner_.resize(corner_.size() + 4, kInvalid);
+            opp_.resize(opp_.size() + 4, kInvalid);
         }
-        faces_[f] = {a, b, d};
-        for (int i = 0; i < 3; ++i) opp_[3 * f + i] = kInvalid;
+        corner_[4 * f] = a;
+        corner_[4 * f + 1] = b;
+        corner_[4 * f + 2] = d;
+        for (int i = 0; i < 3; ++i) opp_[4 * f + i] = kInvalid;
         return f;
     };
     // f0 = (v, p, l): e0 = v->p, e1 = p->l, e2 = l->v.
     const Index f0 = new_face(v, p, l);
-    const Index e0 = 3 * f0, e1 = e0 + 1, e2 = e0 + 2;
+    const Index e0 = halfedge(f0, 0), e1 = e0 + 1, e2 = e0 + 2;
     // e2 pairs with the renamed face's v->l; e1 with that half-edge's former opposite (l->p).
     if (first_vl != kInvalid) {
         const Index olp = opp_[first_vl];
@@ -283,7 +292,7 @@ void Connectivity::split(const Collapse& c, const std::vector<Index>& ring, bool
     if (closed) {
         const Index r = c.right;
         const Index f1 = new_face(p, v, r);
-        const Index g0 = 3 * f1, g1 = g0 + 1, g2 = g0 + 2;  // p->v, v->r, r->p
+        const Index g0 = halfedge(f1, 0), g1 = g0 + 1, g2 = g0 + 2;  // p->v, v->r, r->p
         link(e0, g0);
         if (last_rv == kInvalid)
             fail<MeshError>("vertex split: no face before the right vertex of ", v);

@@ -84,7 +84,7 @@ TEST(Halfedge, LinkConditionRefusesPinching) {
     t.add_vertex({0, 0, 1});
     t.faces() = {{0, 2, 1}, {0, 1, 3}, {0, 3, 2}, {1, 2, 3}};
     Connectivity C(4, t.faces());
-    for (Index h = 0; h < 12; ++h) EXPECT_FALSE(C.collapse_ok(h));
+    for (Index h = 0; h < 16; ++h) EXPECT_FALSE(C.collapse_ok(h));  // 4 faces, h = 4 f + i
 }
 
 TEST(Halfedge, RejectsNonManifold) {

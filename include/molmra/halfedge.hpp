@@ -2,8 +2,9 @@
 /// @brief Compact half-edge connectivity over a Mesh's faces: fast 1-ring traversal,
 /// half-edge collapse and its inverse, the vertex split.
 ///
-/// Half-edge `h = 3 f + i` runs from corner i of face f to corner (i + 1) % 3. The
-/// structure is a class because its state is reused across many operations.
+/// Half-edge `h = 4 f + i` (i = 0, 1, 2) runs from corner i of face f to corner (i + 1) % 3;
+/// slot 4 f + 3 is padding, so that navigation needs shifts and masks instead of divisions
+/// by 3. The structure is a class because its state is reused across many operations.
 #pragma once
 
 #include <molmra/buffer.hpp>
@@ -21,22 +22,21 @@ public:
 
     Index num_vertices() const { return static_cast<Index>(out_.size()); }
     /// Face slots, including dead ones (collapsed faces are marked with kInvalid corners).
-    Index num_face_slots() const { return static_cast<Index>(faces_.size()); }
-    const Face& face(Index f) const { return faces_[f]; }
-    bool face_alive(Index f) const { return faces_[f][0] != kInvalid; }
+    Index num_face_slots() const { return static_cast<Index>(corner_.size() / 4); }
+    Face face(Index f) const { return {corner_[4 * f], corner_[4 * f + 1], corner_[4 * f + 2]}; }
+    bool face_alive(Index f) const { return corner_[4 * f] != kInvalid; }
     /// Live faces, in slot order.
     std::vector<Face> live_faces() const;
 
     // Half-edge navigation.
-    static Index face_of(Index h) { return h / 3; }
-    // (one remainder and a select: these run billions of times in a decomposition)
-    static Index next(Index h) { return h % 3 == 2 ? h - 2 : h + 1; }
-    static Index prev(Index h) { return h % 3 == 0 ? h + 2 : h - 1; }
-    Index from(Index h) const { return faces_[h / 3][h % 3]; }
-    Index to(Index h) const {
-        const Index r = h % 3;
-        return faces_[h / 3][r == 2 ? 0 : r + 1];
-    }
+    /// The half-edge from corner @p i (0, 1 or 2) of face @p f.
+    static Index halfedge(Index f, int i) { return 4 * f + static_cast<Index>(i); }
+    static Index face_of(Index h) { return h >> 2; }
+    // (a mask and a select: these run billions of times in a decomposition)
+    static Index next(Index h) { return (h & 3) == 2 ? h - 2 : h + 1; }
+    static Index prev(Index h) { return (h & 3) == 0 ? h + 2 : h - 1; }
+    Index from(Index h) const { return corner_[h]; }
+    Index to(Index h) const { return corner_[next(h)]; }
     Index opposite(Index h) const { return opp_[h]; }
 
     /// One outgoing half-edge of @p v (kInvalid for an isolated or removed vertex). For a
@@ -96,8 +96,8 @@ private:
         if (a != kInvalid) opp_[a] = b;
         if (b != kInvalid) opp_[b] = a;
     }
-    Buffer<Face> faces_;
-    Buffer<Index> opp_;
+    Buffer<Index> corner_;  // 4 per face: the corners, then kInvalid
+    Buffer<Index> opp_;     // 4 per face, like corner_
     Buffer<Index> out_;
     Buffer<Index> val_;
     std::vector<Index> free_faces_;
