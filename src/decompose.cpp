@@ -26,6 +26,8 @@ constexpr double kPi = 3.14159265358979323846;
 constexpr std::ptrdiff_t kParallelMin = 16384;
 // Larger than every cost.
 constexpr double kNoBound = std::numeric_limits<double>::infinity();
+// Candidates looked ahead in the collapse pass (prefetch).
+constexpr Index kPrefetch = 8;
 // Live vertices per spatial block of the collapse pass (collapse_blocks()).
 constexpr std::size_t kBlockSize = 8192;
 
@@ -81,11 +83,14 @@ enum FaceLane : std::size_t {
     OX, OY, OZ,  // unit normal of (v, a, b), or zero
     UX, UY, UZ,  // unit normal of the face across (a, b), or zero
     LAB,         // |a - b| if the face across (a, b) exists and is not degenerate, else 0
+    LE,          // |a - b|^2
     CA, CB,      // the face's cotangent contributions to a and to b
     OK,          // 1 if the face is not degenerate for the cotangent weights, else 0
     kFaceLanes
 };
-enum ScratchLane : std::size_t { COST, kScratchLanes };  // per-parent results
+// Per-parent results: the dihedral cost, and 1 if no new face flips or gets a corner angle
+// below the minimum (0 otherwise).
+enum ScratchLane : std::size_t { COST, VALID, kScratchLanes };
 
 inline std::size_t round_lanes(std::size_t n) { return (n + kLanes - 1) / kLanes * kLanes; }
 
@@ -157,21 +162,24 @@ using V4 = double __attribute__((vector_size(32)));
         store4(F + UY * stride + j, m1 * io2);
         store4(F + UZ * stride + j, m2 * io2);
         store4(F + LAB * stride + j, nno > 0.0 ? sqrt4(le) : zero);
+        store4(F + LE * stride + j, le);
     }
 }
 
-// Dihedral costs of the parents ring[0 .. np) into scratch lane COST (1e30 where a new
-// face would be degenerate): for parent i, the sum over the m faces i + 1 .. i + m of
-// (1 - n_new . n_outer) |a - b| + (1 - n_new . n_old) |p - a|, with n_new the unit normal
-// of (p, a, b). The lanes must hold faces up to np + m + kLanes.
-[[gnu::always_inline]] inline void dihedral_kernel(const double* P, const double* F, double* S,
-                                                   std::size_t stride, std::size_t np,
-                                                   std::size_t m) {
+// For the parents ring[0 .. np), into scratch lanes COST and VALID: the dihedral cost
+// (1e30 where a new face would be degenerate), for parent i the sum over the m faces
+// i + 1 .. i + m of (1 - n_new . n_outer) |a - b| + (1 - n_new . n_old) |p - a| with n_new
+// the unit normal of (p, a, b); and whether the collapse keeps the geometry valid: no new
+// face flips against the face it replaces and none has a corner whose sine squared is below
+// @p min_sin2. The lanes must hold faces up to np + m + kLanes.
+[[gnu::always_inline]] inline void parent_kernel(const double* P, const double* F, double* S,
+                                                 std::size_t stride, std::size_t np,
+                                                 std::size_t m, double min_sin2) {
     const V4 zero = {0.0, 0.0, 0.0, 0.0};
     const V4 iota = {0.0, 1.0, 2.0, 3.0};
     for (std::size_t i = 0; i < np; ++i) {
         const double x0 = P[AX * stride + i], x1 = P[AY * stride + i], x2 = P[AZ * stride + i];
-        V4 sum = zero, bad = zero;
+        V4 sum = zero, degenerate = zero, invalid = zero;
         for (std::size_t j = 0; j < m; j += kLanes) {
             const std::size_t q = i + 1 + j;
             const V4 d0 = load4(P + AX * stride + q) - x0, d1 = load4(P + AY * stride + q) - x1,
@@ -179,23 +187,31 @@ using V4 = double __attribute__((vector_size(32)));
             const V4 g0 = load4(P + BX * stride + q) - x0, g1 = load4(P + BY * stride + q) - x1,
                      g2 = load4(P + BZ * stride + q) - x2;
             const V4 n0 = d1 * g2 - d2 * g1, n1 = d2 * g0 - d0 * g2, n2 = d0 * g1 - d1 * g0;
-            const V4 nn = sqrt4(dot3(n0, n1, n2, n0, n1, n2));
+            const V4 a2 = dot3(n0, n1, n2, n0, n1, n2);
+            const V4 nn = sqrt4(a2);
             const V4 inv = 1.0 / nn;
+            const V4 dot_old = dot3(n0, n1, n2, load4(F + OX * stride + q),
+                                    load4(F + OY * stride + q), load4(F + OZ * stride + q));
             const V4 cos_outer =
                 inv * dot3(n0, n1, n2, load4(F + UX * stride + q), load4(F + UY * stride + q),
                            load4(F + UZ * stride + q));
-            const V4 cos_old =
-                inv * dot3(n0, n1, n2, load4(F + OX * stride + q), load4(F + OY * stride + q),
-                           load4(F + OZ * stride + q));
+            const V4 l0 = dot3(d0, d1, d2, d0, d1, d2), l1 = dot3(g0, g1, g2, g0, g1, g2),
+                     l2 = load4(F + LE * stride + q);
             const V4 term = (1.0 - cos_outer) * load4(F + LAB * stride + q) +
-                            (1.0 - cos_old) * sqrt4(dot3(d0, d1, d2, d0, d1, d2));
+                            (1.0 - inv * dot_old) * sqrt4(l0);
             const auto in = iota < static_cast<double>(m - j);
             sum += in ? term : zero;
-            bad = (in & ~(nn > 0.0)) ? bad + 1.0 : bad;
+            degenerate = (in & ~(nn > 0.0)) ? degenerate + 1.0 : degenerate;
+            // sin^2 of each corner angle = |n|^2 / (|u|^2 |v|^2)
+            const auto ok = (dot_old > 0.0) & ~(a2 < min_sin2 * l0 * l1) &
+                            ~(a2 < min_sin2 * l0 * l2) & ~(a2 < min_sin2 * l1 * l2);
+            invalid = (in & ~ok) ? invalid + 1.0 : invalid;
         }
         const double total = ((sum[0] + sum[1]) + sum[2]) + sum[3];
-        const double nbad = ((bad[0] + bad[1]) + bad[2]) + bad[3];
-        S[COST * stride + i] = nbad > 0.0 ? 1e30 : total;
+        const double ndeg = ((degenerate[0] + degenerate[1]) + degenerate[2]) + degenerate[3];
+        const double nbad = ((invalid[0] + invalid[1]) + invalid[2]) + invalid[3];
+        S[COST * stride + i] = ndeg > 0.0 ? 1e30 : total;
+        S[VALID * stride + i] = nbad > 0.0 ? 0.0 : 1.0;
     }
 }
 
@@ -208,15 +224,15 @@ inline void repeat_lane(double* x, std::size_t k) {
 // same bits), chosen once at run time.
 using FaceLanesFn = void (*)(const double*, double*, std::size_t, std::size_t, double, double,
                              double);
-using DihedralFn = void (*)(const double*, const double*, double*, std::size_t, std::size_t,
-                            std::size_t);
+using ParentFn = void (*)(const double*, const double*, double*, std::size_t, std::size_t,
+                          std::size_t, double);
 void face_lanes_base(const double* __restrict P, double* __restrict F, std::size_t st,
                      std::size_t n, double x, double y, double z) {
     face_lanes_kernel(P, F, st, n, x, y, z);
 }
-void dihedral_base(const double* __restrict P, const double* __restrict F, double* __restrict S,
-                   std::size_t st, std::size_t np, std::size_t m) {
-    dihedral_kernel(P, F, S, st, np, m);
+void parent_base(const double* __restrict P, const double* __restrict F, double* __restrict S,
+                 std::size_t st, std::size_t np, std::size_t m, double min_sin2) {
+    parent_kernel(P, F, S, st, np, m, min_sin2);
 }
 #if defined(__x86_64__) && defined(__GNUC__)
 [[gnu::target("avx2")]] void face_lanes_avx2(const double* __restrict P, double* __restrict F,
@@ -224,21 +240,21 @@ void dihedral_base(const double* __restrict P, const double* __restrict F, doubl
                                              double z) {
     face_lanes_kernel(P, F, st, n, x, y, z);
 }
-[[gnu::target("avx2")]] void dihedral_avx2(const double* __restrict P,
-                                           const double* __restrict F, double* __restrict S,
-                                           std::size_t st, std::size_t np, std::size_t m) {
-    dihedral_kernel(P, F, S, st, np, m);
+[[gnu::target("avx2")]] void parent_avx2(const double* __restrict P, const double* __restrict F,
+                                         double* __restrict S, std::size_t st, std::size_t np,
+                                         std::size_t m, double min_sin2) {
+    parent_kernel(P, F, S, st, np, m, min_sin2);
 }
 #endif
 struct FanKernels {
     FaceLanesFn face_lanes;
-    DihedralFn dihedral;
+    ParentFn parents;
 };
 FanKernels fan_kernels() {
 #if defined(__x86_64__) && defined(__GNUC__)
-    if (__builtin_cpu_supports("avx2")) return {face_lanes_avx2, dihedral_avx2};
+    if (__builtin_cpu_supports("avx2")) return {face_lanes_avx2, parent_avx2};
 #endif
-    return {face_lanes_base, dihedral_base};
+    return {face_lanes_base, parent_base};
 }
 
 struct Candidate {
@@ -422,33 +438,6 @@ private:
         }
     }
 
-    // True if no face around v flips or becomes too thin when v moves onto p.
-    bool geometry_ok(Index v, Index p) const {
-        const Vec3& x = P_[p];
-        const Vec3& xv = P_[v];
-        bool ok = true;
-        C_.for_each_outgoing(v, [&](Index h) {
-            if (!ok) return;
-            const Index a = C_.to(h), b = C_.to(Connectivity::next(h));
-            if (a == p || b == p) return;
-            const Vec3& pa = P_[a];
-            const Vec3& pb = P_[b];
-            const Vec3 n_old = (pa - xv).cross(pb - xv);
-            const Vec3 e0 = pa - x, e1 = pb - x, e2 = pb - pa;
-            const Vec3 n_new = e0.cross(e1);
-            if (!(n_old.dot(n_new) > 0.0)) {
-                ok = false;
-                return;
-            }
-            const double a2 = n_new.squaredNorm();
-            const double l0 = e0.squaredNorm(), l1 = e1.squaredNorm(), l2 = e2.squaredNorm();
-            // sin^2 of each corner angle = |n|^2 / (|u|^2 |v|^2)
-            if (a2 < min_sin2_ * l0 * l1 || a2 < min_sin2_ * l0 * l2 || a2 < min_sin2_ * l1 * l2)
-                ok = false;
-        });
-        return ok;
-    }
-
     // Everything one traversal of v's fan gathers.
     struct Fan {
         std::vector<Index> ring;  // ordered ccw 1-ring (as Connectivity::ring), k entries
@@ -479,7 +468,6 @@ private:
             f.face.assign(kFaceLanes * f.stride, 0.0);
             f.scratch.assign(kScratchLanes * f.stride, 0.0);
         }
-        const bool dihedral = opt_.cost == CollapseCost::Dihedral;
         double* c[3] = {f.point(CX), f.point(CY), f.point(CZ)};
         const Index start = C_.outgoing(v);
         Index h = start, last = start;
@@ -487,7 +475,7 @@ private:
         do {
             f.out[k] = h;
             f.ring[k] = C_.to(h);
-            if (dihedral) {
+            {
                 // The vertex across ring edge (a, b), i.e. opposite(next(h)).
                 const Index o = C_.opposite(Connectivity::next(h));
                 const Vec3& q = P_[o != kInvalid ? C_.to(Connectivity::next(o)) : f.ring[k]];
@@ -514,15 +502,14 @@ private:
         }
         const bool cot = rows && f.closed && opt_.weights == WeightScheme::Cotangent;
         f.cot_ok = cot;
-        if (!dihedral && !cot) return;
         const Vec3& xv = P_[v];
         kernels_.face_lanes(f.points.data(), f.face.data(), f.stride, round_lanes(f.nout),
                             xv.x(), xv.y(), xv.z());
-        if (dihedral && f.closed) {
+        if (f.closed) {
             // Repeat the lanes that the parents' faces read (in blocks of kLanes: short
             // copies, which memcpy calls would make slower).
             for (std::size_t l = AX; l <= BZ; ++l) repeat_lane(f.points.data() + l * f.stride, k);
-            for (std::size_t l = OX; l <= LAB; ++l) repeat_lane(f.face.data() + l * f.stride, k);
+            for (std::size_t l = OX; l <= LE; ++l) repeat_lane(f.face.data() + l * f.stride, k);
         }
         if (cot) {
             const double* ca = f.lane(CA);
@@ -540,14 +527,21 @@ private:
         }
     }
 
-    // The cost of collapsing v into each of its possible parents ring[j] (every j < nout of
-    // a closed fan, j = 0 of a border fan) into fan.lane(COST)[j]. Dihedral: the integrated
-    // bending of the re-triangulated neighbourhood of p after v -> p, i.e. for every new
-    // face (p, a, b), (1 - n_new . n_outer) |a - b| across the ring edge plus
-    // (1 - n_new . n_old) |p - a| against the face it replaces (dihedral_kernel()), plus
-    // 1e-9 |v - p| to prefer the nearer parent among equals.
+    // For each possible parent ring[j] of v (every j < nout of a closed fan, j = 0 of a
+    // border fan): whether collapsing v into it keeps the geometry valid (fan.lane(VALID),
+    // see parent_kernel(); positions never change and v's fan is the same until v is
+    // locked, so this holds for the whole level) and its cost (fan.lane(COST)). Dihedral:
+    // the integrated bending of the re-triangulated neighbourhood of p after v -> p, i.e.
+    // for every new face (p, a, b), (1 - n_new . n_outer) |a - b| across the ring edge plus
+    // (1 - n_new . n_old) |p - a| against the face it replaces, plus 1e-9 |v - p| to prefer
+    // the nearer parent among equals.
     void parent_costs(Index v, Fan& f) const {
-        const std::size_t np = f.closed ? f.nout : std::min<std::size_t>(f.nout, 1);
+        const std::size_t np = num_parents(f);
+        // The faces without p = ring[i]: i + 1 .. i + k - 2 (mod k) of a closed fan (the
+        // lanes repeat, see PointLane), 1 .. nout - 1 of a border fan.
+        const std::size_t m = f.closed ? f.k - 2 : f.nout - 1;
+        kernels_.parents(f.points.data(), f.face.data(), f.scratch.data(), f.stride, np, m,
+                         min_sin2_);
         const Vec3& xv = P_[v];
         double* cost = f.lane(COST);
         switch (opt_.cost) {
@@ -563,17 +557,17 @@ private:
                               1e-12 * (xv - f.pos[j]).squaredNorm();
                 }
                 return;
-            case CollapseCost::Dihedral: {
-                // The faces without p = ring[i]: i + 1 .. i + k - 2 (mod k) of a closed fan
-                // (the lanes repeat, see PointLane), 1 .. nout - 1 of a border fan.
-                const std::size_t m = f.closed ? f.k - 2 : f.nout - 1;
-                kernels_.dihedral(f.points.data(), f.face.data(), f.scratch.data(), f.stride, np,
-                                  m);
+            case CollapseCost::Dihedral:
                 for (std::size_t j = 0; j < np; ++j)
                     if (cost[j] < 1e30) cost[j] += 1e-9 * (xv - f.pos[j]).norm();
                 return;
-            }
         }
+    }
+
+    // Possible parents of a gathered fan: ring[0 .. num_parents) (a border vertex collapses
+    // only along the border, into ring[0]).
+    static std::size_t num_parents(const Fan& f) {
+        return f.closed ? f.nout : std::min<std::size_t>(f.nout, 1);
     }
 
     std::uint8_t penalty(Index v, Index h) const {
@@ -590,14 +584,15 @@ private:
         return 0;
     }
 
-    // All parents of v in the current mesh ordered by (penalty, cost), into out.
+    // The parents of v in the current mesh that keep the geometry valid, ordered by
+    // (penalty, cost), into out.
     void parents(Index v, std::vector<Candidate>& out) const {
         out.clear();
         thread_local Fan fan;
         gather(v, fan, false);
         parent_costs(v, fan);
-        const std::size_t np = fan.closed ? fan.nout : std::min<std::size_t>(fan.nout, 1);
-        for (std::size_t j = 0; j < np; ++j) {
+        for (std::size_t j = 0; j < num_parents(fan); ++j) {
+            if (fan.lane(VALID)[j] == 0.0) continue;
             const Index h = fan.out[j];
             out.push_back({fan.lane(COST)[j], v, h, penalty(v, h)});
         }
@@ -606,14 +601,16 @@ private:
         });
     }
 
-    // The cheapest parent of v by (penalty, cost) given its gathered fan, the first in ccw
-    // order among equals (h == kInvalid if v has none).
+    // The cheapest parent of v by (penalty, cost) among those that keep the geometry valid,
+    // given its gathered fan, the first in ccw order among equals (h == kInvalid if v has
+    // none).
     Candidate best_parent(Index v, Fan& fan) const {
         parent_costs(v, fan);
-        const std::size_t np = fan.closed ? fan.nout : std::min<std::size_t>(fan.nout, 1);
         const double* cost = fan.lane(COST);
+        const double* valid = fan.lane(VALID);
         Candidate best{kNoBound, v, kInvalid, 255};
-        for (std::size_t j = 0; j < np; ++j) {
+        for (std::size_t j = 0; j < num_parents(fan); ++j) {
+            if (valid[j] == 0.0) continue;
             const Index h = fan.out[j];
             const std::uint8_t pen = penalty(v, h);
             if (pen < best.penalty || (pen == best.penalty && cost[j] < best.cost))
@@ -690,14 +687,14 @@ private:
     }
 
     // The best valid collapse of v (kInvalid if none), given v's ring; @p first is the
-    // cheapest candidate found when the level started (v's fan has not changed since).
+    // cheapest geometrically valid parent found when the level started (v's fan has not
+    // changed since, so only the topology needs checking again).
     Index best_valid(Index v, Index first, std::span<const Index> ring_v) {
-        if (C_.collapse_ok(first, ring_v) && geometry_ok(v, C_.to(first))) return first;
+        if (C_.collapse_ok(first, ring_v)) return first;  // its geometry was checked already
         thread_local std::vector<Candidate> others;
         parents(v, others);
         for (const Candidate& c : others)
-            if (c.h != first && C_.collapse_ok(c.h, ring_v) && geometry_ok(v, C_.to(c.h)))
-                return c.h;
+            if (c.h != first && C_.collapse_ok(c.h, ring_v)) return c.h;
         return kInvalid;
     }
 
@@ -858,6 +855,14 @@ private:
             sort_candidates(by_block.data() + start[b], start[b + 1] - start[b],
                             tmp.data() + start[b]);
             for (Index t = start[b]; t < start[b + 1]; ++t) {
+                // The candidates are visited in cost order, i.e. in random memory order
+                // within the block: fetch ahead what the next ones look at first.
+                if (t + kPrefetch < start[b + 1]) {
+                    const Candidate& ahead = by_block[t + kPrefetch];
+                    __builtin_prefetch(&locked_[ahead.v]);
+                    __builtin_prefetch(&uni1_[ahead.v]);
+                    __builtin_prefetch(&L.offsets[ahead.row]);
+                }
                 const Candidate& c = by_block[t];
                 const Index v = c.v;
                 if (locked_[v]) continue;
