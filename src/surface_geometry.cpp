@@ -51,10 +51,11 @@ void CellList::build(const std::vector<Vec3>& points, double cell) {
 
 UnionOfBalls::UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii, int threads)
     : c_(std::move(centres)), r_(std::move(radii)) {
-    const std::size_t n = c_.size();
     for (double r : r_) rmax_ = std::max(rmax_, r);
     // Cell edge 1.5 r_max: measured (instruction counts of SES runs) against 0.6 / 1 / 2 / 3.
     cells_.build(c_, std::max(1.5 * rmax_, 1e-3));
+    drop_contained_balls(threads);
+    const std::size_t n = c_.size();
 
     // Neighbour lists: balls that intersect.
     std::vector<std::vector<std::uint32_t>> nb(n);
@@ -209,6 +210,35 @@ UnionOfBalls::UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii,
         f.eu = std::cos(st + len);
         f.ev = std::sin(st + len);
     }
+}
+
+void UnionOfBalls::drop_contained_balls(int threads) {
+    // Ball i lies in ball j when |c_i - c_j| + r_i <= r_j; of identical balls the first is
+    // kept. Such balls add nothing to the union, and an identical copy would put its sphere
+    // patch on the boundary twice (both copies pass buried() against each other).
+    const std::size_t n = c_.size();
+    std::vector<std::uint8_t> keep(n, 1);
+#pragma omp parallel for schedule(dynamic, 256) num_threads(threads)
+    for (std::size_t i = 0; i < n; ++i) {
+        cells_.query(c_[i], rmax_, [&](std::uint32_t j) {
+            if (j == i || !keep[i]) return;
+            const double d = (c_[j] - c_[i]).norm();
+            const bool i_in_j = d + r_[i] <= r_[j];
+            const bool j_in_i = d + r_[j] <= r_[i];
+            if (i_in_j && !(j_in_i && i < j)) keep[i] = 0;
+        });
+    }
+    std::size_t m = 0;
+    for (std::size_t i = 0; i < n; ++i)
+        if (keep[i]) {
+            c_[m] = c_[i];
+            r_[m] = r_[i];
+            ++m;
+        }
+    if (m == n) return;
+    c_.resize(m);
+    r_.resize(m);
+    cells_.build(c_, std::max(1.5 * rmax_, 1e-3));
 }
 
 double UnionOfBalls::field(const Vec3& x, double cutoff) const {

@@ -67,7 +67,8 @@ struct Feature {
     std::uint32_t id = 0;  ///< ball index (Sphere) or circle index (Circle, Corner)
 };
 
-/// The boundary of a union of balls with its exposed intersection arcs.
+/// The boundary of a union of balls with its exposed intersection arcs. Balls that lie inside
+/// another ball (identical copies included) are dropped when it is built.
 class UnionOfBalls {
 public:
     UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii, int threads);
@@ -105,6 +106,8 @@ public:
     }
 
 private:
+    // Removes the balls that lie inside another one (docs/surfaces.md), before anything else.
+    void drop_contained_balls(int threads);
     struct Circle {
         Vec3 c, n, u, v;
         double rho;

@@ -180,6 +180,28 @@ TEST(Surface, SesTwoAtomsClosedForm) {
     }
 }
 
+// Atoms inside other atoms (identical copies, a concentric smaller atom, a contained one)
+// add nothing: every surface type gives the same mesh as without them. An identical copy
+// used to put its sphere patch on the SES twice (+7 % area).
+TEST(Surface, ContainedAndDuplicateAtomsChangeNothing) {
+    const std::vector<std::pair<Vec3, double>> base = {
+        {Vec3(0, 0, 0), 1.7}, {Vec3(1.5, 0, 0), 1.7}, {Vec3(0, 1.4, 0.3), 1.6}};
+    for (const auto& extra : std::vector<std::pair<Vec3, double>>{
+             {Vec3(0, 0, 0), 1.7}, {Vec3(0, 0, 0), 1.2}, {Vec3(0.1, 0, 0), 1.0}}) {
+        auto balls = base;
+        balls.push_back(extra);
+        for (SurfaceType type : {SurfaceType::SES, SurfaceType::SAS, SurfaceType::VdW}) {
+            SurfaceReport r0, r1;
+            const Mesh m0 = run(make(base), type, 1.4, r0);
+            const Mesh m1 = run(make(balls), type, 1.4, r1);
+            validate(m1);
+            EXPECT_EQ(m1.num_vertices(), m0.num_vertices());
+            EXPECT_NEAR(r1.area, r0.area, 1e-9 * r0.area)
+                << "type " << static_cast<int>(type) << ", extra radius " << extra.second;
+        }
+    }
+}
+
 TEST(Surface, CavityDroppedByDefaultKeptOnRequest) {
     std::vector<std::pair<Vec3, double>> shell;
     const int n = 220;
