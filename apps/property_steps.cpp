@@ -22,13 +22,8 @@ namespace {
 void set_dielectric(const PropertySelection& sel, ElectrostaticsOptions& eo) {
     std::string_view d = sel.dielectric;
     if (d == "auto") {
-        // Evaluated off the surface (default 1.4 A, like the APBS samples) a constant
-        // dielectric of 30 with 0.15 M screening agrees best with APBS; on the vertices
-        // themselves the library default eps = 12 r does (docs/properties.md).
-        if (sel.potential_offset != 0.0) {
-            eo.dielectric_model = DielectricModel::Constant;
-            eo.dielectric = 30.0;
-        }
+        // The library's choice by the offset (DielectricModel::Auto, docs/properties.md).
+        eo.dielectric_model = DielectricModel::Auto;
         return;
     }
     const bool per_r = !d.empty() && (d.back() == 'r' || d.back() == 'R');

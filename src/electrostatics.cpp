@@ -734,12 +734,27 @@ struct Cells {
     }
 };
 
+// The options with DielectricModel::Auto resolved for points moved @p offset off a surface.
+ElectrostaticsOptions resolve_dielectric(ElectrostaticsOptions o, double offset) {
+    if (o.dielectric_model != DielectricModel::Auto) return o;
+    if (offset != 0.0) {
+        o.dielectric_model = DielectricModel::Constant;
+        o.dielectric = 30.0;
+    } else {
+        o.dielectric_model = DielectricModel::DistanceDependent;
+        o.dielectric = 12.0;
+    }
+    return o;
+}
+
 class Evaluator {
 public:
+    /// @p offset: how far the points are from the surface (resolves DielectricModel::Auto).
     Evaluator(const Structure& s, const std::vector<double>& charges,
-              const ElectrostaticsOptions& o)
+              const ElectrostaticsOptions& o, double offset)
         : s_(s), o_(o) {
         check_options();
+        o_ = resolve_dielectric(o_, offset);
         if (s.atoms.empty()) fail<InvalidArgument>(s.source, ": no atoms for the potential");
         if (charges.size() != s.atoms.size())
             fail<InvalidArgument>(s.source, ": ", charges.size(), " charges for ", s.atoms.size(),
@@ -969,7 +984,7 @@ private:
     }
 
     const Structure& s_;
-    const ElectrostaticsOptions& o_;
+    ElectrostaticsOptions o_;  // a copy, with DielectricModel::Auto resolved
     Eigen::Vector3d origin_ = Eigen::Vector3d::Zero();
     Charges c_;
     Cells cells_;
@@ -998,7 +1013,7 @@ std::vector<Vec3> vertex_normals(const Mesh& m) {
 std::vector<double> coulomb_potential(const std::vector<Vec3>& points, const Structure& structure,
                                       const std::vector<double>& charges,
                                       const ElectrostaticsOptions& options) {
-    Evaluator e(structure, charges, options);
+    Evaluator e(structure, charges, options, 0.0);  // plain points: Auto is eps = 12 r
     return e.run(points);
 }
 
@@ -1008,7 +1023,7 @@ std::vector<double> coulomb_potential(const Mesh& mesh, const Structure& structu
     if (mesh.num_vertices() == 0)
         fail<InvalidArgument>("electrostatics: the mesh has no vertices (structure ",
                               structure.source, ")");
-    Evaluator e(structure, charges, options);
+    Evaluator e(structure, charges, options, options.offset);
     std::vector<Vec3> pts(mesh.num_vertices());
     for (Index v = 0; v < mesh.num_vertices(); ++v) pts[v] = mesh.position(v);
     if (options.offset != 0.0) {

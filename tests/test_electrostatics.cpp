@@ -333,6 +333,27 @@ TEST(Electrostatics, MinimumDistanceClamp) {
     EXPECT_NEAR(p3[0], coulomb_factor() / (12.0 * 1.0 * 1.0), 1e-4);
 }
 
+// DielectricModel::Auto (the default): eps = 12 r on the vertices and for plain points, a
+// constant 30 off the surface.
+TEST(Electrostatics, AutoDielectricFollowsTheOffset) {
+    Mesh m = make_icosphere(2, 5.0);
+    const Structure s = point_charges({{0, 0, 0}, {1, 0, 0}});
+    const std::vector<double> q = {1.0, -0.5};
+    ElectrostaticsOptions automatic, r12, c30;
+    r12.dielectric_model = DielectricModel::DistanceDependent;
+    r12.dielectric = 12.0;
+    c30.dielectric_model = DielectricModel::Constant;
+    c30.dielectric = 30.0;
+    EXPECT_EQ(automatic.dielectric_model, DielectricModel::Auto);
+    EXPECT_EQ(coulomb_potential(m, s, q, automatic), coulomb_potential(m, s, q, r12));
+    const std::vector<Vec3> pts = {{3, 0, 0}, {0, 4, 1}};
+    EXPECT_EQ(coulomb_potential(pts, s, q, automatic), coulomb_potential(pts, s, q, r12));
+    automatic.offset = c30.offset = r12.offset = 1.4;
+    const std::vector<double> off = coulomb_potential(m, s, q, automatic);
+    EXPECT_EQ(off, coulomb_potential(m, s, q, c30));
+    EXPECT_NE(off, coulomb_potential(m, s, q, r12));
+}
+
 TEST(Electrostatics, MeshValuesOffsetAndAttribute) {
     // A unit charge at the centre of a sphere of radius 5: 560.459 / (eps r) on the vertices,
     // r = 5 + offset with the offset along the outward normals.

@@ -184,19 +184,26 @@ std::vector<double> structure_charges(const Structure& structure, const ChargeOp
 
 /// Dielectric models of the Coulomb sum.
 enum class DielectricModel {
+    /// The model that agrees best with APBS where the potential is evaluated
+    /// (docs/properties.md): a constant eps = 30 for mesh vertices moved off the surface
+    /// (ElectrostaticsOptions::offset != 0, as the APBS samples of the comparison are), and
+    /// eps = 12 r on the vertices themselves (offset 0) and for plain points.
+    /// ElectrostaticsOptions::dielectric is not used.
+    Auto,
     Constant,           ///< eps(r) = ElectrostaticsOptions::dielectric
     DistanceDependent,  ///< eps(r) = ElectrostaticsOptions::dielectric * r (r in Angstrom)
 };
 
-/// Options of coulomb_potential(). The defaults (distance-dependent eps = 12 r, 0.15 M of 1:1
-/// salt, evaluated on the vertices themselves) are those that agree best with APBS (linearised
+/// Options of coulomb_potential(). The defaults (DielectricModel::Auto, 0.15 M of 1:1 salt,
+/// evaluated on the vertices themselves) are those that agree best with APBS (linearised
 /// Poisson-Boltzmann, protein dielectric 2, solvent 78.54, 0.15 M) on the solvent-excluded
 /// surface of proteins: see docs/properties_electrostatics.md for the comparison.
 /// ChimeraX `coulombic` is dielectric = 4, ionic_strength = 0, offset = 1.4 (and reports
 /// kcal/(mol e): multiply kT/e by 0.5925).
 struct ElectrostaticsOptions {
-    DielectricModel dielectric_model = DielectricModel::DistanceDependent;
-    /// eps_r (Constant) or k of eps = k r (DistanceDependent, 1/Angstrom); must be > 0.
+    DielectricModel dielectric_model = DielectricModel::Auto;
+    /// eps_r (Constant) or k of eps = k r (DistanceDependent, 1/Angstrom); must be > 0
+    /// (checked for every model, used by those two).
     double dielectric = 12.0;
     /// Ionic strength of a 1:1 salt, mol/L; 0 turns the Debye-Hueckel screening off. Must be
     /// in [0, 10].
