@@ -73,6 +73,7 @@ Index min_triangulation_vertices(long long genus) {
 // scratch. For closed fans the lanes AX..BZ and OX..LAB are stored twice (entries k..2k-1
 // repeat 0..k-1), so that the faces of any parent are contiguous.
 constexpr std::size_t kLanes = 4;
+// clang-format off
 enum PointLane : std::size_t {
     AX, AY, AZ,  // position of a
     BX, BY, BZ,  // position of b
@@ -88,11 +89,14 @@ enum FaceLane : std::size_t {
     OK,          // 1 if the face is not degenerate for the cotangent weights, else 0
     kFaceLanes
 };
+// clang-format on
 // Per-parent results: the dihedral cost, and 1 if no new face flips or gets a corner angle
 // below the minimum (0 otherwise).
 enum ScratchLane : std::size_t { COST, VALID, kScratchLanes };
 
-inline std::size_t round_lanes(std::size_t n) { return (n + kLanes - 1) / kLanes * kLanes; }
+inline std::size_t round_lanes(std::size_t n) {
+    return (n + kLanes - 1) / kLanes * kLanes;
+}
 
 // Four lanes in one value (GCC vector extension: two SSE2 or one AVX2 register). Only used
 // inside always-inlined kernels, so the ABI of passing it (-Wpsabi) never matters; GCC
@@ -121,9 +125,9 @@ using V4 = double __attribute__((vector_size(32)));
 
 // Face lanes of faces [0, n) around the vertex at (vx, vy, vz), from the point lanes
 // @p P; n is a multiple of kLanes.
-[[gnu::always_inline]] inline void face_lanes_kernel(const double* P, double* F,
-                                                     std::size_t stride, std::size_t n,
-                                                     double vx, double vy, double vz) {
+[[gnu::always_inline]] inline void face_lanes_kernel(const double* P, double* F, std::size_t stride,
+                                                     std::size_t n, double vx, double vy,
+                                                     double vz) {
     const V4 zero = {0.0, 0.0, 0.0, 0.0}, one = {1.0, 1.0, 1.0, 1.0};
     for (std::size_t j = 0; j < n; j += kLanes) {
         const V4 ax = load4(P + AX * stride + j), ay = load4(P + AY * stride + j),
@@ -140,8 +144,8 @@ using V4 = double __attribute__((vector_size(32)));
                  le = dot3(e0, e1, e2, e0, e1, e2);
         // The angle at b is opposite edge (v, a), the angle at a is opposite edge (v, b);
         // degenerate when a corner's sine is below 1e-10.
-        const auto ok = (area2 > 1e-20 * lu * lw) & (area2 > 1e-20 * lu * le) &
-                        (area2 > 1e-20 * lw * le);
+        const auto ok =
+            (area2 > 1e-20 * lu * lw) & (area2 > 1e-20 * lu * le) & (area2 > 1e-20 * lw * le);
         const V4 nn = sqrt4(area2);
         const V4 inv = 1.0 / nn;
         store4(F + OK * stride + j, ok ? one : zero);
@@ -173,8 +177,8 @@ using V4 = double __attribute__((vector_size(32)));
 // face flips against the face it replaces and none has a corner whose sine squared is below
 // @p min_sin2. The lanes must hold faces up to np + m + kLanes.
 [[gnu::always_inline]] inline void parent_kernel(const double* P, const double* F, double* S,
-                                                 std::size_t stride, std::size_t np,
-                                                 std::size_t m, double min_sin2) {
+                                                 std::size_t stride, std::size_t np, std::size_t m,
+                                                 double min_sin2) {
     const V4 zero = {0.0, 0.0, 0.0, 0.0};
     const V4 iota = {0.0, 1.0, 2.0, 3.0};
     for (std::size_t i = 0; i < np; ++i) {
@@ -192,13 +196,12 @@ using V4 = double __attribute__((vector_size(32)));
             const V4 inv = 1.0 / nn;
             const V4 dot_old = dot3(n0, n1, n2, load4(F + OX * stride + q),
                                     load4(F + OY * stride + q), load4(F + OZ * stride + q));
-            const V4 cos_outer =
-                inv * dot3(n0, n1, n2, load4(F + UX * stride + q), load4(F + UY * stride + q),
-                           load4(F + UZ * stride + q));
+            const V4 cos_outer = inv * dot3(n0, n1, n2, load4(F + UX * stride + q),
+                                            load4(F + UY * stride + q), load4(F + UZ * stride + q));
             const V4 l0 = dot3(d0, d1, d2, d0, d1, d2), l1 = dot3(g0, g1, g2, g0, g1, g2),
                      l2 = load4(F + LE * stride + q);
-            const V4 term = (1.0 - cos_outer) * load4(F + LAB * stride + q) +
-                            (1.0 - inv * dot_old) * sqrt4(l0);
+            const V4 term =
+                (1.0 - cos_outer) * load4(F + LAB * stride + q) + (1.0 - inv * dot_old) * sqrt4(l0);
             const auto in = iota < static_cast<double>(m - j);
             sum += in ? term : zero;
             degenerate = (in & ~(nn > 0.0)) ? degenerate + 1.0 : degenerate;
@@ -503,8 +506,8 @@ private:
         const bool cot = rows && f.closed && opt_.weights == WeightScheme::Cotangent;
         f.cot_ok = cot;
         const Vec3& xv = P_[v];
-        kernels_.face_lanes(f.points.data(), f.face.data(), f.stride, round_lanes(f.nout),
-                            xv.x(), xv.y(), xv.z());
+        kernels_.face_lanes(f.points.data(), f.face.data(), f.stride, round_lanes(f.nout), xv.x(),
+                            xv.y(), xv.z());
         if (f.closed) {
             // Repeat the lanes that the parents' faces read (in blocks of kLanes: short
             // copies, which memcpy calls would make slower).
@@ -553,8 +556,8 @@ private:
                 for (std::size_t j = 0; j < np; ++j) {
                     Quadric q = Q_[v];
                     q += Q_[f.ring[j]];
-                    cost[j] = std::max(0.0, q.eval(f.pos[j])) +
-                              1e-12 * (xv - f.pos[j]).squaredNorm();
+                    cost[j] =
+                        std::max(0.0, q.eval(f.pos[j])) + 1e-12 * (xv - f.pos[j]).squaredNorm();
                 }
                 return;
             case CollapseCost::Dihedral:
@@ -886,9 +889,8 @@ private:
         deferred.clear();
         for (std::size_t t = 0; t < nc; ++t)
             if (state[t] == 2) deferred.push_back(by_block[t]);
-        std::sort(deferred.begin(), deferred.end(), [](const Candidate& a, const Candidate& b) {
-            return a.row < b.row;
-        });
+        std::sort(deferred.begin(), deferred.end(),
+                  [](const Candidate& a, const Candidate& b) { return a.row < b.row; });
         sort_candidates(deferred.data(), deferred.size(), tmp.data());
         deferred_ += static_cast<long long>(deferred.size());
         for (const Candidate& c : deferred) {
@@ -931,7 +933,7 @@ private:
         std::vector<Candidate> by_block, tmp, deferred;
         std::vector<std::uint8_t> state;
         std::vector<Connectivity::Collapse> rec;
-    } scratch_;  // collapse_blocks()
+    } scratch_;                             // collapse_blocks()
     long long blocked_ = 0, deferred_ = 0;  // candidates of block passes, deferred ones (Debug log)
     double tm_[4] = {0, 0, 0, 0};
     std::vector<Index> comp_;

@@ -100,8 +100,7 @@ Index Connectivity::find_halfedge(Index v, Index p) const {
 }
 
 bool Connectivity::collapse_ok(Index h, std::span<const Index> ring_of_v) const {
-    if (h == kInvalid || (h & 3) == 3 || h >= opp_.size() || !face_alive(face_of(h)))
-        return false;
+    if (h == kInvalid || (h & 3) == 3 || h >= opp_.size() || !face_alive(face_of(h))) return false;
     const Index v = from(h), p = to(h);
     const Index ho = opp_[h];
     const bool v_border = is_border(v);
