@@ -1,5 +1,6 @@
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <molmra/curvature.hpp>
 #include <molmra/error.hpp>
 #include <molmra/halfedge.hpp>
@@ -56,14 +57,51 @@ Curvature curvature(const Mesh& mesh, const CurvatureOptions& options) {
             }
         }
     }
+    if (!(options.min_area_fraction >= 0.0 && options.min_area_fraction <= 1.0))
+        fail<InvalidArgument>("curvature: min_area_fraction ", options.min_area_fraction,
+                              " is outside [0, 1]");
+    std::vector<double> deficit(n);
+    for (Index v = 0; v < n; ++v) deficit[v] = (C.is_border(v) ? kPi : 2.0 * kPi) - angles[v];
+    double floor = 0.0;
+    if (options.min_area_fraction > 0.0 && n > 0) {
+        std::vector<double> a = out.area;
+        std::nth_element(a.begin(), a.begin() + n / 2, a.end());
+        floor = options.min_area_fraction * a[n / 2];
+    }
     out.mean.assign(n, 0.0);
     out.gaussian.assign(n, 0.0);
+    std::vector<Index> patch, nb;
+    std::vector<std::uint8_t> in_patch(n, 0);
     for (Index v = 0; v < n; ++v) {
-        const double A = out.area[v];
-        const Vec3 K = hn[v] / (2.0 * A);  // mean-curvature normal, 2 H n
+        double A = out.area[v], D = deficit[v];
+        Vec3 Hn = hn[v], N = normal[v];
+        if (A < floor) {
+            // Grow the patch ring by ring until it has the floor's area (at most 3 rings).
+            patch.assign(1, v);
+            in_patch[v] = 1;
+            std::size_t begin = 0;
+            for (int r = 0; r < 3 && A < floor; ++r) {
+                const std::size_t end = patch.size();
+                for (std::size_t i = begin; i < end; ++i) {
+                    C.ring(patch[i], nb);
+                    for (const Index u : nb) {
+                        if (in_patch[u]) continue;
+                        in_patch[u] = 1;
+                        patch.push_back(u);
+                        A += out.area[u];
+                        D += deficit[u];
+                        Hn += hn[u];
+                        N += normal[u];
+                    }
+                }
+                begin = end;
+            }
+            for (const Index u : patch) in_patch[u] = 0;
+        }
+        const Vec3 K = Hn / (2.0 * A);  // mean-curvature normal, 2 H n
         const double H = 0.5 * K.norm();
-        out.mean[v] = K.dot(normal[v]) < 0.0 ? -H : H;
-        out.gaussian[v] = ((C.is_border(v) ? kPi : 2.0 * kPi) - angles[v]) / A;
+        out.mean[v] = K.dot(N) < 0.0 ? -H : H;
+        out.gaussian[v] = D / A;
     }
     if (options.border_from_neighbours) {
         const std::vector<double> mean = out.mean, gauss = out.gaussian;

@@ -9,6 +9,9 @@
 #include <molmra/error.hpp>
 #include <molmra/reconstruct.hpp>
 #include <molmra/shapes.hpp>
+#include <molmra/structure.hpp>
+#include <molmra/surface.hpp>
+#include <string>
 #include <vector>
 
 using namespace molmra;
@@ -239,6 +242,39 @@ TEST(Curvature, AttributesSurviveDecomposeAndExactReconstruct) {
         }
         EXPECT_LE(err, 1e-12 * std::max(scale, diag)) << name;
     }
+}
+
+// The area floor on a real solvent-excluded surface (1ubq at the default 0.5 A): its cusps
+// have clusters of tiny triangles where the one-vertex formulas give |K| up to ~1e7 per
+// square Angstrom; with the floor the values stay within those of a molecular surface's
+// sharpest features. On a mesh without small vertices (an icosphere) nothing changes.
+TEST(Curvature, AreaFloorTamesTinyTriangleClusters) {
+    const Structure s = read_structure(std::string(MOLMRA_TEST_DATA) + "/structures/1ubq.cif");
+    const Mesh m = surface(s, SurfaceOptions{});
+    CurvatureOptions off;
+    off.min_area_fraction = 0.0;
+    const Curvature raw = curvature(m, off), c = curvature(m);
+    auto max_abs = [](const std::vector<double>& x) {
+        double r = 0.0;
+        for (double v : x) r = std::max(r, std::abs(v));
+        return r;
+    };
+    EXPECT_GT(max_abs(raw.gaussian), 1e4);
+    EXPECT_LT(max_abs(c.gaussian), 1e3);
+    EXPECT_LT(max_abs(c.mean), 30.0);
+    EXPECT_EQ(c.area, raw.area);
+    // The floor changes few vertices (1ubq: about 0.6 %).
+    std::size_t changed = 0;
+    for (std::size_t v = 0; v < c.mean.size(); ++v) changed += c.mean[v] != raw.mean[v];
+    EXPECT_LT(changed, c.mean.size() / 50);
+
+    const Mesh ico = make_icosphere(4, 5.0);
+    const Curvature i0 = curvature(ico, off), i1 = curvature(ico);
+    EXPECT_EQ(i0.mean, i1.mean);
+    EXPECT_EQ(i0.gaussian, i1.gaussian);
+    CurvatureOptions bad;
+    bad.min_area_fraction = 2.0;
+    EXPECT_THROW(curvature(ico, bad), InvalidArgument);
 }
 
 TEST(Curvature, RejectsInvalidMeshes) {

@@ -25,7 +25,8 @@ struct Curvature {
     std::vector<double> mean;
     /// Gaussian curvature K = k1 k2: angle deficit (2 pi - sum of corner angles, pi - sum on
     /// a border) over the mixed area. Sums of K * area obey Gauss-Bonnet exactly on closed
-    /// meshes: 2 pi times the Euler characteristic.
+    /// meshes (2 pi times the Euler characteristic) when no vertex is below the area floor
+    /// (CurvatureOptions::min_area_fraction).
     std::vector<double> gaussian;
     /// Principal curvatures k1 >= k2: H +- sqrt(max(H^2 - K, 0)).
     std::vector<double> k1, k2;
@@ -42,6 +43,14 @@ struct CurvatureOptions {
     /// the area-weighted mean of its interior neighbours' values (its own values if it has
     /// none), otherwise the one-sided formula is kept.
     bool border_from_neighbours = true;
+    /// Area floor, as a fraction of the median mixed area of the mesh's vertices (0 turns it
+    /// off). A vertex whose mixed area is below it (clusters of tiny triangles, such as those
+    /// at the cusps of a solvent-excluded surface, where the one-vertex values reach 1e7 per
+    /// square Angstrom) gets the curvatures of a patch instead: itself and its 1-ring, 2-ring
+    /// or 3-ring, the first whose total area reaches the floor, with mean curvature from the
+    /// patch's summed mean-curvature normals and Gaussian curvature from its summed angle
+    /// deficits, both over the patch's area. Curvature::area keeps the vertex's own area.
+    double min_area_fraction = 0.25;
 };
 
 /// Curvatures of every vertex of @p mesh. Preconditions: the mesh passes
