@@ -25,7 +25,7 @@ constexpr double kPi = 3.14159265358979323846;
 // Loops shorter than this run on one thread: spawning threads costs more than it saves.
 constexpr std::ptrdiff_t kParallelMin = 16384;
 // Larger than every cost.
-constexpr double kNoBound = std::numeric_limits<double>::infinity();
+constexpr double kInfiniteCost = std::numeric_limits<double>::infinity();
 // Candidates looked ahead in the collapse pass (prefetch).
 constexpr Index kPrefetch = 8;
 // Live vertices per spatial block of the collapse pass (collapse_blocks()).
@@ -70,13 +70,13 @@ Index min_triangulation_vertices(long long genus) {
 // arithmetic vectorizes (4 doubles per AVX2 register). Face j is (v, a, b) with
 // a = ring[j], b = ring[j + 1 mod k]. Three arrays of lanes, all `stride` entries long:
 // the points (input), the per-face quantities (computed once per fan) and per-parent
-// scratch. For closed fans the lanes AX..BZ and OX..LAB are stored twice (entries k..2k-1
-// repeat 0..k-1), so that the faces of any parent are contiguous.
+// scratch. For closed fans the lanes AX..AZ and OX..LE are stored twice (entries k..2k-1
+// repeat 0..k-1), so that b of face j is entry j + 1 of the A lanes and the faces of any
+// parent are contiguous.
 constexpr std::size_t kLanes = 4;
 // clang-format off
 enum PointLane : std::size_t {
-    AX, AY, AZ,  // position of a
-    BX, BY, BZ,  // position of b
+    AX, AY, AZ,  // position of ring[j] (so b of face j is entry j + 1 of these lanes)
     CX, CY, CZ,  // position of the vertex across (a, b), or a's if there is no face there
     kPointLanes
 };
@@ -132,8 +132,8 @@ using V4 = double __attribute__((vector_size(32)));
     for (std::size_t j = 0; j < n; j += kLanes) {
         const V4 ax = load4(P + AX * stride + j), ay = load4(P + AY * stride + j),
                  az = load4(P + AZ * stride + j);
-        const V4 bx = load4(P + BX * stride + j), by = load4(P + BY * stride + j),
-                 bz = load4(P + BZ * stride + j);
+        const V4 bx = load4(P + AX * stride + j + 1), by = load4(P + AY * stride + j + 1),
+                 bz = load4(P + AZ * stride + j + 1);
         // u = a - v, w = b - v, e = b - a, n = u x w
         const V4 u0 = ax - vx, u1 = ay - vy, u2 = az - vz;
         const V4 w0 = bx - vx, w1 = by - vy, w2 = bz - vz;
@@ -188,8 +188,9 @@ using V4 = double __attribute__((vector_size(32)));
             const std::size_t q = i + 1 + j;
             const V4 d0 = load4(P + AX * stride + q) - x0, d1 = load4(P + AY * stride + q) - x1,
                      d2 = load4(P + AZ * stride + q) - x2;
-            const V4 g0 = load4(P + BX * stride + q) - x0, g1 = load4(P + BY * stride + q) - x1,
-                     g2 = load4(P + BZ * stride + q) - x2;
+            const V4 g0 = load4(P + AX * stride + q + 1) - x0,
+                     g1 = load4(P + AY * stride + q + 1) - x1,
+                     g2 = load4(P + AZ * stride + q + 1) - x2;
             const V4 n0 = d1 * g2 - d2 * g1, n1 = d2 * g0 - d0 * g2, n2 = d0 * g1 - d1 * g0;
             const V4 a2 = dot3(n0, n1, n2, n0, n1, n2);
             const V4 nn = sqrt4(a2);
@@ -471,18 +472,23 @@ private:
             f.face.assign(kFaceLanes * f.stride, 0.0);
             f.scratch.assign(kScratchLanes * f.stride, 0.0);
         }
+        double* a[3] = {f.point(AX), f.point(AY), f.point(AZ)};
         double* c[3] = {f.point(CX), f.point(CY), f.point(CZ)};
         const Index start = C_.outgoing(v);
         Index h = start, last = start;
         std::size_t k = 0;
         do {
             f.out[k] = h;
-            f.ring[k] = C_.to(h);
-            {
-                // The vertex across ring edge (a, b), i.e. opposite(next(h)).
-                const Index o = C_.opposite(Connectivity::next(h));
-                const Vec3& q = P_[o != kInvalid ? C_.to(Connectivity::next(o)) : f.ring[k]];
-                for (int d = 0; d < 3; ++d) c[d][k] = q[d];
+            const Index r = C_.to(h);
+            f.ring[k] = r;
+            const Vec3& p = P_[r];
+            f.pos[k] = p;
+            // The vertex across ring edge (a, b), i.e. opposite(next(h)).
+            const Index o = C_.opposite(Connectivity::next(h));
+            const Vec3& q = P_[o != kInvalid ? C_.to(Connectivity::next(o)) : r];
+            for (int d = 0; d < 3; ++d) {
+                a[d][k] = p[d];
+                c[d][k] = q[d];
             }
             ++k;
             last = h;
@@ -490,30 +496,26 @@ private:
         } while (h != kInvalid && h != start);
         f.nout = k;
         f.closed = h != kInvalid;
-        if (!f.closed) f.ring[k++] = C_.from(Connectivity::prev(last));
+        if (!f.closed) {
+            const Index r = C_.from(Connectivity::prev(last));
+            f.ring[k] = r;
+            f.pos[k] = P_[r];
+            for (int d = 0; d < 3; ++d) a[d][k] = f.pos[k][d];
+            ++k;
+        }
         f.k = k;
-        double* a[3] = {f.point(AX), f.point(AY), f.point(AZ)};
-        double* b[3] = {f.point(BX), f.point(BY), f.point(BZ)};
-        for (std::size_t j = 0; j < k; ++j) {
-            const Vec3& p = P_[f.ring[j]];
-            f.pos[j] = p;
-            for (int d = 0; d < 3; ++d) a[d][j] = p[d];
-        }
-        for (std::size_t j = 0; j < f.nout; ++j) {
-            const std::size_t jb = j + 1 == k ? 0 : j + 1;
-            for (int d = 0; d < 3; ++d) b[d][j] = a[d][jb];
-        }
+        // Closed fans repeat their point lanes: face j's b is entry j + 1, and the faces of
+        // every parent are contiguous (in blocks of kLanes: short copies, which memcpy calls
+        // would make slower).
+        if (f.closed)
+            for (std::size_t l = AX; l <= AZ; ++l) repeat_lane(f.points.data() + l * f.stride, k);
         const bool cot = rows && f.closed && opt_.weights == WeightScheme::Cotangent;
         f.cot_ok = cot;
         const Vec3& xv = P_[v];
         kernels_.face_lanes(f.points.data(), f.face.data(), f.stride, round_lanes(f.nout), xv.x(),
                             xv.y(), xv.z());
-        if (f.closed) {
-            // Repeat the lanes that the parents' faces read (in blocks of kLanes: short
-            // copies, which memcpy calls would make slower).
-            for (std::size_t l = AX; l <= BZ; ++l) repeat_lane(f.points.data() + l * f.stride, k);
+        if (f.closed)
             for (std::size_t l = OX; l <= LE; ++l) repeat_lane(f.face.data() + l * f.stride, k);
-        }
         if (cot) {
             const double* ca = f.lane(CA);
             const double* cb = f.lane(CB);
@@ -611,7 +613,7 @@ private:
         parent_costs(v, fan);
         const double* cost = fan.lane(COST);
         const double* valid = fan.lane(VALID);
-        Candidate best{kNoBound, v, kInvalid, 255};
+        Candidate best{kInfiniteCost, v, kInvalid, 255};
         for (std::size_t j = 0; j < num_parents(fan); ++j) {
             if (valid[j] == 0.0) continue;
             const Index h = fan.out[j];
