@@ -745,7 +745,8 @@ private:
     // Greedy maximal independent set of collapses in order of (penalty, cost, index);
     // returns removed vertices in collapse order.
     Buffer<Index> collapse_set(std::vector<Candidate>& cands, Level& L) {
-        std::vector<Candidate> tmp(cands.size());
+        std::vector<Candidate>& tmp = scratch_.tmp;  // reused, as in collapse_blocks()
+        tmp.resize(cands.size());
         sort_candidates(cands.data(), cands.size(), tmp.data());
         Buffer<Index> removed;
         for (const Candidate& c : cands) {
@@ -935,7 +936,7 @@ private:
         std::vector<Candidate> by_block, tmp, deferred;
         std::vector<std::uint8_t> state;
         std::vector<Connectivity::Collapse> rec;
-    } scratch_;                             // collapse_blocks()
+    } scratch_;                             // collapse_blocks(), collapse_set()
     long long blocked_ = 0, deferred_ = 0;  // candidates of block passes, deferred ones (Debug log)
     double tm_[4] = {0, 0, 0, 0};
     std::vector<Index> comp_;
