@@ -331,11 +331,11 @@ public:
         h.cost = opt_.cost;
         h.weights = opt_.weights;
         for (const auto& a : mesh_.attributes()) h.attributes.push_back({a.name, a.width, a.type});
-        std::vector<Index> live;
+        Buffer<Index> live;
         live.reserve(n_);
         for (Index v = 0; v < n_; ++v)
             if (C_.is_alive(v)) live.push_back(v);
-        std::vector<Candidate> cands;
+        Buffer<Candidate> cands;
         for (int level = 0; opt_.max_levels == 0 || level < opt_.max_levels; ++level) {
             auto t0 = std::chrono::steady_clock::now();
             Level L;
@@ -344,13 +344,12 @@ public:
             auto t1 = std::chrono::steady_clock::now();
             if (cands.empty()) break;
             auto t2 = t1;  // sorting is part of the collapse pass
-            Buffer<Index> removed = collapse_blocks(cands, L);
+            collapse_blocks(cands, L);
             auto t3 = std::chrono::steady_clock::now();
-            if (removed.empty()) break;
+            if (L.removed.empty()) break;
 
-            remove_from_live(live, removed);
-            const std::size_t nremoved = removed.size();
-            L.removed = std::move(removed);
+            remove_from_live(live, L.removed);
+            const std::size_t nremoved = L.removed.size();
             h.levels.push_back(std::move(L));
             auto t4 = std::chrono::steady_clock::now();
             tm_[0] += std::chrono::duration<double>(t1 - t0).count();
@@ -374,7 +373,7 @@ public:
                 tm_[0], tm_[1], tm_[2], deferred_, blocked_, tm_[3]);
             opt_.log(LogLevel::Debug, buf);
         }
-        h.base_vertices = live;
+        h.base_vertices.assign(live.begin(), live.end());
         h.base_faces = C_.live_faces();
         h.base_values.resize(live.size() * ncomp_);
         for (std::size_t i = 0; i < live.size(); ++i)
@@ -387,7 +386,7 @@ private:
     // Components, and per component the minimal vertex count its genus and borders allow.
     void label_components() {
         comp_.assign(n_, kInvalid);
-        std::vector<char> on_loop(n_, 0);
+        Buffer<char> on_loop(n_, 0);
         std::vector<Index> members, nb;
         for (Index s = 0; s < n_; ++s) {
             if (comp_[s] != kInvalid || !C_.is_alive(s)) continue;
@@ -628,7 +627,7 @@ private:
     // of every row, and every live vertex's cheapest collapse into @p cands. Validity is checked
     // when a candidate is visited (collapse_set), which skips the checks of the many candidates
     // that a neighbour's collapse locks first.
-    void analyze_level(const std::vector<Index>& live, Level& L, std::vector<Candidate>& cands) {
+    void analyze_level(const Buffer<Index>& live, Level& L, Buffer<Candidate>& cands) {
         const std::size_t m = live.size();
         L.rows.assign(live.begin(), live.end());
         L.offsets.resize(m + 1);
@@ -719,7 +718,6 @@ private:
         return {L.ring.data() + L.offsets[c.row], L.offsets[c.row + 1] - L.offsets[c.row]};
     }
 
-    // Greedy maximal independent set of collapses; returns removed vertices in collapse order.
     // Collapses v into its best valid parent (the level's candidate @p first tried first) and
     // locks v and its 1-ring @p nb (filled by the caller); false if no parent is valid.
     bool collapse_vertex(Index v, Index first, std::span<const Index> nb,
@@ -734,31 +732,45 @@ private:
     }
 
     // Appends the collapse of v to the level.
-    void record(Level& L, Buffer<Index>& removed, Index v, const Connectivity::Collapse& c) {
-        removed.push_back(v);
-        L.parent.push_back(c.p);
-        L.left.push_back(c.left);
-        L.right.push_back(c.right);
+    // Appends one accepted collapse to the level's records (scratch_.split, reused from
+    // level to level; finish_level() copies them out at their exact size).
+    void record(Index v, const Connectivity::Collapse& c) {
+        scratch_.split.push_back({v, c.p, c.left, c.right});
         --comp_count_[comp_[v]];
     }
 
-    // Greedy maximal independent set of collapses in order of (penalty, cost, index);
-    // returns removed vertices in collapse order.
-    Buffer<Index> collapse_set(std::vector<Candidate>& cands, Level& L) {
-        std::vector<Candidate>& tmp = scratch_.tmp;  // reused, as in collapse_blocks()
+    // Moves the level's records into L (removed, parent, left, right) and clears the locks.
+    void finish_level(Level& L) {
+        const auto& s = scratch_.split;
+        L.removed.resize(s.size());
+        L.parent.resize(s.size());
+        L.left.resize(s.size());
+        L.right.resize(s.size());
+        for (std::size_t i = 0; i < s.size(); ++i) {
+            L.removed[i] = s[i].v;
+            L.parent[i] = s[i].p;
+            L.left[i] = s[i].left;
+            L.right[i] = s[i].right;
+        }
+        scratch_.split.clear();
+        for (const Index v : L.rows) locked_[v] = 0;
+    }
+
+    // Greedy maximal independent set of collapses in order of (penalty, cost, index), into
+    // L.removed (in collapse order), L.parent, L.left and L.right.
+    void collapse_set(Buffer<Candidate>& cands, Level& L) {
+        Buffer<Candidate>& tmp = scratch_.by_block;  // reused, as in collapse_blocks()
         tmp.resize(cands.size());
         sort_candidates(cands.data(), cands.size(), tmp.data());
-        Buffer<Index> removed;
         for (const Candidate& c : cands) {
             const Index v = c.v;
             if (locked_[v]) continue;
             const Index comp = comp_[v];
             if (comp_count_[comp] <= comp_min_[comp]) continue;
             Connectivity::Collapse rec;
-            if (collapse_vertex(v, c.h, stored_ring(L, c), rec)) record(L, removed, v, rec);
+            if (collapse_vertex(v, c.h, stored_ring(L, c), rec)) record(v, rec);
         }
-        for (const Index v : L.rows) locked_[v] = 0;
-        return removed;
+        finish_level(L);
     }
 
     // Morton order of the vertices (21 bits per axis over the bounding box), computed once.
@@ -782,7 +794,7 @@ private:
             x = (x | x << 2) & 0x1249249249249249ULL;
             return x;
         };
-        std::vector<std::uint64_t> key(n_, 0);
+        Buffer<std::uint64_t> key(n_, 0);
         for (const Index v : order_) {
             const Vec3 q = (P_[v] - lo).cwiseQuotient(ext) * 2097151.0;
             key[v] = spread(static_cast<std::uint64_t>(q.x())) |
@@ -808,7 +820,7 @@ private:
     // collapses: the vertices collapsed in one level are pairwise non-adjacent, so no two
     // share a face, and each has at least three faces, so a component with F faces loses
     // at most F / 3 vertices.
-    bool far_from_minimum(const std::vector<Candidate>& cands) const {
+    bool far_from_minimum(const Buffer<Candidate>& cands) const {
         const std::size_t nc = comp_count_.size();
         std::vector<Index> n(nc, 0), faces(nc, 0);
         for (const Candidate& c : cands) ++n[comp_[c.v]];
@@ -829,8 +841,11 @@ private:
     // interact: the result depends on the blocks (fixed by the geometry), never on the
     // thread count. Levels where a component may reach its minimal size use the plain
     // sequential pass (collapse_set()).
-    Buffer<Index> collapse_blocks(std::vector<Candidate>& cands, Level& L) {
-        if (nblocks_ <= 1 || !far_from_minimum(cands)) return collapse_set(cands, L);
+    void collapse_blocks(Buffer<Candidate>& cands, Level& L) {
+        if (nblocks_ <= 1 || !far_from_minimum(cands)) {
+            collapse_set(cands, L);
+            return;
+        }
         // Candidates grouped by block, in index order within a block (a stable counting
         // sort); each block is then sorted on its own, so that visiting block b in its order
         // is visiting the level's (penalty, cost, index) order restricted to b.
@@ -841,19 +856,18 @@ private:
         start.assign(nblocks_ + 1, 0);
         for (const Candidate& c : cands) ++start[blk_[c.v] + 1];
         for (std::size_t b = 0; b < nblocks_; ++b) start[b + 1] += start[b];
-        std::vector<Candidate>& by_block = scratch_.by_block;
-        std::vector<Candidate>& tmp = scratch_.tmp;
+        Buffer<Candidate>& by_block = scratch_.by_block;
         by_block.resize(nc);
-        tmp.resize(nc);
         {
             std::vector<Index>& fill = scratch_.fill;
             fill.assign(start.begin(), start.end() - 1);
             for (const Candidate& c : cands) by_block[fill[blk_[c.v]]++] = c;
         }
+        Buffer<Candidate>& tmp = cands;  // not needed any more: the sorts' scratch space
         // Per candidate (in by_block order): 0 skipped, 1 collapsed in its block, 2 deferred.
-        std::vector<std::uint8_t>& state = scratch_.state;
+        Buffer<std::uint8_t>& state = scratch_.state;
         state.assign(nc, 0);
-        std::vector<Connectivity::Collapse>& rec = scratch_.rec;
+        Buffer<Connectivity::Collapse>& rec = scratch_.rec;
         rec.resize(nc);
         const std::ptrdiff_t nb_blocks = static_cast<std::ptrdiff_t>(nblocks_);
 #pragma omp parallel for num_threads(threads_) schedule(dynamic, 1)
@@ -883,12 +897,11 @@ private:
                 if (collapse_vertex(v, c.h, nb, rec[t])) state[t] = 1;
             }
         }
-        Buffer<Index> removed;
         for (std::size_t t = 0; t < nc; ++t)
-            if (state[t] == 1) record(L, removed, by_block[t].v, rec[t]);
+            if (state[t] == 1) record(by_block[t].v, rec[t]);
         blocked_ += static_cast<long long>(nc);
         // The deferred candidates, in the level's order: by (penalty, cost), then index.
-        std::vector<Candidate>& deferred = scratch_.deferred;
+        Buffer<Candidate>& deferred = scratch_.deferred;
         deferred.clear();
         for (std::size_t t = 0; t < nc; ++t)
             if (state[t] == 2) deferred.push_back(by_block[t]);
@@ -900,14 +913,13 @@ private:
             const Index v = c.v;
             if (locked_[v]) continue;
             Connectivity::Collapse cr;
-            if (collapse_vertex(v, c.h, stored_ring(L, c), cr)) record(L, removed, v, cr);
+            if (collapse_vertex(v, c.h, stored_ring(L, c), cr)) record(v, cr);
         }
-        for (const Index v : L.rows) locked_[v] = 0;
-        return removed;
+        finish_level(L);
     }
 
     // Removes the level's removed vertices from the live list (which stays increasing).
-    void remove_from_live(std::vector<Index>& live, const Buffer<Index>& removed) {
+    void remove_from_live(Buffer<Index>& live, const Buffer<Index>& removed) {
         for (Index v : removed) locked_[v] = 2;
         live.erase(
             std::remove_if(live.begin(), live.end(), [&](Index v) { return locked_[v] == 2; }),
@@ -925,21 +937,22 @@ private:
     Connectivity C_;
     Buffer<Vec3> P_;
     Buffer<double> values_;
-    std::vector<std::uint8_t> locked_;
-    std::vector<std::uint8_t> border_;
-    std::vector<Index> order_;        // live vertices in Morton order of their positions
-    std::vector<Index> blk_;          // spatial block of every live vertex
-    std::vector<std::uint8_t> uni1_;  // 1 if the vertex's 1-ring lies in its block
+    Buffer<std::uint8_t> locked_;
+    Buffer<std::uint8_t> border_;
+    Buffer<Index> order_;        // live vertices in Morton order of their positions
+    Buffer<Index> blk_;          // spatial block of every live vertex
+    Buffer<std::uint8_t> uni1_;  // 1 if the vertex's 1-ring lies in its block
     std::size_t nblocks_ = 0;
     struct CollapseScratch {
         std::vector<Index> start, fill;
-        std::vector<Candidate> by_block, tmp, deferred;
-        std::vector<std::uint8_t> state;
-        std::vector<Connectivity::Collapse> rec;
+        Buffer<Candidate> by_block, deferred;
+        Buffer<std::uint8_t> state;
+        Buffer<Connectivity::Collapse> rec;
+        Buffer<Connectivity::Collapse> split;  // the level's accepted collapses (record())
     } scratch_;                             // collapse_blocks(), collapse_set()
     long long blocked_ = 0, deferred_ = 0;  // candidates of block passes, deferred ones (Debug log)
     double tm_[4] = {0, 0, 0, 0};
-    std::vector<Index> comp_;
+    Buffer<Index> comp_;
     std::vector<Index> comp_count_, comp_min_;
     std::vector<Quadric> Q_;
 };

@@ -1,7 +1,7 @@
 /// @file buffer.hpp
 /// @brief molmra::Buffer, the vector type of molmra's large arrays.
 ///
-/// A Buffer is a std::vector whose large blocks (4 MiB and more) are mapped directly from
+/// A Buffer is a std::vector whose large blocks (1 MiB and more) are mapped directly from
 /// the kernel, backed by transparent huge pages where the kernel allows it, and prefaulted
 /// in one system call. On virtual machines a first touch of a 4 KiB page can cost several
 /// microseconds; a 1M-vertex hierarchy touches about 100,000 of them. Small blocks come from
@@ -15,7 +15,7 @@ namespace molmra {
 
 namespace detail {
 /// Blocks of at least this many bytes are mapped directly.
-inline constexpr std::size_t kLargeBlockBytes = std::size_t{4} << 20;
+inline constexpr std::size_t kLargeBlockBytes = std::size_t{1} << 20;
 /// Allocates @p bytes (mapped and prefaulted when large); throws std::bad_alloc.
 void* large_allocate(std::size_t bytes);
 /// Frees a block from large_allocate(@p bytes).
