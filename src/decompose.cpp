@@ -949,7 +949,7 @@ private:
         Buffer<std::uint8_t> state;
         Buffer<Connectivity::Collapse> rec;
         Buffer<Connectivity::Collapse> split;  // the level's accepted collapses (record())
-    } scratch_;                             // collapse_blocks(), collapse_set()
+    } scratch_;                                // collapse_blocks(), collapse_set()
     long long blocked_ = 0, deferred_ = 0;  // candidates of block passes, deferred ones (Debug log)
     double tm_[4] = {0, 0, 0, 0};
     Buffer<Index> comp_;
