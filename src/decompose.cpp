@@ -282,14 +282,20 @@ public:
         min_sin2_ = s * s;
         P_.resize(n_);
         for (Index v = 0; v < n_; ++v) P_[v] = mesh.position(v);
-        values_.resize(static_cast<std::size_t>(n_) * ncomp_);
-        int off = 0;
-        for (const auto& a : mesh.attributes()) {
-            for (Index v = 0; v < n_; ++v)
-                for (int c = 0; c < a.width; ++c)
-                    values_[static_cast<std::size_t>(v) * ncomp_ + off + c] =
-                        a.data[static_cast<std::size_t>(v) * a.width + c];
-            off += a.width;
+        // All components interleaved per vertex; a mesh with positions only has them so.
+        if (mesh.attributes().size() == 1) {
+            vals_ = mesh.positions().data();
+        } else {
+            values_.resize(static_cast<std::size_t>(n_) * ncomp_);
+            int off = 0;
+            for (const auto& a : mesh.attributes()) {
+                for (Index v = 0; v < n_; ++v)
+                    for (int c = 0; c < a.width; ++c)
+                        values_[static_cast<std::size_t>(v) * ncomp_ + off + c] =
+                            a.data[static_cast<std::size_t>(v) * a.width + c];
+                off += a.width;
+            }
+            vals_ = values_.data();
         }
         locked_.assign(n_, 0);
         // Border status never changes under half-edge collapses (border vertices move only
@@ -377,7 +383,7 @@ public:
         h.base_faces = C_.live_faces();
         h.base_values.resize(live.size() * ncomp_);
         for (std::size_t i = 0; i < live.size(); ++i)
-            std::copy_n(values_.begin() + static_cast<std::ptrdiff_t>(live[i]) * ncomp_, ncomp_,
+            std::copy_n(vals_ + static_cast<std::ptrdiff_t>(live[i]) * ncomp_, ncomp_,
                         h.base_values.begin() + static_cast<std::ptrdiff_t>(i) * ncomp_);
         return h;
     }
@@ -672,11 +678,10 @@ private:
                 }
                 L.closed[i] = fan.closed ? 1 : 0;
                 double* d = L.details.data() + static_cast<std::size_t>(i) * ncomp_;
-                const double* fv = values_.data() + static_cast<std::size_t>(v) * ncomp_;
+                const double* fv = vals_ + static_cast<std::size_t>(v) * ncomp_;
                 for (int c = 0; c < ncomp_; ++c) d[c] = fv[c];
                 for (std::size_t j = 0; j < k; ++j) {
-                    const double* fj =
-                        values_.data() + static_cast<std::size_t>(fan.ring[j]) * ncomp_;
+                    const double* fj = vals_ + static_cast<std::size_t>(fan.ring[j]) * ncomp_;
                     const double wj = w[j];
                     for (int c = 0; c < ncomp_; ++c) d[c] -= wj * fj[c];
                 }
@@ -936,7 +941,8 @@ private:
     FanKernels kernels_ = fan_kernels();
     Connectivity C_;
     Buffer<Vec3> P_;
-    Buffer<double> values_;
+    Buffer<double> values_;         // the components of every vertex (when not positions only)
+    const double* vals_ = nullptr;  // values_, or the mesh's positions
     Buffer<std::uint8_t> locked_;
     Buffer<std::uint8_t> border_;
     Buffer<Index> order_;        // live vertices in Morton order of their positions
