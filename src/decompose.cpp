@@ -26,6 +26,8 @@ constexpr double kPi = 3.14159265358979323846;
 constexpr std::ptrdiff_t kParallelMin = 16384;
 // Larger than every cost.
 constexpr double kInfiniteCost = std::numeric_limits<double>::infinity();
+// Stands for the valence of a border vertex in the valence-3 rule (which ignores them).
+constexpr Index kBorderValence = Index{1} << 30;
 // Candidates looked ahead in the collapse pass (prefetch).
 constexpr Index kPrefetch = 8;
 // Live vertices per spatial block of the collapse pass (collapse_blocks()).
@@ -453,6 +455,7 @@ private:
         std::vector<Vec3> pos;    // positions of ring
         std::vector<Index> out;   // outgoing half-edges, out[j] points to ring[j]
         std::vector<double> cot;  // cotangent weights (closed fans, Cotangent scheme only)
+        std::vector<Index> iv;    // valence of ring[j], kBorderValence for a border vertex
         std::vector<double> points, face, scratch;  // lanes of stride entries (PointLane...)
         std::size_t stride = 0;
         std::size_t k = 0;     // ring size
@@ -472,6 +475,7 @@ private:
             f.pos.resize(cap);
             f.out.resize(cap);
             f.cot.resize(cap);
+            f.iv.resize(cap);
             f.stride = round_lanes(2 * cap + kLanes);
             f.points.assign(kPointLanes * f.stride, 0.0);
             f.face.assign(kFaceLanes * f.stride, 0.0);
@@ -488,6 +492,7 @@ private:
             f.ring[k] = r;
             const Vec3& p = P_[r];
             f.pos[k] = p;
+            f.iv[k] = interior_valence(r);
             // The vertex across ring edge (a, b), i.e. opposite(next(h)).
             const Index o = C_.opposite(Connectivity::next(h));
             const Vec3& q = P_[o != kInvalid ? C_.to(Connectivity::next(o)) : r];
@@ -505,6 +510,7 @@ private:
             const Index r = C_.from(Connectivity::prev(last));
             f.ring[k] = r;
             f.pos[k] = P_[r];
+            f.iv[k] = interior_valence(r);
             for (int d = 0; d < 3; ++d) a[d][k] = f.pos[k][d];
             ++k;
         }
@@ -580,18 +586,18 @@ private:
         return f.closed ? f.nout : std::min<std::size_t>(f.nout, 1);
     }
 
-    std::uint8_t penalty(Index v, Index h) const {
-        // Creates an interior vertex of valence 3 (left, right, or the parent).
-        const Index p = C_.to(h);
-        const Index l = C_.to(Connectivity::next(h));
-        if (!border_[l] && C_.valence(l) == 4) return 1;
-        const Index ho = C_.opposite(h);
-        if (ho != kInvalid) {
-            const Index r = C_.to(Connectivity::next(ho));
-            if (!border_[r] && C_.valence(r) == 4) return 1;
-        }
-        if (!border_[p] && C_.valence(p) + C_.valence(v) == 7) return 1;
-        return 0;
+    // Valence of an interior vertex; kBorderValence for a border vertex (matches no rule).
+    Index interior_valence(Index v) const { return border_[v] ? kBorderValence : C_.valence(v); }
+
+    // 1 if collapsing v into ring[j] of its gathered fan creates an interior vertex of
+    // valence 3: the left vertex ring[j + 1] or the right vertex ring[j - 1] (closed fans; a
+    // border vertex's edge has no right vertex) losing a neighbour at valence 4, or the
+    // parent getting valence(p) + valence(v) - 4 = 3.
+    static std::uint8_t penalty(const Fan& f, std::size_t j, Index valence_v) {
+        const std::size_t k = f.k;
+        const Index left = f.iv[j + 1 == k ? 0 : j + 1];
+        const bool right4 = f.closed && f.iv[j == 0 ? k - 1 : j - 1] == 4;
+        return static_cast<std::uint8_t>(left == 4 || right4 || f.iv[j] + valence_v == 7);
     }
 
     // The parents of v in the current mesh that keep the geometry valid, ordered by
@@ -603,8 +609,7 @@ private:
         parent_costs(v, fan);
         for (std::size_t j = 0; j < num_parents(fan); ++j) {
             if (fan.lane(VALID)[j] == 0.0) continue;
-            const Index h = fan.out[j];
-            out.push_back({fan.lane(COST)[j], v, h, penalty(v, h)});
+            out.push_back({fan.lane(COST)[j], v, fan.out[j], penalty(fan, j, C_.valence(v))});
         }
         std::sort(out.begin(), out.end(), [](const Candidate& a, const Candidate& b) {
             return a.penalty < b.penalty || (a.penalty == b.penalty && a.cost < b.cost);
@@ -619,12 +624,12 @@ private:
         const double* cost = fan.lane(COST);
         const double* valid = fan.lane(VALID);
         Candidate best{kInfiniteCost, v, kInvalid, 255};
+        const Index valence_v = C_.valence(v);
         for (std::size_t j = 0; j < num_parents(fan); ++j) {
             if (valid[j] == 0.0) continue;
-            const Index h = fan.out[j];
-            const std::uint8_t pen = penalty(v, h);
+            const std::uint8_t pen = penalty(fan, j, valence_v);
             if (pen < best.penalty || (pen == best.penalty && cost[j] < best.cost))
-                best = {std::max(cost[j], 0.0), v, h, pen};
+                best = {std::max(cost[j], 0.0), v, fan.out[j], pen};
         }
         return best;
     }
