@@ -9,6 +9,7 @@
 #include <cctype>
 #include <cstdint>
 #include <cstring>
+#include <functional>
 #include <limits>
 #include <molmra/error.hpp>
 #include <molmra/hierarchy.hpp>
@@ -71,9 +72,9 @@ std::string tag_name(Sec s) {
     return tag_name(kTags[s].data());
 }
 
-// zlib's crc32() takes 32-bit lengths: feed large buffers in chunks.
-std::uint32_t crc_of(const char* data, std::size_t size) {
-    uLong crc = crc32(0L, Z_NULL, 0);
+// Extends a CRC-32 by @p size bytes (zlib's crc32() takes 32-bit lengths: large buffers
+// go in chunks).
+uLong crc_extend(uLong crc, const char* data, std::size_t size) {
     const auto* p = reinterpret_cast<const Bytef*>(data);
     while (size > 0) {
         const std::size_t chunk = std::min<std::size_t>(size, 1u << 30);
@@ -81,7 +82,11 @@ std::uint32_t crc_of(const char* data, std::size_t size) {
         p += chunk;
         size -= chunk;
     }
-    return static_cast<std::uint32_t>(crc);
+    return crc;
+}
+
+std::uint32_t crc_of(const char* data, std::size_t size) {
+    return static_cast<std::uint32_t>(crc_extend(crc32(0L, Z_NULL, 0), data, size));
 }
 
 // ---------------------------------------------------------------------------------------
@@ -112,11 +117,23 @@ T load_le(const char* in) {
     return std::bit_cast<T>(u);
 }
 
-/// Appends little-endian values to a byte string.
+/// Emits little-endian values through @p emit in pieces (small values are gathered in a
+/// buffer, large arrays go out directly) and computes the CRC-32 of each section.
 class Writer {
 public:
-    explicit Writer(Buffer<char>& out) : out_(out) {}
-    void append(const char* p, std::size_t n) { out_.insert(out_.end(), p, p + n); }
+    using Emit = std::function<void(const char*, std::size_t)>;
+    explicit Writer(Emit emit) : emit_(std::move(emit)) { buf_.reserve(kBufferSize); }
+
+    void append(const char* p, std::size_t n) {
+        if (buf_.size() + n > kBufferSize) flush();
+        if (n >= kBufferSize / 4) {
+            crc_ = crc_extend(crc_, p, n);
+            emit_(p, n);
+        } else {
+            buf_.insert(buf_.end(), p, p + n);
+        }
+        size_ += n;
+    }
     template <class T>
     void put(T v) {
         char b[sizeof(T)];
@@ -132,9 +149,32 @@ public:
             for (const T& x : v) put(x);
         }
     }
+    /// Bytes appended so far.
+    std::size_t size() const { return size_; }
+    /// Starts a section: the CRC restarts.
+    void begin_section() {
+        flush();
+        crc_ = crc32(0L, Z_NULL, 0);
+    }
+    /// The CRC-32 of the bytes appended since begin_section().
+    std::uint32_t end_section() {
+        flush();
+        return static_cast<std::uint32_t>(crc_);
+    }
+    /// Emits the buffered bytes.
+    void flush() {
+        if (buf_.empty()) return;
+        crc_ = crc_extend(crc_, buf_.data(), buf_.size());
+        emit_(buf_.data(), buf_.size());
+        buf_.clear();
+    }
 
 private:
-    Buffer<char>& out_;
+    static constexpr std::size_t kBufferSize = std::size_t{1} << 20;
+    Emit emit_;
+    std::vector<char> buf_;
+    std::size_t size_ = 0;
+    uLong crc_ = 0;
 };
 
 /// Reads little-endian values from one section; every read is bounds-checked (the counts
@@ -229,35 +269,22 @@ std::uint32_t to_u32(const std::string& what, T v) {
 // ---------------------------------------------------------------------------------------
 // Writing. Precondition: validate(h) passed (so rows, ring sizes etc. fit 32 bits).
 
-// The file image in a Buffer: large images are mapped with huge pages (buffer.hpp).
-Buffer<char> serialize_valid(const Hierarchy& h) {
+// Emits the file through @p w: header, a zeroed section table, the sections. Returns the
+// table, which the caller writes at offset kHeaderSize (the sections' CRCs are known only
+// after they are emitted).
+std::string serialize_valid(const Hierarchy& h, Writer& w) {
     const std::size_t nc = static_cast<std::size_t>(h.num_components());
-
-    Buffer<char> out;
-    {
-        // Reserve the exact size: header + table + sections.
-        std::size_t size = kHeaderSize + kNumSections * kEntrySize;
-        size += kMetaFixedSize;
-        for (const auto& a : h.attributes) size += kAttributeFixedSize + a.name.size();
-        size +=
-            8 + h.base_values.size() * 8 + h.base_vertices.size() * 4 + h.base_faces.size() * 12;
-        size += h.levels.size() * 12;
-        for (const Level& l : h.levels)
-            size += l.rows.size() * 4 + l.removed.size() * 16 + l.rows.size() * 2 +
-                    l.offsets.size() * 4 + l.ring.size() * 12 + l.details.size() * 8;
-        out.reserve(size);
-    }
-    Writer w(out);
     w.append(kMagic, sizeof kMagic);
     w.put<std::uint32_t>(kVersion);
     w.put<std::uint32_t>(kEndianMarker);
     w.put<std::uint32_t>(kNumSections);
     w.put<std::uint32_t>(0);  // flags
-    const std::size_t table = out.size();
-    out.insert(out.end(), kNumSections * kEntrySize, '\0');
+    std::string table(kNumSections * kEntrySize, '\0');
+    w.put_bytes(table);
 
     for (int s = 0; s < kNumSections; ++s) {
-        const std::size_t start = out.size();
+        const std::size_t start = w.size();
+        w.begin_section();
         switch (static_cast<Sec>(s)) {
             case kMeta:
                 w.put<std::uint32_t>(h.num_vertices);
@@ -303,8 +330,8 @@ Buffer<char> serialize_valid(const Hierarchy& h) {
             case kFlag:
                 for (const Level& l : h.levels)
                     for (std::size_t i = 0; i < l.rows.size(); ++i) {
-                        out.push_back(static_cast<char>(l.closed[i]));
-                        out.push_back(static_cast<char>(l.scheme[i]));
+                        w.put<std::uint8_t>(l.closed[i]);
+                        w.put<std::uint8_t>(l.scheme[i]);
                     }
                 break;
             case kOffs:
@@ -322,29 +349,39 @@ Buffer<char> serialize_valid(const Hierarchy& h) {
             case kNumSections:
                 break;
         }
-        const std::size_t size = out.size() - start;
-        char* e = out.data() + table + static_cast<std::size_t>(s) * kEntrySize;
+        const std::uint32_t crc = w.end_section();
+        const std::size_t size = w.size() - start;
+        char* e = table.data() + static_cast<std::size_t>(s) * kEntrySize;
         std::memcpy(e, kTags[s].data(), 4);
         store_le<std::uint64_t>(e + 4, start);
         store_le<std::uint64_t>(e + 12, size);
-        store_le<std::uint32_t>(e + 20, crc_of(out.data() + start, size));
+        store_le<std::uint32_t>(e + 20, crc);
         store_le<std::uint32_t>(e + 24, 0);
     }
-    return out;
+    return table;
 }
 
 }  // namespace
 
 std::string serialize_hierarchy(const Hierarchy& h) {
     validate(h, "serialize_hierarchy");
-    const Buffer<char> out = serialize_valid(h);
-    return std::string(out.begin(), out.end());
+    std::string out;
+    Writer w([&](const char* p, std::size_t n) { out.append(p, n); });
+    const std::string table = serialize_valid(h, w);
+    w.flush();
+    out.replace(kHeaderSize, table.size(), table);
+    return out;
 }
 
 void write_hierarchy(const std::string& path, const Hierarchy& h) {
     validate(h, path);
-    const Buffer<char> out = serialize_valid(h);
-    write_file_atomic(path, std::string_view(out.data(), out.size()));
+    // Streamed to the file: no second copy of the hierarchy in memory.
+    AtomicFile file(path);
+    Writer w([&](const char* p, std::size_t n) { file.append(p, n); });
+    const std::string table = serialize_valid(h, w);
+    w.flush();
+    file.write_at(kHeaderSize, table.data(), table.size());
+    file.commit();
 }
 
 // ---------------------------------------------------------------------------------------

@@ -289,43 +289,71 @@ std::string read_file_bytes(const std::string& path) {
     return load_file<StringBuffer>(path).take();
 }
 
-void write_file_atomic(const std::string& path, std::string_view bytes) {
+AtomicFile::AtomicFile(const std::string& path) : path_(path) {
     if (path.empty()) fail<IoError>("write: empty file name");
     std::vector<char> name(path.begin(), path.end());
     const std::string_view suffix = ".tmp.XXXXXX";
     name.insert(name.end(), suffix.begin(), suffix.end());
     name.push_back('\0');
-    const mode_t mode = new_file_mode(path);
-    const int raw = ::mkostemp(name.data(), O_CLOEXEC);
-    if (raw < 0)
+    fd_ = ::mkostemp(name.data(), O_CLOEXEC);
+    if (fd_ < 0)
         fail<IoError>(path, ": cannot create temporary file ", name.data(), ": ",
                       errno_text(errno));
-    FileDescriptor fd(raw);
-    struct RemoveTemp {
-        const char* name;
-        bool active = true;
-        ~RemoveTemp() {
-            if (active) ::unlink(name);
-        }
-    } temp{name.data()};
+    temp_ = name.data();
+}
 
+AtomicFile::~AtomicFile() {
+    if (fd_ >= 0) ::close(fd_);
+    if (!temp_.empty()) ::unlink(temp_.c_str());
+}
+
+void AtomicFile::append(const char* data, std::size_t n) {
+    if (fd_ < 0) fail<IoError>(path_, ": write after commit");
     std::size_t done = 0;
-    while (done < bytes.size()) {
-        const ssize_t n =
-            ::write(fd.get(), bytes.data() + done, std::min(bytes.size() - done, kZlibChunk));
-        if (n < 0) {
+    while (done < n) {
+        const ssize_t w = ::write(fd_, data + done, std::min(n - done, kZlibChunk));
+        if (w < 0) {
             if (errno == EINTR) continue;
-            fail<IoError>(path, ": write error: ", errno_text(errno));
+            fail<IoError>(path_, ": write error: ", errno_text(errno));
         }
-        if (n == 0) fail<IoError>(path, ": write error: no progress");
-        done += static_cast<std::size_t>(n);
+        if (w == 0) fail<IoError>(path_, ": write error: no progress");
+        done += static_cast<std::size_t>(w);
     }
-    if (::fchmod(fd.get(), mode) != 0)
-        fail<IoError>(path, ": cannot set permissions: ", errno_text(errno));
-    if (const int e = fd.close(); e != 0) fail<IoError>(path, ": write error: ", errno_text(e));
-    if (::rename(name.data(), path.c_str()) != 0)
-        fail<IoError>(path, ": cannot rename temporary file: ", errno_text(errno));
-    temp.active = false;
+    size_ += n;
+}
+
+void AtomicFile::write_at(std::uint64_t offset, const char* data, std::size_t n) {
+    if (fd_ < 0) fail<IoError>(path_, ": write after commit");
+    if (offset > size_ || n > size_ - offset)
+        fail<IoError>(path_, ": internal error: write_at beyond the written bytes");
+    std::size_t done = 0;
+    while (done < n) {
+        const ssize_t w = ::pwrite(fd_, data + done, n - done, static_cast<off_t>(offset + done));
+        if (w < 0) {
+            if (errno == EINTR) continue;
+            fail<IoError>(path_, ": write error: ", errno_text(errno));
+        }
+        if (w == 0) fail<IoError>(path_, ": write error: no progress");
+        done += static_cast<std::size_t>(w);
+    }
+}
+
+void AtomicFile::commit() {
+    if (fd_ < 0) fail<IoError>(path_, ": commit twice");
+    if (::fchmod(fd_, new_file_mode(path_)) != 0)
+        fail<IoError>(path_, ": cannot set permissions: ", errno_text(errno));
+    const int fd = fd_;
+    fd_ = -1;
+    if (::close(fd) != 0) fail<IoError>(path_, ": write error: ", errno_text(errno));
+    if (::rename(temp_.c_str(), path_.c_str()) != 0)
+        fail<IoError>(path_, ": cannot rename temporary file: ", errno_text(errno));
+    temp_.clear();
+}
+
+void write_file_atomic(const std::string& path, std::string_view bytes) {
+    AtomicFile file(path);
+    file.append(bytes.data(), bytes.size());
+    file.commit();
 }
 
 Mesh read_mesh(const std::string& path, const ReadMeshOptions& options) {

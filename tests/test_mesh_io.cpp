@@ -318,6 +318,45 @@ TEST(MeshIoFile, WriteAtomicReplacesAndLeavesNoTemporaries) {
     EXPECT_EQ(files, 2);  // out.bin and blocked
 }
 
+TEST(MeshIoFile, AtomicFileStreamsPatchesAndCleansUp) {
+    TempDir dir;
+    const std::string p = dir.file("out.bin");
+    auto count_files = [&] {
+        int n = 0;
+        for ([[maybe_unused]] const auto& e : fs::directory_iterator(dir.path())) ++n;
+        return n;
+    };
+    write_file_atomic(p, "old");
+    {
+        AtomicFile f(p);
+        f.append("0123", 4);
+        f.append("456789", 6);
+        EXPECT_EQ(f.size(), 10u);
+        f.write_at(2, "ab", 2);
+        f.write_at(8, "yz", 2);
+        // Patches must lie within what was written.
+        EXPECT_THROW(f.write_at(9, "xx", 2), IoError);
+        EXPECT_THROW(f.write_at(11, "x", 1), IoError);
+        EXPECT_EQ(read_raw(p), "old");  // not replaced before commit()
+        EXPECT_EQ(count_files(), 2);    // out.bin and the temporary file
+        f.commit();
+        EXPECT_THROW(f.commit(), IoError);
+        EXPECT_THROW(f.append("x", 1), IoError);
+    }
+    EXPECT_EQ(read_raw(p), "01ab4567yz");
+    EXPECT_EQ(count_files(), 1);
+    // An exception before commit(): the old file stays, the temporary file goes.
+    try {
+        AtomicFile f(p);
+        f.append("partial", 7);
+        throw std::runtime_error("producer failed");
+    } catch (const std::runtime_error&) {
+    }
+    EXPECT_EQ(read_raw(p), "01ab4567yz");
+    EXPECT_EQ(count_files(), 1);
+    EXPECT_THROW(AtomicFile(dir.file("no_such_dir/out.bin")), IoError);
+}
+
 TEST(MeshIoFile, GzipHandMadeStoredBlocks) {
     TempDir dir;
     std::string data;

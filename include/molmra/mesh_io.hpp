@@ -8,6 +8,7 @@
 /// beside the target and rename it, so a failed write leaves no partial output.
 #pragma once
 
+#include <cstdint>
 #include <molmra/callbacks.hpp>
 #include <molmra/mesh.hpp>
 #include <string>
@@ -95,5 +96,31 @@ std::string read_file_bytes(const std::string& path);
 /// else 0666 minus the umask. On failure the temporary file is removed. Throws IoError
 /// naming the file.
 void write_file_atomic(const std::string& path, std::string_view bytes);
+
+/// A file written piece by piece and replaced atomically, like write_file_atomic(), for
+/// content too large to assemble in memory first. The temporary file exists from
+/// construction; commit() renames it onto the path; destruction without commit() (an
+/// exception while writing) removes it. Every method throws IoError naming the file.
+class AtomicFile {
+public:
+    explicit AtomicFile(const std::string& path);
+    ~AtomicFile();
+    AtomicFile(const AtomicFile&) = delete;
+    AtomicFile& operator=(const AtomicFile&) = delete;
+    /// Appends @p n bytes at the end of what was written.
+    void append(const char* data, std::size_t n);
+    /// Overwrites @p n bytes at @p offset, which must lie within what was appended.
+    void write_at(std::uint64_t offset, const char* data, std::size_t n);
+    /// Bytes appended so far.
+    std::uint64_t size() const { return size_; }
+    /// Closes the file and renames it onto the path.
+    void commit();
+
+private:
+    std::string path_;
+    std::string temp_;
+    int fd_ = -1;
+    std::uint64_t size_ = 0;
+};
 
 }  // namespace molmra
