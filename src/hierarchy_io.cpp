@@ -19,6 +19,8 @@
 #include <utility>
 #include <vector>
 
+#include "io_detail.hpp"
+
 namespace molmra {
 
 namespace {
@@ -387,7 +389,9 @@ void write_hierarchy(const std::string& path, const Hierarchy& h) {
 // ---------------------------------------------------------------------------------------
 // Reading.
 
-Hierarchy parse_hierarchy(const std::string& bytes, const std::string& source) {
+namespace {
+
+Hierarchy parse_image(std::string_view bytes, const std::string& source) {
     const std::size_t file_size = bytes.size();
     const char* base = bytes.data();
 
@@ -608,8 +612,17 @@ Hierarchy parse_hierarchy(const std::string& bytes, const std::string& source) {
     return h;
 }
 
+}  // namespace
+
+Hierarchy parse_hierarchy(const std::string& bytes, const std::string& source) {
+    return parse_image(bytes, source);
+}
+
 Hierarchy read_hierarchy(const std::string& path) {
-    return parse_hierarchy(read_file_bytes(path), path);
+    // An uncompressed file is parsed in place from a mapping (no copy of the file).
+    if (const auto mapped = io_detail::MappedFile::open(path))
+        return parse_image(mapped->view(), path);
+    return parse_image(read_file_bytes(path), path);
 }
 
 }  // namespace molmra

@@ -1,6 +1,7 @@
 /// @file io_detail.hpp
 /// @brief Internal helpers shared by the mesh readers and writers (mesh_io.cpp, io_ply.cpp,
-/// io_obj_off.cpp). Not installed, not part of the public API.
+/// io_obj_off.cpp) and the hierarchy file (hierarchy_io.cpp). Not installed, not part of
+/// the public API.
 #pragma once
 
 #include <algorithm>
@@ -10,6 +11,7 @@
 #include <cstdint>
 #include <cstring>
 #include <limits>
+#include <memory>
 #include <molmra/callbacks.hpp>
 #include <molmra/error.hpp>
 #include <molmra/mesh.hpp>
@@ -19,6 +21,28 @@
 #include <system_error>
 
 namespace molmra::io_detail {
+
+// ---- Files -------------------------------------------------------------------------------
+
+/// A read-only private mapping of a whole regular, uncompressed file: readers parse it in
+/// place instead of copying it into memory first. (A file truncated by another process
+/// while mapped would fault; molmra's own writes replace files by rename, which does not.)
+class MappedFile {
+public:
+    /// The mapping of @p path, or nullptr when the file is not a non-empty regular file,
+    /// holds gzip data or cannot be mapped: the caller then reads it the ordinary way,
+    /// which reports any error.
+    static std::unique_ptr<MappedFile> open(const std::string& path);
+    ~MappedFile();
+    MappedFile(const MappedFile&) = delete;
+    MappedFile& operator=(const MappedFile&) = delete;
+    std::string_view view() const { return {data_, size_}; }
+
+private:
+    MappedFile(const char* data, std::size_t size) : data_(data), size_(size) {}
+    const char* data_;
+    std::size_t size_;
+};
 
 // ---- Readers and writers (path is only used in messages) ------------------------------
 

@@ -2,6 +2,7 @@
 // atomic writing, format detection and dispatch to the PLY / OBJ / OFF readers and writers.
 
 #include <fcntl.h>
+#include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
 #include <zlib.h>
@@ -249,6 +250,28 @@ void read_raw(const std::string& path, Buffer& buf) {
     buf.set_size(len);
 }
 
+}  // namespace
+
+std::unique_ptr<io_detail::MappedFile> io_detail::MappedFile::open(const std::string& path) {
+    const int raw = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+    if (raw < 0) return nullptr;
+    FileDescriptor fd(raw);
+    struct stat st {};
+    if (::fstat(fd.get(), &st) != 0 || !S_ISREG(st.st_mode) || st.st_size <= 0) return nullptr;
+    const auto size = static_cast<std::size_t>(st.st_size);
+    void* p = ::mmap(nullptr, size, PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd.get(), 0);
+    if (p == MAP_FAILED) return nullptr;
+    std::unique_ptr<MappedFile> m(new MappedFile(static_cast<const char*>(p), size));
+    if (is_gzip(m->view())) return nullptr;
+    return m;
+}
+
+io_detail::MappedFile::~MappedFile() {
+    ::munmap(const_cast<char*>(data_), size_);
+}
+
+namespace {
+
 /// Reads and, if it is gzip data, decompresses a whole file.
 template <class Buffer>
 Buffer load_file(const std::string& path) {
@@ -357,8 +380,12 @@ void write_file_atomic(const std::string& path, std::string_view bytes) {
 }
 
 Mesh read_mesh(const std::string& path, const ReadMeshOptions& options) {
-    const ByteBuffer buffer = load_file<ByteBuffer>(path);
-    const std::string_view bytes = buffer.view();
+    // Uncompressed files are parsed in place from a mapping; others are read (and
+    // decompressed) into memory.
+    const std::unique_ptr<io_detail::MappedFile> mapped = io_detail::MappedFile::open(path);
+    ByteBuffer buffer;
+    if (!mapped) buffer = load_file<ByteBuffer>(path);
+    const std::string_view bytes = mapped ? mapped->view() : buffer.view();
     if (bytes.empty()) fail<IoError>(path, ": empty file");
     MeshFormat format = options.format;
     if (format == MeshFormat::Auto) format = format_from_extension(path);
