@@ -395,7 +395,7 @@ private:
     void label_components() {
         comp_.assign(n_, kInvalid);
         Buffer<char> on_loop(n_, 0);
-        std::vector<Index> members, nb;
+        Buffer<Index> members;
         for (Index s = 0; s < n_; ++s) {
             if (comp_[s] != kInvalid || !C_.is_alive(s)) continue;
             const Index id = static_cast<Index>(comp_count_.size());
@@ -408,12 +408,15 @@ private:
                 const Index v = members[i];
                 half_edges += C_.valence(v) - border_[v];
                 border_half += border_[v];
-                C_.ring(v, nb);
-                for (Index w : nb)
+                // The neighbours along v's outgoing half-edges (at a border vertex all but
+                // the last, which its face's other vertex reaches).
+                C_.for_each_outgoing(v, [&](Index h) {
+                    const Index w = C_.to(h);
                     if (comp_[w] == kInvalid) {
                         comp_[w] = id;
                         members.push_back(w);
                     }
+                });
             }
             // Border loops: follow outgoing border half-edges from vertex to vertex.
             long long loops = 0;

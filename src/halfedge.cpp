@@ -119,19 +119,26 @@ bool Connectivity::collapse_ok(Index h, std::span<const Index> ring_of_v) const 
         const Index vr = valence(r);
         if (is_border(r) ? vr <= 2 : vr <= 3) return false;
     }
-    // Link condition: the common neighbours of v and p are exactly l (and r).
-    thread_local std::vector<Index> rv_local, rp;
+    // Link condition: the common neighbours of v and p are exactly l (and r). p's ring is
+    // walked in place (this runs for every collapse tried).
+    thread_local std::vector<Index> rv_local;
     std::span<const Index> rv = ring_of_v;
     if (rv.empty()) {
         ring(v, rv_local);
         rv = rv_local;
     }
-    ring(p, rp);
-    for (Index a : rv) {
-        if (a == p || a == l || a == r) continue;
-        if (std::find(rp.begin(), rp.end(), a) != rp.end()) return false;
-    }
-    return true;
+    const auto shared = [&](Index b) {
+        return b != v && b != l && b != r && std::find(rv.begin(), rv.end(), b) != rv.end();
+    };
+    const Index start = out_[p];
+    Index g = start, last = start;
+    do {
+        if (shared(to(g))) return false;
+        last = g;
+        g = rotate_ccw(g);
+    } while (g != kInvalid && g != start);
+    // A border vertex's ring ends with the far end of its last face.
+    return g != kInvalid || !shared(from(prev(last)));
 }
 
 void Connectivity::set_outgoing(Index v, Index hint) {
