@@ -685,13 +685,20 @@ private:
                         detail::relaxation_weights(P_[v], fan.pos.data(), k, fan.closed, asked, w));
                 }
                 L.closed[i] = fan.closed ? 1 : 0;
+                // Positions (components 0-2) come from the gathered fan, the other
+                // components from vals_; each component sees the same operations in the
+                // same order either way.
                 double* d = L.details.data() + static_cast<std::size_t>(i) * ncomp_;
                 const double* fv = vals_ + static_cast<std::size_t>(v) * ncomp_;
-                for (int c = 0; c < ncomp_; ++c) d[c] = fv[c];
+                for (int c = 0; c < 3; ++c) d[c] = P_[v][c];
+                for (int c = 3; c < ncomp_; ++c) d[c] = fv[c];
                 for (std::size_t j = 0; j < k; ++j) {
-                    const double* fj = vals_ + static_cast<std::size_t>(fan.ring[j]) * ncomp_;
                     const double wj = w[j];
-                    for (int c = 0; c < ncomp_; ++c) d[c] -= wj * fj[c];
+                    const Vec3& pj = fan.pos[j];
+                    for (int c = 0; c < 3; ++c) d[c] -= wj * pj[c];
+                    if (ncomp_ == 3) continue;
+                    const double* fj = vals_ + static_cast<std::size_t>(fan.ring[j]) * ncomp_;
+                    for (int c = 3; c < ncomp_; ++c) d[c] -= wj * fj[c];
                 }
                 cands[i] = {0.0, v, kInvalid, 0};
                 if (comp_count_[comp_[v]] > comp_min_[comp_[v]]) cands[i] = best_parent(v, fan);
