@@ -47,7 +47,7 @@ Connectivity::Connectivity(Index num_vertices, const std::vector<Face>& faces)
         if (out_[v] == kInvalid || opp_[h] == kInvalid) out_[v] = h;
     }
     // Every vertex must be a single fan: count corners reached by rotation.
-    std::vector<Index> corners(num_vertices, 0);
+    Buffer<Index> corners(num_vertices, 0);
     for (const Face& f : faces)
         for (Index c : f) ++corners[c];
     for (Index v = 0; v < num_vertices; ++v) {
