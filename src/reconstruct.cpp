@@ -120,6 +120,14 @@ void synthesize(const Hierarchy& h, const SynthesisOptions& opt, Buffer<double>&
     std::vector<double> gain(nc, 1.0);
     Buffer<std::uint8_t> mark(h.num_vertices, 0);
     Buffer<Index> new_rows, old_rows;
+    // The levels grow from the base down: size the scratch for the finest one at once
+    // (growing mapped blocks level by level would map, fault and copy them again each time).
+    if (opt.level < K) {
+        const std::size_t most = h.levels[opt.level].rows.size();
+        new_rows.reserve(most);
+        old_rows.reserve(most);
+        tmp.reserve(most * static_cast<std::size_t>(nc));
+    }
     for (int k = K - 1; k >= opt.level; --k) {
         const Level& L = h.levels[k];
         const double* details = opt.details ? (*opt.details)[k].data() : L.details.data();
