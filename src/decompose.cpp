@@ -434,6 +434,7 @@ private:
             const long long chi = static_cast<long long>(members.size()) - E + F;
             const long long genus = std::max(0LL, (2 - chi - loops) / 2);
             comp_count_.push_back(static_cast<Index>(members.size()));
+            comp_faces_.push_back(static_cast<Index>(F));
             comp_min_.push_back(std::max(opt_.min_vertices, min_triangulation_vertices(genus) +
                                                                 static_cast<Index>(2 * loops)));
         }
@@ -757,6 +758,7 @@ private:
     void record(Index v, const Connectivity::Collapse& c) {
         scratch_.split.push_back({v, c.p, c.left, c.right});
         --comp_count_[comp_[v]];
+        comp_faces_[comp_[v]] -= c.right == kInvalid ? 1 : 2;  // the faces the collapse removed
     }
 
     // Moves the level's records into L (removed, parent, left, right) and clears the locks.
@@ -842,12 +844,10 @@ private:
     // at most F / 3 vertices.
     bool far_from_minimum(const Buffer<Candidate>& cands) const {
         const std::size_t nc = comp_count_.size();
-        std::vector<Index> n(nc, 0), faces(nc, 0);
+        std::vector<Index> n(nc, 0);
         for (const Candidate& c : cands) ++n[comp_[c.v]];
-        for (Index f = 0; f < C_.num_face_slots(); ++f)
-            if (C_.face_alive(f)) ++faces[comp_[C_.face(f)[0]]];
         for (std::size_t k = 0; k < nc; ++k) {
-            const Index most = std::min({n[k], faces[k] / 3, comp_count_[k]});
+            const Index most = std::min({n[k], comp_faces_[k] / 3, comp_count_[k]});
             if (n[k] > 0 && comp_count_[k] - most < comp_min_[k]) return false;
         }
         return true;
@@ -975,6 +975,7 @@ private:
     double tm_[4] = {0, 0, 0, 0};
     Buffer<Index> comp_;
     std::vector<Index> comp_count_, comp_min_;
+    std::vector<Index> comp_faces_;  // live faces per component (kept by record())
     std::vector<Quadric> Q_;
 };
 
