@@ -127,11 +127,12 @@ public:
     explicit Writer(Emit emit) : emit_(std::move(emit)) { buf_.reserve(kBufferSize); }
 
     void append(const char* p, std::size_t n) {
-        if (buf_.size() + n > kBufferSize) flush();
         if (n >= kBufferSize / 4) {
+            flush();  // what is buffered goes first
             crc_ = crc_extend(crc_, p, n);
             emit_(p, n);
         } else {
+            if (buf_.size() + n > kBufferSize) flush();
             buf_.insert(buf_.end(), p, p + n);
         }
         size_ += n;

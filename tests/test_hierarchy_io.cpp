@@ -10,10 +10,14 @@
 #include <cstdint>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <functional>
+#include <iterator>
 #include <limits>
+#include <molmra/decompose.hpp>
 #include <molmra/error.hpp>
 #include <molmra/hierarchy.hpp>
+#include <molmra/shapes.hpp>
 #include <numbers>
 #include <span>
 #include <string>
@@ -710,6 +714,26 @@ TEST(HierarchyIo, FileRoundTrip) {
     const std::string bad_path = (dir / "bad.mra").string();
     expect_io_error([&] { write_hierarchy(bad_path, bad); }, "bad.mra");
     EXPECT_FALSE(std::filesystem::exists(bad_path));
+    std::filesystem::remove_all(dir);
+}
+
+// The file is streamed in pieces: small values gathered in a buffer, large arrays written
+// directly. A large array right after small values (the BASE section of a hierarchy with a
+// big base: two counts, then the base values) must keep the file's byte order.
+TEST(HierarchyIo, StreamedFileEqualsSerializedBytes) {
+    DecomposeOptions o;
+    o.max_levels = 1;  // a base of about 30,000 vertices: 700 KB of base values
+    const Hierarchy h = decompose(make_icosphere(6), o);
+    ASSERT_GT(h.base_values.size() * sizeof(double), std::size_t{1} << 19);
+    const auto dir =
+        std::filesystem::temp_directory_path() / ("molmra_hio_big_" + std::to_string(::getpid()));
+    std::filesystem::create_directories(dir);
+    const std::string path = (dir / "big.mra").string();
+    write_hierarchy(path, h);
+    std::ifstream in(path, std::ios::binary);
+    const std::string file((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    EXPECT_TRUE(file == serialize_hierarchy(h));
+    expect_equal(h, read_hierarchy(path));
     std::filesystem::remove_all(dir);
 }
 
