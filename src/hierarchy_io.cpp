@@ -272,6 +272,18 @@ std::uint32_t to_u32(const std::string& what, T v) {
 // ---------------------------------------------------------------------------------------
 // Writing. Precondition: validate(h) passed (so rows, ring sizes etc. fit 32 bits).
 
+// The size of the file of @p h: header, table and sections (as serialize_valid() emits them).
+std::size_t file_size(const Hierarchy& h) {
+    std::size_t size = kHeaderSize + kNumSections * kEntrySize + kMetaFixedSize;
+    for (const auto& a : h.attributes) size += kAttributeFixedSize + a.name.size();
+    size += 8 + h.base_values.size() * 8 + h.base_vertices.size() * 4 + h.base_faces.size() * 12;
+    size += h.levels.size() * 12;
+    for (const Level& l : h.levels)
+        size += l.rows.size() * 4 + l.removed.size() * 16 + l.rows.size() * 2 +
+                l.offsets.size() * 4 + l.ring.size() * 12 + l.details.size() * 8;
+    return size;
+}
+
 // Emits the file through @p w: header, a zeroed section table, the sections. Returns the
 // table, which the caller writes at offset kHeaderSize (the sections' CRCs are known only
 // after they are emitted).
@@ -369,10 +381,14 @@ std::string serialize_valid(const Hierarchy& h, Writer& w) {
 std::string serialize_hierarchy(const Hierarchy& h) {
     validate(h, "serialize_hierarchy");
     std::string out;
+    out.reserve(file_size(h));
     Writer w([&](const char* p, std::size_t n) { out.append(p, n); });
     const std::string table = serialize_valid(h, w);
     w.flush();
     out.replace(kHeaderSize, table.size(), table);
+    if (out.size() != file_size(h))
+        fail<IoError>("serialize_hierarchy: internal error: ", out.size(), " bytes written, ",
+                      file_size(h), " expected");
     return out;
 }
 
