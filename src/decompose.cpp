@@ -925,8 +925,9 @@ private:
         deferred.clear();
         for (std::size_t t = 0; t < nc; ++t)
             if (state[t] == 2) deferred.push_back(by_block[t]);
-        std::sort(deferred.begin(), deferred.end(),
-                  [](const Candidate& a, const Candidate& b) { return a.row < b.row; });
+        // Back to row (= index) order, then stably by (penalty, cost): two radix sorts.
+        detail::radix_sort_by_key(deferred.data(), deferred.size(), tmp.data(),
+                                  [](const Candidate& c) { return std::uint64_t{c.row}; });
         sort_candidates(deferred.data(), deferred.size(), tmp.data());
         deferred_ += static_cast<long long>(deferred.size());
         for (const Candidate& c : deferred) {
