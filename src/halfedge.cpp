@@ -73,19 +73,11 @@ std::vector<Face> Connectivity::live_faces() const {
 
 bool Connectivity::ring(Index v, std::vector<Index>& r) const {
     r.clear();
-    const Index start = out_[v];
-    if (start == kInvalid) return true;
-    Index h = start, last = start;
-    do {
-        r.push_back(to(h));
-        last = h;
-        h = rotate_ccw(h);
-    } while (h != kInvalid && h != start);
-    if (h == kInvalid) {
-        r.push_back(from(prev(last)));
+    ring_any(v, [&](Index w) {
+        r.push_back(w);
         return false;
-    }
-    return true;
+    });
+    return !is_border(v);
 }
 
 Index Connectivity::find_halfedge(Index v, Index p) const {
@@ -130,15 +122,7 @@ bool Connectivity::collapse_ok(Index h, std::span<const Index> ring_of_v) const 
     const auto shared = [&](Index b) {
         return b != v && b != l && b != r && std::find(rv.begin(), rv.end(), b) != rv.end();
     };
-    const Index start = out_[p];
-    Index g = start, last = start;
-    do {
-        if (shared(to(g))) return false;
-        last = g;
-        g = rotate_ccw(g);
-    } while (g != kInvalid && g != start);
-    // A border vertex's ring ends with the far end of its last face.
-    return g != kInvalid || !shared(from(prev(last)));
+    return !ring_any(p, shared);
 }
 
 void Connectivity::set_outgoing(Index v, Index hint) {

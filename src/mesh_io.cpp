@@ -312,6 +312,25 @@ std::string read_file_bytes(const std::string& path) {
     return load_file<StringBuffer>(path).take();
 }
 
+namespace {
+// Writes all @p n bytes at file offset @p offset (pwrite: the file position is not used),
+// retrying short writes and EINTR.
+void write_all(const std::string& path, int fd, const char* data, std::size_t n,
+               std::uint64_t offset) {
+    std::size_t done = 0;
+    while (done < n) {
+        const ssize_t w = ::pwrite(fd, data + done, std::min(n - done, kZlibChunk),
+                                   static_cast<off_t>(offset + done));
+        if (w < 0) {
+            if (errno == EINTR) continue;
+            fail<IoError>(path, ": write error: ", errno_text(errno));
+        }
+        if (w == 0) fail<IoError>(path, ": write error: no progress");
+        done += static_cast<std::size_t>(w);
+    }
+}
+}  // namespace
+
 AtomicFile::AtomicFile(const std::string& path) : path_(path) {
     if (path.empty()) fail<IoError>("write: empty file name");
     std::vector<char> name(path.begin(), path.end());
@@ -332,16 +351,7 @@ AtomicFile::~AtomicFile() {
 
 void AtomicFile::append(const char* data, std::size_t n) {
     if (fd_ < 0) fail<IoError>(path_, ": write after commit");
-    std::size_t done = 0;
-    while (done < n) {
-        const ssize_t w = ::write(fd_, data + done, std::min(n - done, kZlibChunk));
-        if (w < 0) {
-            if (errno == EINTR) continue;
-            fail<IoError>(path_, ": write error: ", errno_text(errno));
-        }
-        if (w == 0) fail<IoError>(path_, ": write error: no progress");
-        done += static_cast<std::size_t>(w);
-    }
+    write_all(path_, fd_, data, n, size_);
     size_ += n;
 }
 
@@ -349,16 +359,7 @@ void AtomicFile::write_at(std::uint64_t offset, const char* data, std::size_t n)
     if (fd_ < 0) fail<IoError>(path_, ": write after commit");
     if (offset > size_ || n > size_ - offset)
         fail<IoError>(path_, ": internal error: write_at beyond the written bytes");
-    std::size_t done = 0;
-    while (done < n) {
-        const ssize_t w = ::pwrite(fd_, data + done, n - done, static_cast<off_t>(offset + done));
-        if (w < 0) {
-            if (errno == EINTR) continue;
-            fail<IoError>(path_, ": write error: ", errno_text(errno));
-        }
-        if (w == 0) fail<IoError>(path_, ": write error: no progress");
-        done += static_cast<std::size_t>(w);
-    }
+    write_all(path_, fd_, data, n, offset);
 }
 
 void AtomicFile::commit() {

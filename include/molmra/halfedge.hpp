@@ -59,6 +59,22 @@ public:
         } while (h != kInvalid && h != start);
     }
 
+    /// Visits the ordered (ccw) 1-ring of @p v as ring() lists it, calling stop(w) for each
+    /// neighbour w until it returns true; returns whether it did.
+    template <class F>
+    bool ring_any(Index v, F&& stop) const {
+        const Index start = out_[v];
+        if (start == kInvalid) return false;
+        Index h = start, last = start;
+        do {
+            if (stop(to(h))) return true;
+            last = h;
+            h = rotate_ccw(h);
+        } while (h != kInvalid && h != start);
+        // A border vertex's ring ends with the far end of its last face.
+        return h == kInvalid && stop(from(prev(last)));
+    }
+
     /// Ordered (ccw) 1-ring of @p v into @p ring; returns true if it is closed (interior
     /// vertex), false for a border vertex (the ring then runs from the first to the last
     /// border neighbour).
