@@ -670,10 +670,11 @@ private:
                 uni1_[v] = inside;
                 const std::size_t o = L.offsets[i];
                 std::copy_n(fan.ring.begin(), k, L.ring.begin() + static_cast<std::ptrdiff_t>(o));
-                double* w = L.weights.data() + o;
+                // Weights in double precision (in place of the cotangents), stored rounded
+                // to float; the details use the rounded values (Level::weights).
+                double* w = fan.cot.data();
                 bool done = false;
                 if (fan.cot_ok) {
-                    std::copy_n(fan.cot.begin(), k, w);
                     done = detail::normalize_weights(k, w);
                     if (done) L.scheme[i] = static_cast<std::uint8_t>(WeightScheme::Cotangent);
                 }
@@ -684,6 +685,11 @@ private:
                     const WeightScheme asked = cot ? WeightScheme::MeanValue : opt_.weights;
                     L.scheme[i] = static_cast<std::uint8_t>(
                         detail::relaxation_weights(P_[v], fan.pos.data(), k, fan.closed, asked, w));
+                }
+                float* wf = L.weights.data() + o;
+                for (std::size_t j = 0; j < k; ++j) {
+                    wf[j] = static_cast<float>(w[j]);
+                    w[j] = wf[j];
                 }
                 L.closed[i] = fan.closed ? 1 : 0;
                 // Positions (components 0-2) come from the gathered fan, the other

@@ -25,11 +25,12 @@ namespace molmra {
 
 namespace {
 
-static_assert(sizeof(double) == 8 && std::numeric_limits<double>::is_iec559,
-              "the .mra format stores IEEE doubles");
+static_assert(sizeof(double) == 8 && std::numeric_limits<double>::is_iec559 && sizeof(float) == 4 &&
+                  std::numeric_limits<float>::is_iec559,
+              "the .mra format stores IEEE doubles and floats");
 
 constexpr char kMagic[8] = {'\x89', 'M', 'R', 'A', '\r', '\n', '\x1a', '\n'};
-constexpr std::uint32_t kVersion = 1;
+constexpr std::uint32_t kVersion = 2;
 constexpr std::uint32_t kEndianMarker = 0x01020304u;
 constexpr std::uint32_t kSwappedEndianMarker = 0x04030201u;
 constexpr std::size_t kHeaderSize = 24;  // magic, version, endianness, section count, flags
@@ -38,13 +39,15 @@ constexpr std::size_t kMetaFixedSize = 24;
 constexpr std::size_t kAttributeFixedSize = 12;
 constexpr std::uint64_t kMaxComponents = 1 << 16;  // same bound as validate()
 
-// The sections of version 1, in the order the writer emits them (f64 arrays first so that
-// they start 8-byte aligned: the header plus a 10-entry table is 304 bytes).
-enum Sec { kWght, kDetl, kBase, kRows, kSplt, kOffs, kRing, kLevl, kFlag, kMeta, kNumSections };
+// The sections of version 2, in the order the writer emits them: the f64 arrays first, so
+// that they start 8-byte aligned (the header plus a 10-entry table is 304 bytes, DETL is a
+// multiple of 8 bytes, BASE's f64 values start 8 bytes into it), then the f32 weights and the
+// 4-byte arrays.
+enum Sec { kDetl, kBase, kWght, kRows, kSplt, kOffs, kRing, kLevl, kFlag, kMeta, kNumSections };
 constexpr std::array<std::array<char, 4>, kNumSections> kTags = {{
-    {'W', 'G', 'H', 'T'},
     {'D', 'E', 'T', 'L'},
     {'B', 'A', 'S', 'E'},
+    {'W', 'G', 'H', 'T'},
     {'R', 'O', 'W', 'S'},
     {'S', 'P', 'L', 'T'},
     {'O', 'F', 'F', 'S'},
@@ -280,7 +283,7 @@ std::size_t file_size(const Hierarchy& h) {
     size += h.levels.size() * 12;
     for (const Level& l : h.levels)
         size += l.rows.size() * 4 + l.removed.size() * 16 + l.rows.size() * 2 +
-                l.offsets.size() * 4 + l.ring.size() * 12 + l.details.size() * 8;
+                l.offsets.size() * 4 + l.ring.size() * 8 + l.details.size() * 8;
     return size;
 }
 
@@ -436,6 +439,11 @@ Hierarchy parse_image(std::string_view bytes, const std::string& source) {
         fail<IoError>(source, ": version ", version, " is newer than this molmra supports (",
                       kVersion, ")");
     if (version == 0) fail<IoError>(source, ": invalid version 0 (file corrupt)");
+    if (version < kVersion)
+        fail<IoError>(source, ": version ", version,
+                      " (double-precision weights, written before 2026-12-18) is no longer read;"
+                      " decompose the mesh again to write version ",
+                      kVersion);
     const std::uint32_t nsections = load_le<std::uint32_t>(base + 16);
     const std::uint32_t flags = load_le<std::uint32_t>(base + 20);
     if (flags != 0)
@@ -564,7 +572,7 @@ Hierarchy parse_image(std::string_view bytes, const std::string& source) {
         expect_size(source, kFlag, sec[kFlag].size(), c.mul(total_rows, 2));
         expect_size(source, kOffs, sec[kOffs].size(), c.mul(c.add(total_rows, nlevels), 4));
         expect_size(source, kRing, sec[kRing].size(), c.mul(total_nnz, 4));
-        expect_size(source, kWght, sec[kWght].size(), c.mul(total_nnz, 8));
+        expect_size(source, kWght, sec[kWght].size(), c.mul(total_nnz, 4));
         expect_size(source, kDetl, sec[kDetl].size(), c.mul(c.mul(total_rows, nc), 8));
     }
 

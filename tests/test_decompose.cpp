@@ -69,6 +69,10 @@ void check_hierarchy(const Mesh& input, const Hierarchy& h, const std::string& w
         EXPECT_EQ(removed.size(), L.removed.size());
         EXPECT_TRUE(std::is_sorted(L.rows.begin(), L.rows.end()));
         for (std::size_t i = 0; i < L.rows.size(); ++i) {
+            // The single-precision weights of every row sum to 1 up to their rounding.
+            double sum = 0.0;
+            for (std::uint32_t j = L.offsets[i]; j < L.offsets[i + 1]; ++j) sum += L.weights[j];
+            EXPECT_NEAR(sum, 1.0, 1e-6) << "row " << i;
             if (!removed.count(L.rows[i])) continue;
             for (std::uint32_t j = L.offsets[i]; j < L.offsets[i + 1]; ++j)
                 EXPECT_EQ(removed.count(L.ring[j]), 0u);

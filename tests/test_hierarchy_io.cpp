@@ -47,8 +47,8 @@ Level make_level(std::vector<Index> rows, std::vector<Index> removed, std::vecto
         for (const Index w : rings[i]) {
             l.ring.push_back(w);
             // Not uniform on purpose, and with values whose bits must survive exactly.
-            l.weights.push_back(1.0 / static_cast<double>(rings[i].size()) +
-                                (w % 2 ? 1e-17 : -1e-17));
+            l.weights.push_back(static_cast<float>(1.0 / static_cast<double>(rings[i].size())) +
+                                (w % 2 ? 1e-9f : -1e-9f));
         }
         l.offsets.push_back(static_cast<std::uint32_t>(l.ring.size()));
         l.closed.push_back(1);
@@ -102,11 +102,13 @@ Hierarchy make_one_level_hierarchy() {
     return h;
 }
 
-// Bit-exact equality of two double arrays (distinguishes -0.0 from 0.0).
-bool same_bits(std::span<const double> a, std::span<const double> b) {
+// Bit-exact equality of two double or float arrays (distinguishes -0.0 from 0.0).
+template <class T>
+bool same_bits(std::span<const T> a, std::span<const T> b) {
+    using U = std::conditional_t<sizeof(T) == 8, std::uint64_t, std::uint32_t>;
     if (a.size() != b.size()) return false;
     for (std::size_t i = 0; i < a.size(); ++i)
-        if (std::bit_cast<std::uint64_t>(a[i]) != std::bit_cast<std::uint64_t>(b[i])) return false;
+        if (std::bit_cast<U>(a[i]) != std::bit_cast<U>(b[i])) return false;
     return true;
 }
 
@@ -122,7 +124,7 @@ void expect_equal(const Hierarchy& a, const Hierarchy& b) {
     EXPECT_EQ(a.weights, b.weights);
     EXPECT_EQ(a.base_vertices, b.base_vertices);
     EXPECT_EQ(a.base_faces, b.base_faces);
-    EXPECT_TRUE(same_bits(a.base_values, b.base_values));
+    EXPECT_TRUE(same_bits<double>(a.base_values, b.base_values));
     ASSERT_EQ(a.levels.size(), b.levels.size());
     for (std::size_t k = 0; k < a.levels.size(); ++k) {
         const Level &x = a.levels[k], &y = b.levels[k];
@@ -134,9 +136,9 @@ void expect_equal(const Hierarchy& a, const Hierarchy& b) {
         EXPECT_EQ(x.closed, y.closed) << "level " << k;
         EXPECT_EQ(x.offsets, y.offsets) << "level " << k;
         EXPECT_EQ(x.ring, y.ring) << "level " << k;
-        EXPECT_TRUE(same_bits(x.weights, y.weights)) << "level " << k;
+        EXPECT_TRUE(same_bits<float>(x.weights, y.weights)) << "level " << k;
         EXPECT_EQ(x.scheme, y.scheme) << "level " << k;
-        EXPECT_TRUE(same_bits(x.details, y.details)) << "level " << k;
+        EXPECT_TRUE(same_bits<double>(x.details, y.details)) << "level " << k;
     }
 }
 
@@ -195,7 +197,7 @@ std::vector<Section> split_file(const std::string& f) {
 std::string join_file(const std::vector<Section>& secs) {
     std::string f("\x89MRA\r\n\x1a\n", 8);
     f.resize(24 + 28 * secs.size());
-    set_le<std::uint32_t>(f, 8, 1);
+    set_le<std::uint32_t>(f, 8, 2);
     set_le<std::uint32_t>(f, 12, 0x01020304);
     set_le<std::uint32_t>(f, 16, static_cast<std::uint32_t>(secs.size()));
     set_le<std::uint32_t>(f, 20, 0);
@@ -257,7 +259,7 @@ TEST(HierarchyAccessors, CountsOffsetsAndMemory) {
 
     // Level 0: 6 rows, 1 removed, 24 ring entries; level 1: 5 rows, 1 removed, 18 entries.
     auto level_bytes = [](std::size_t rows, std::size_t removed, std::size_t nnz) {
-        return rows * 4 + removed * 16 + rows * 2 + (rows + 1) * 4 + nnz * (4 + 8) + rows * 7 * 8;
+        return rows * 4 + removed * 16 + rows * 2 + (rows + 1) * 4 + nnz * (4 + 4) + rows * 7 * 8;
     };
     const std::size_t expected =
         4 * 4 + 4 * 12 + 4 * 7 * 8 + level_bytes(6, 1, 24) + level_bytes(5, 1, 18);
@@ -363,7 +365,8 @@ TEST(HierarchyValidate, CatchesEachStructuralProblem) {
         {"ring entry not in M^k", [](Hierarchy& h) { h.levels[1].ring[0] = 5; },
          "not a vertex of M^1"},
         {"ring entry self", [](Hierarchy& h) { h.levels[1].ring[0] = 0; }, "the vertex itself"},
-        {"NaN weight", [nan](Hierarchy& h) { h.levels[0].weights[7] = nan; }, "weight 7"},
+        {"NaN weight", [nan](Hierarchy& h) { h.levels[0].weights[7] = static_cast<float>(nan); },
+         "weight 7"},
         {"Inf detail", [inf](Hierarchy& h) { h.levels[1].details[10] = -inf; }, "not finite"},
         {"NaN detail", [nan](Hierarchy& h) { h.levels[0].details[5 * 7 + 2] = nan; },
          "detail of vertex 5 component 2"},
@@ -460,7 +463,7 @@ TEST(HierarchyIo, RoundTripIsBitExact) {
     std::size_t meta = 24 + (12 + 8) + (12 + 6) + (12 + 5);
     std::size_t basesec = 8 + 4 * (7 * 8 + 4) + 4 * 12;
     auto level = [](std::size_t rows, std::size_t removed, std::size_t nnz) {
-        return 12 + rows * (4 + 2 + 4 + 7 * 8) + 4 + removed * 16 + nnz * 12;
+        return 12 + rows * (4 + 2 + 4 + 7 * 8) + 4 + removed * 16 + nnz * 8;
     };
     EXPECT_EQ(bytes.size(), 304 + meta + basesec + level(6, 1, 24) + level(5, 1, 18));
 
@@ -562,8 +565,10 @@ TEST(HierarchyIo, HeaderErrors) {
     expect_parse_error(std::string("\x89MRA\n\x1a\n", 7) + good.substr(8), "line endings");
 
     f = good;
-    set_le<std::uint32_t>(f, 8, 2);
-    expect_parse_error(f, "version 2 is newer than this molmra supports (1)");
+    set_le<std::uint32_t>(f, 8, 3);
+    expect_parse_error(f, "version 3 is newer than this molmra supports (2)");
+    set_le<std::uint32_t>(f, 8, 1);  // double-precision weights: a clear refusal
+    expect_parse_error(f, "version 1 (double-precision weights");
     set_le<std::uint32_t>(f, 8, 0);
     expect_parse_error(f, "version 0");
 

@@ -250,8 +250,8 @@ async function main() {
         }
     };
     const flipped = Buffer.from(mraBytes);
-    flipped[400] ^= 0xff; // inside WGHT, the first section
-    check(throwsLike(flipped, /WGHT checksum mismatch/), 'mra.js: a flipped byte is a checksum mismatch');
+    flipped[400] ^= 0xff; // inside DETL, the first section
+    check(throwsLike(flipped, /DETL checksum mismatch/), 'mra.js: a flipped byte is a checksum mismatch');
     check(throwsLike(mraBytes.subarray(0, 300), /truncated/), 'mra.js: a truncated file');
     check(throwsLike(Buffer.from('ply\nformat ascii 1.0\n'), /not a molmra hierarchy/), 'mra.js: a foreign file');
 

@@ -60,10 +60,13 @@ struct Level {
     /// Per row: 1 if the row's ring is closed (interior vertex), 0 if open (border vertex).
     Buffer<std::uint8_t> closed;
     /// CSR over rows: the ordered (counter-clockwise) 1-ring of rows[i] in M^k is
-    /// ring[offsets[i] .. offsets[i+1]) with relaxation weights weights[...] (sum 1).
+    /// ring[offsets[i] .. offsets[i+1]) with relaxation weights weights[...].
     Buffer<std::uint32_t> offsets;  ///< rows.size() + 1 entries, offsets[0] == 0
     Buffer<Index> ring;
-    Buffer<double> weights;
+    /// Relaxation weights, parallel to ring, in single precision: they are normalized to sum 1
+    /// in double precision and then rounded, so a row's sum is 1 to about 1e-7. The details are
+    /// computed with the rounded values, so reconstruction stays exact (to double rounding).
+    Buffer<float> weights;
     /// Per row: the WeightScheme actually used (a fallback may replace the requested one).
     Buffer<std::uint8_t> scheme;
     /// Details, rows.size() * num_components values, row-major.

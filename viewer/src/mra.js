@@ -1,7 +1,7 @@
-// Reader of the molmra hierarchy file (.mra, version 1), exactly as docs/format.md documents
+// Reader of the molmra hierarchy file (.mra, version 2), exactly as docs/format.md documents
 // it: header, section table, CRC-32 per section, META/BASE/LEVL and the seven data sections
 // (all levels concatenated, level 0 first). Arrays are typed-array views into the file's
-// buffer where aligned (the version-1 writer aligns them), copies otherwise.
+// buffer where aligned (the version-2 writer aligns them), copies otherwise.
 
 const MAGIC = [0x89, 0x4d, 0x52, 0x41, 0x0d, 0x0a, 0x1a, 0x0a];
 const KNOWN = ['META', 'BASE', 'LEVL', 'ROWS', 'SPLT', 'FLAG', 'OFFS', 'RING', 'WGHT', 'DETL'];
@@ -53,6 +53,7 @@ function view(Type, buffer, offset, count) {
     const size = Type.BYTES_PER_ELEMENT;
     for (let i = 0; i < count; i++) {
         if (Type === Float64Array) out[i] = dv.getFloat64(i * size, true);
+        else if (Type === Float32Array) out[i] = dv.getFloat32(i * size, true);
         else if (Type === Uint32Array) out[i] = dv.getUint32(i * size, true);
         else out[i] = dv.getUint8(i);
     }
@@ -84,8 +85,9 @@ export function parseHierarchy(buffer, { checkCrc = 'auto' } = {}) {
     if (u32(12) === 0x04030201) fail('written big-endian, not supported');
     if (u32(12) !== 0x01020304) fail('bad endianness marker');
     const version = u32(8);
-    if (version > 1) fail(`version ${version} is newer than this viewer supports (1)`);
+    if (version > 2) fail(`version ${version} is newer than this viewer supports (2)`);
     if (version === 0) fail('version 0 (file corrupt)');
+    if (version === 1) fail('version 1 (double-precision weights) is no longer read: decompose again');
     if (u32(20) !== 0) fail('unknown flags');
     const count = u32(16);
     const tableEnd = 24 + 28 * count;
@@ -154,7 +156,7 @@ export function parseHierarchy(buffer, { checkCrc = 'auto' } = {}) {
         S += c.S;
         N += c.N;
     }
-    const expect = { ROWS: 4 * R, SPLT: 16 * S, FLAG: 2 * R, OFFS: 4 * (R + L), RING: 4 * N, WGHT: 8 * N, DETL: 8 * R * nc };
+    const expect = { ROWS: 4 * R, SPLT: 16 * S, FLAG: 2 * R, OFFS: 4 * (R + L), RING: 4 * N, WGHT: 4 * N, DETL: 8 * R * nc };
     for (const [t, s] of Object.entries(expect))
         if (sec[t].size !== s) fail(`section ${t} size ${sec[t].size}, expected ${s}`);
 
@@ -174,7 +176,7 @@ export function parseHierarchy(buffer, { checkCrc = 'auto' } = {}) {
     const flag = view(Uint8Array, buffer, sec.FLAG.off, 2 * R);
     const offs = view(Uint32Array, buffer, sec.OFFS.off, R + L);
     const ring = view(Uint32Array, buffer, sec.RING.off, N);
-    const wght = view(Float64Array, buffer, sec.WGHT.off, N);
+    const wght = view(Float32Array, buffer, sec.WGHT.off, N);
     const detl = view(Float64Array, buffer, sec.DETL.off, R * nc);
     const levels = [];
     let r0 = 0, s0 = 0, n0 = 0, o0 = 0;
