@@ -35,6 +35,14 @@ int run(const DecomposeCli& o) {
     d.min_angle_degrees = o.min_angle;
     d.threads = o.global.threads;
     d.log = make_logger(o.global);
+    if (o.timing) {  // --timing also prints the decomposer's own phase times
+        d.log = [inner = d.log](LogLevel level, std::string_view msg) {
+            if (level == LogLevel::Debug && msg.starts_with("decompose phases"))
+                std::fprintf(stderr, "timing: %.*s\n", static_cast<int>(msg.size()), msg.data());
+            else if (inner)
+                inner(level, msg);
+        };
+    }
     PrepareOptions p;
     p.weld_tolerance = o.weld;
     p.largest_component = o.largest;

@@ -45,6 +45,7 @@ Connectivity::Connectivity(Index num_vertices, const std::vector<Face>& faces)
         if ((h & 3) == 3) continue;
         const Index v = from(h);
         if (out_[v] == kInvalid || opp_[h] == kInvalid) out_[v] = h;
+        if (opp_[h] == kInvalid) closed_ = false;
     }
     // Every vertex must be a single fan: count corners reached by rotation.
     Buffer<Index> corners(num_vertices, 0);
@@ -128,6 +129,12 @@ bool Connectivity::collapse_ok(Index h, std::span<const Index> ring_of_v) const 
 void Connectivity::set_outgoing(Index v, Index hint) {
     if (hint == kInvalid) {
         out_[v] = kInvalid;
+        return;
+    }
+    // Without borders (collapses and splits keep a closed mesh closed) every half-edge is
+    // interior and the rotation below would end back at hint.
+    if (closed_) {
+        out_[v] = hint;
         return;
     }
     // Rotate clockwise from hint until a border half-edge or back to hint.

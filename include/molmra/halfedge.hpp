@@ -117,6 +117,7 @@ private:
     Buffer<Index> out_;
     Buffer<Index> val_;
     std::vector<Index> free_faces_;
+    bool closed_ = true;  // no border half-edge (then set_outgoing() needs no rotation)
 };
 
 }  // namespace molmra
