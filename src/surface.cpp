@@ -188,6 +188,13 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
     if (n[0] <= 0 || n[1] <= 0 || n[2] <= 0) return;
     const Vec3 corner = lo_ + h_ * Vec3(static_cast<double>(o[0]), static_cast<double>(o[1]),
                                         static_cast<double>(o[2]));
+    // A lattice point from its global index, so that blocks sharing it compute the same
+    // bits (corner + h (i, j, k) would differ in the last bit between neighbouring blocks,
+    // and which block's copy of a shared vertex survives the merge depends on the threads).
+    auto lattice = [&](int i, int j, int k) {
+        return Vec3(lo_ + h_ * Vec3(static_cast<double>(o[0] + i), static_cast<double>(o[1] + j),
+                                    static_cast<double>(o[2] + k)));
+    };
     const Vec3 bc = corner + 0.5 * h_ * Vec3(n[0], n[1], n[2]);
     const double hd = 0.5 * h_ * std::sqrt(double(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]));
     near.clear();
@@ -204,12 +211,84 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
     }
     if (near.empty()) return;
     auto lidx = [](int i, int j, int k) { return i + kBP * (j + kBP * k); };
+    // The lattice values matter only on grid edges that cross the surface; elsewhere only
+    // their signs do. The 1-Lipschitz fields (all but Gaussian) prove the sign of a whole
+    // box of cells from its centre value (as for the block above); such a box contains no
+    // crossing edge, so its points get a value of the right sign without a query, unless a
+    // box with a possible sign change shares them. The block is halved recursively down to
+    // boxes of 2^3 cells, which are evaluated point by point. Every edge of the Kuhn
+    // tetrahedra lies in one cell, hence in one box: the contour is the same as with every
+    // point evaluated (compared bit for bit on proteins).
+    thread_local std::vector<signed char> sign;  // per point: 0 to evaluate, else its sign
+    sign.assign(static_cast<std::size_t>(kBP) * kBP * kBP, 0);
+    const bool lipschitz = type_ != SurfaceType::Gaussian;
+    struct Box {
+        int lo[3], hi[3];  // cells lo .. hi (points lo .. hi inclusive)
+    };
+    thread_local std::vector<Box> mixed;  // boxes whose points are all evaluated
+    mixed.clear();
+    // Halves a box along every axis of at least two cells; a half whose sign the centre
+    // value proves gets it, the others are split again down to kLeaf cells.
+    constexpr int kLeaf = 2;
+    auto split = [&](auto& self, const Box& box) -> void {
+        int cuts[3][3], nc[3];
+        for (int a = 0; a < 3; ++a) {
+            const int e = box.hi[a] - box.lo[a];
+            if (e >= 2) {
+                const int m = box.lo[a] + e / 2;
+                cuts[a][0] = box.lo[a];
+                cuts[a][1] = m;
+                cuts[a][2] = box.hi[a];
+                nc[a] = 2;
+            } else {
+                cuts[a][0] = box.lo[a];
+                cuts[a][1] = box.hi[a];
+                nc[a] = 1;
+            }
+        }
+        for (int c = 0; c < nc[2]; ++c)
+            for (int b = 0; b < nc[1]; ++b)
+                for (int a = 0; a < nc[0]; ++a) {
+                    const Box s{{cuts[0][a], cuts[1][b], cuts[2][c]},
+                                {cuts[0][a + 1], cuts[1][b + 1], cuts[2][c + 1]}};
+                    const int d0 = s.hi[0] - s.lo[0], d1 = s.hi[1] - s.lo[1],
+                              d2 = s.hi[2] - s.lo[2];
+                    const Vec3 sc =
+                        corner +
+                        0.5 * h_ * Vec3(s.lo[0] + s.hi[0], s.lo[1] + s.hi[1], s.lo[2] + s.hi[2]);
+                    const double shd = 0.5 * h_ * std::sqrt(double(d0 * d0 + d1 * d1 + d2 * d2));
+                    const double v = centre_value(sc, shd);
+                    if (std::abs(v) > shd * 1.0001 + 1e-9) {
+                        const signed char sg = v < 0 ? -1 : 1;
+                        for (int k = s.lo[2]; k <= s.hi[2]; ++k)
+                            for (int j = s.lo[1]; j <= s.hi[1]; ++j)
+                                for (int i = s.lo[0]; i <= s.hi[0]; ++i) sign[lidx(i, j, k)] = sg;
+                    } else if (std::max({d0, d1, d2}) <= kLeaf) {
+                        mixed.push_back(s);
+                    } else {
+                        self(self, s);
+                    }
+                }
+    };
+    const Box whole{{0, 0, 0}, {n[0], n[1], n[2]}};
+    if (lipschitz)
+        split(split, whole);
+    else
+        mixed.push_back(whole);
+    // Points of sub-blocks with a possible sign change are evaluated (clearing any sign set
+    // by a neighbouring proven sub-block first).
+    for (const Box& r : mixed)
+        for (int k = r.lo[2]; k <= r.hi[2]; ++k)
+            for (int j = r.lo[1]; j <= r.hi[1]; ++j)
+                for (int i = r.lo[0]; i <= r.hi[0]; ++i) sign[lidx(i, j, k)] = 0;
     int nneg = 0, npos = 0;
     for (int k = 0; k <= n[2]; ++k)
         for (int j = 0; j <= n[1]; ++j)
             for (int i = 0; i <= n[0]; ++i) {
-                const double v = value(corner + h_ * Vec3(i, j, k), near);
-                vals[lidx(i, j, k)] = v;
+                const int l = lidx(i, j, k);
+                const double v =
+                    sign[l] != 0 ? (sign[l] < 0 ? -h_ : h_) : value(lattice(i, j, k), near);
+                vals[l] = v;
                 (v < 0 ? nneg : npos)++;
             }
     if (nneg == 0 || npos == 0) return;
@@ -225,7 +304,7 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
         const int qi = pi + (d & 1), qj = pj + ((d >> 1) & 1), qk = pk + ((d >> 2) & 1);
         const double va = vals[lidx(pi, pj, pk)], vb = vals[lidx(qi, qj, qk)];
         const double t = va / (va - vb);
-        const Vec3 pa = corner + h_ * Vec3(pi, pj, pk), pb = corner + h_ * Vec3(qi, qj, qk);
+        const Vec3 pa = lattice(pi, pj, pk), pb = lattice(qi, qj, qk);
         const std::uint64_t g = static_cast<std::uint64_t>(o[0] + pi) +
                                 NX * (static_cast<std::uint64_t>(o[1] + pj) +
                                       NY * static_cast<std::uint64_t>(o[2] + pk));
@@ -929,10 +1008,25 @@ Mesh Surfacer::run(SurfaceReport* report) {
         const double target = 15.0 * kPi / 180.0;
         const double sin_target = std::sin(target);
         const double min_dot = std::cos(30.0 * kPi / 180.0);
+        // Positions do not change here, so a face's minimum angle changes only when a
+        // collapse or flip changes its corners (it is then marked in `dirty`): a face found
+        // at 30 degrees or more stays so until it is marked, and the sweeps skip it. This
+        // visits the same faces in the same order as full sweeps would.
+        std::vector<char> dirty(ed.F.size(), 1);
+        ed.touched = &dirty;
         for (int iter = 0; iter < iterations; ++iter) {
             std::size_t changes = 0;
             for (Index f = 0; f < ed.F.size(); ++f) {
-                if (!ed.alive_face(f) || ed.min_sine(f) >= sin_target) continue;
+                if (!dirty[f]) continue;
+                if (!ed.alive_face(f)) {
+                    dirty[f] = 0;
+                    continue;
+                }
+                const double q = ed.min_sine(f);
+                if (q >= sin_target) {
+                    if (q >= 0.5) dirty[f] = 0;  // also skipped by the flip sweep below
+                    continue;
+                }
                 const Face t = ed.F[f];
                 double l[3];
                 for (int e = 0; e < 3; ++e) l[e] = (ed.P[t[e]] - ed.P[t[(e + 1) % 3]]).norm();
@@ -966,7 +1060,11 @@ Mesh Surfacer::run(SurfaceReport* report) {
             }
             // Flips that raise the minimum angle of poor triangles.
             for (Index f = 0; f < ed.F.size(); ++f) {
-                if (!ed.alive_face(f) || ed.min_sine(f) >= 0.5) continue;  // 30 degrees
+                if (!dirty[f]) continue;
+                if (!ed.alive_face(f) || ed.min_sine(f) >= 0.5) {  // 30 degrees
+                    dirty[f] = 0;
+                    continue;
+                }
                 for (int e = 0; e < 3; ++e) {
                     const Index a = ed.F[f][e], b = ed.F[f][(e + 1) % 3];
                     if (ed.prio[a] && ed.prio[b]) continue;
@@ -978,6 +1076,7 @@ Mesh Surfacer::run(SurfaceReport* report) {
             }
             if (changes == 0) break;
         }
+        ed.touched = nullptr;
     };
     if (o_.cleanup) improve(8);
     std::vector<Index> keep;

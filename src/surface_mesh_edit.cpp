@@ -122,6 +122,7 @@ bool MeshEditor::collapse(Index a, Index b, double min_angle_after) {
         for (Index& v : F[f])
             if (v == a) v = b;
         vf_[b].push_back(f);
+        if (touched) (*touched)[f] = 1;
     }
     vf_[a].clear();
     vdead_[a] = 1;
@@ -154,6 +155,7 @@ bool MeshEditor::flip(Index f, int edge, double min_dot) {
     if (new_q <= old_q * 1.0001) return false;
     F[f] = {u, z, w};
     F[g] = {z, v, w};
+    if (touched) (*touched)[f] = (*touched)[g] = 1;
     remove_from(u, g);
     remove_from(v, f);
     vf_[w].push_back(g);

@@ -27,6 +27,10 @@ public:
         return x[0] == y[0] || x[0] == y[1] || x[1] == y[0] || x[1] == y[1];
     }
 
+    /// If set (one flag per face), collapse() and flip() set the flags of the faces whose
+    /// corners they change, so that a sweep can skip faces known to be unchanged.
+    std::vector<char>* touched = nullptr;
+
     void build();
     bool alive_face(Index f) const { return !fdead_[f]; }
     bool alive_vertex(Index v) const { return !vdead_[v]; }

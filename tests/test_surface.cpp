@@ -298,15 +298,24 @@ TEST(Surface, ThreadsGiveTheSameMesh) {
         b.push_back(
             {Vec3(1.3 * (i % 4), 1.4 * ((i / 4) % 3), 1.2 * (i / 12)), 1.5 + 0.1 * (i % 3)});
     const Structure s = make(b);
-    SurfaceOptions o;
-    o.threads = 1;
-    SurfaceReport r1, r2;
-    const Mesh m1 = surface(s, o, &r1);
-    o.threads = 2;
-    const Mesh m2 = surface(s, o, &r2);
-    EXPECT_EQ(m1.num_vertices(), m2.num_vertices());
-    EXPECT_EQ(m1.num_faces(), m2.num_faces());
-    EXPECT_NEAR(r1.area, r2.area, 1e-9 * r1.area);
+    // Bit for bit, for every type (vertices shared by two blocks used to differ in the last
+    // bit, and the thread schedule chose which copy survived).
+    for (SurfaceType type :
+         {SurfaceType::SES, SurfaceType::SAS, SurfaceType::VdW, SurfaceType::Gaussian}) {
+        SurfaceOptions o;
+        o.type = type;
+        o.threads = 1;
+        SurfaceReport r1, r2;
+        const Mesh m1 = surface(s, o, &r1);
+        for (int run = 0; run < 2; ++run) {
+            o.threads = 2;
+            const Mesh m2 = surface(s, o, &r2);
+            ASSERT_EQ(m1.num_vertices(), m2.num_vertices()) << static_cast<int>(type);
+            EXPECT_EQ(m1.faces(), m2.faces()) << static_cast<int>(type);
+            EXPECT_TRUE(m1.positions() == m2.positions()) << static_cast<int>(type);
+            EXPECT_EQ(r1.area, r2.area) << static_cast<int>(type);
+        }
+    }
 }
 
 TEST(Surface, BadOptions) {
