@@ -1008,25 +1008,30 @@ Mesh Surfacer::run(SurfaceReport* report) {
         const double target = 15.0 * kPi / 180.0;
         const double sin_target = std::sin(target);
         const double min_dot = std::cos(30.0 * kPi / 180.0);
-        // Positions do not change here, so a face's minimum angle changes only when a
-        // collapse or flip changes its corners (it is then marked in `dirty`): a face found
-        // at 30 degrees or more stays so until it is marked, and the sweeps skip it. This
-        // visits the same faces in the same order as full sweeps would.
-        std::vector<char> dirty(ed.F.size(), 1);
+        // Positions do not change here, so whether an edit of face f succeeds depends only
+        // on the faces around f's corners; the editor marks them when it changes any (bits 1
+        // and 2 of `dirty`: try again in the first, the second sweep). A face whose edits
+        // failed, or that is not poor, is skipped until it is marked: the sweeps make the
+        // same edits in the same order as full sweeps would, without retrying every poor
+        // face in every iteration.
+        std::vector<unsigned char> dirty(ed.F.size(), 3);
         ed.touched = &dirty;
         for (int iter = 0; iter < iterations; ++iter) {
             std::size_t changes = 0;
             for (Index f = 0; f < ed.F.size(); ++f) {
-                if (!dirty[f]) continue;
+                if (!(dirty[f] & 1)) continue;
                 if (!ed.alive_face(f)) {
                     dirty[f] = 0;
                     continue;
                 }
                 const double q = ed.min_sine(f);
                 if (q >= sin_target) {
-                    if (q >= 0.5) dirty[f] = 0;  // also skipped by the flip sweep below
+                    // Not poor enough for this sweep until its corners change; the flip
+                    // sweep below still tries it if it is under 30 degrees.
+                    dirty[f] = q >= 0.5 ? 0 : static_cast<unsigned char>(dirty[f] & 2);
                     continue;
                 }
+                dirty[f] &= 2;  // marked again when an edit changes its neighbourhood
                 const Face t = ed.F[f];
                 double l[3];
                 for (int e = 0; e < 3; ++e) l[e] = (ed.P[t[e]] - ed.P[t[(e + 1) % 3]]).norm();
@@ -1060,11 +1065,12 @@ Mesh Surfacer::run(SurfaceReport* report) {
             }
             // Flips that raise the minimum angle of poor triangles.
             for (Index f = 0; f < ed.F.size(); ++f) {
-                if (!dirty[f]) continue;
+                if (!(dirty[f] & 2)) continue;
                 if (!ed.alive_face(f) || ed.min_sine(f) >= 0.5) {  // 30 degrees
                     dirty[f] = 0;
                     continue;
                 }
+                dirty[f] &= 1;
                 for (int e = 0; e < 3; ++e) {
                     const Index a = ed.F[f][e], b = ed.F[f][(e + 1) % 3];
                     if (ed.prio[a] && ed.prio[b]) continue;

@@ -122,8 +122,10 @@ bool MeshEditor::collapse(Index a, Index b, double min_angle_after) {
         for (Index& v : F[f])
             if (v == a) v = b;
         vf_[b].push_back(f);
-        if (touched) (*touched)[f] = 1;
     }
+    if (touched)
+        for (Index f : vf_[a])
+            if (f != shared[0] && f != shared[1]) touch_around(f);
     vf_[a].clear();
     vdead_[a] = 1;
     prio[b] = std::max(prio[a], prio[b]);
@@ -155,11 +157,15 @@ bool MeshEditor::flip(Index f, int edge, double min_dot) {
     if (new_q <= old_q * 1.0001) return false;
     F[f] = {u, z, w};
     F[g] = {z, v, w};
-    if (touched) (*touched)[f] = (*touched)[g] = 1;
+
     remove_from(u, g);
     remove_from(v, f);
     vf_[w].push_back(g);
     vf_[z].push_back(f);
+    if (touched) {
+        touch_around(f);
+        touch_around(g);
+    }
     return true;
 }
 

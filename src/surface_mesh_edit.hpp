@@ -27,9 +27,11 @@ public:
         return x[0] == y[0] || x[0] == y[1] || x[1] == y[0] || x[1] == y[1];
     }
 
-    /// If set (one flag per face), collapse() and flip() set the flags of the faces whose
-    /// corners they change, so that a sweep can skip faces known to be unchanged.
-    std::vector<char>* touched = nullptr;
+    /// If set (one byte per face), collapse() and flip() set to 0xff the bytes of every face
+    /// that shares a vertex with a face whose corners they change: the faces whose own
+    /// shape, or whose neighbourhood (on which a collapse or flip of theirs depends),
+    /// changed. A sweep can then skip faces that failed before and are unchanged since.
+    std::vector<unsigned char>* touched = nullptr;
 
     void build();
     bool alive_face(Index f) const { return !fdead_[f]; }
@@ -54,6 +56,10 @@ private:
     bool has_edge(Index a, Index b) const;
     Index other_face(Index f, Index u, Index v) const;
     void remove_from(Index v, Index f);
+    void touch_around(Index f) {
+        for (Index v : F[f])
+            for (Index g : vf_[v]) (*touched)[g] = 0xff;
+    }
     std::vector<std::vector<Index>> vf_;
     std::vector<char> fdead_, vdead_;
 };
