@@ -492,6 +492,9 @@ void Surfacer::relax(MeshEditor& ed, std::vector<Feature>& feat, int iterations)
                 for (std::uint32_t k = start[v]; k < start[v + 1]; ++k) next[nb[k]] = 1;
         active.swap(next);
     }
+    if (std::getenv("MOLMRA_SURFACE_DEBUG"))
+        std::fprintf(stderr, "surface: relax %zu of %zu vertices active\n",
+                     static_cast<std::size_t>(std::count(active.begin(), active.end(), 1)), nv);
     for (int it = 0; it < iterations; ++it) {
 #pragma omp parallel for schedule(dynamic, 1024) num_threads(threads_)
         for (std::size_t v = 0; v < nv; ++v) {
