@@ -227,28 +227,25 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
     };
     thread_local std::vector<Box> mixed;  // boxes whose points are all evaluated
     mixed.clear();
+    auto set_sign = [&](const Box& b, signed char sg) {
+        for (int k = b.lo[2]; k <= b.hi[2]; ++k)
+            for (int j = b.lo[1]; j <= b.hi[1]; ++j)
+                for (int i = b.lo[0]; i <= b.hi[0]; ++i) sign[lidx(i, j, k)] = sg;
+    };
     // Halves a box along every axis of at least two cells; a half whose sign the centre
-    // value proves gets it, the others are split again down to kLeaf cells.
+    // value proves gets it, the others are halved again down to kLeaf cells.
     constexpr int kLeaf = 2;
     auto split = [&](auto& self, const Box& box) -> void {
-        int cuts[3][3], nc[3];
+        int cuts[3][3], halves[3];
         for (int a = 0; a < 3; ++a) {
-            const int e = box.hi[a] - box.lo[a];
-            if (e >= 2) {
-                const int m = box.lo[a] + e / 2;
-                cuts[a][0] = box.lo[a];
-                cuts[a][1] = m;
-                cuts[a][2] = box.hi[a];
-                nc[a] = 2;
-            } else {
-                cuts[a][0] = box.lo[a];
-                cuts[a][1] = box.hi[a];
-                nc[a] = 1;
-            }
+            halves[a] = box.hi[a] - box.lo[a] >= 2 ? 2 : 1;
+            cuts[a][0] = box.lo[a];
+            cuts[a][1] = halves[a] == 2 ? box.lo[a] + (box.hi[a] - box.lo[a]) / 2 : box.hi[a];
+            cuts[a][2] = box.hi[a];
         }
-        for (int c = 0; c < nc[2]; ++c)
-            for (int b = 0; b < nc[1]; ++b)
-                for (int a = 0; a < nc[0]; ++a) {
+        for (int c = 0; c < halves[2]; ++c)
+            for (int b = 0; b < halves[1]; ++b)
+                for (int a = 0; a < halves[0]; ++a) {
                     const Box s{{cuts[0][a], cuts[1][b], cuts[2][c]},
                                 {cuts[0][a + 1], cuts[1][b + 1], cuts[2][c + 1]}};
                     const int d0 = s.hi[0] - s.lo[0], d1 = s.hi[1] - s.lo[1],
@@ -258,29 +255,19 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
                         0.5 * h_ * Vec3(s.lo[0] + s.hi[0], s.lo[1] + s.hi[1], s.lo[2] + s.hi[2]);
                     const double shd = 0.5 * h_ * std::sqrt(double(d0 * d0 + d1 * d1 + d2 * d2));
                     const double v = centre_value(sc, shd);
-                    if (std::abs(v) > shd * 1.0001 + 1e-9) {
-                        const signed char sg = v < 0 ? -1 : 1;
-                        for (int k = s.lo[2]; k <= s.hi[2]; ++k)
-                            for (int j = s.lo[1]; j <= s.hi[1]; ++j)
-                                for (int i = s.lo[0]; i <= s.hi[0]; ++i) sign[lidx(i, j, k)] = sg;
-                    } else if (std::max({d0, d1, d2}) <= kLeaf) {
+                    if (std::abs(v) > shd * 1.0001 + 1e-9)
+                        set_sign(s, v < 0 ? -1 : 1);
+                    else if (std::max({d0, d1, d2}) <= kLeaf)
                         mixed.push_back(s);
-                    } else {
+                    else
                         self(self, s);
-                    }
                 }
     };
-    const Box whole{{0, 0, 0}, {n[0], n[1], n[2]}};
-    if (lipschitz)
-        split(split, whole);
-    else
-        mixed.push_back(whole);
-    // Points of sub-blocks with a possible sign change are evaluated (clearing any sign set
-    // by a neighbouring proven sub-block first).
-    for (const Box& r : mixed)
-        for (int k = r.lo[2]; k <= r.hi[2]; ++k)
-            for (int j = r.lo[1]; j <= r.hi[1]; ++j)
-                for (int i = r.lo[0]; i <= r.hi[0]; ++i) sign[lidx(i, j, k)] = 0;
+    // Without a Lipschitz bound every point is evaluated (all signs stay 0).
+    if (lipschitz) split(split, Box{{0, 0, 0}, {n[0], n[1], n[2]}});
+    // Points of boxes with a possible sign change are evaluated, also where a neighbouring
+    // proven box set their sign.
+    for (const Box& b : mixed) set_sign(b, 0);
     int nneg = 0, npos = 0;
     for (int k = 0; k <= n[2]; ++k)
         for (int j = 0; j <= n[1]; ++j)
