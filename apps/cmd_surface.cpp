@@ -19,6 +19,7 @@ namespace {
 struct SurfaceCli {
     std::string input, output;
     std::string type = "ses";
+    std::string mesher = "auto";
     double probe = 1.4;
     double spacing = 0.0;
     double gaussian_decay = 2.0;
@@ -103,6 +104,9 @@ int run(const SurfaceCli& o) {
 
     SurfaceOptions so;
     so.type = parse_type(o.type);
+    so.mesher = o.mesher == "dual"    ? SurfaceMesher::Dual
+                : o.mesher == "tetra" ? SurfaceMesher::Tetra
+                                      : SurfaceMesher::Auto;
     so.probe = o.probe;
     so.spacing = o.spacing;
     so.cavities = o.cavities;
@@ -190,6 +194,11 @@ std::function<int()> register_surface(CLI::App& app) {
         ->capture_default_str();
     cmd->add_option("--gaussian-level", o->gaussian_level, "Gaussian surface: level of the sum")
         ->check(CLI::PositiveNumber)
+        ->capture_default_str();
+    cmd->add_option("--mesher", o->mesher,
+                    "Contouring: auto (dual for ses, tetra otherwise), dual (dual marching "
+                    "cubes) or tetra (marching tetrahedra)")
+        ->check(CLI::IsMember({"auto", "dual", "tetra"}))
         ->capture_default_str();
     cmd->add_flag("--cavities", o->cavities, "Keep interior cavities (dropped by default)");
     add_structure_options(*cmd, o->structure);

@@ -60,6 +60,15 @@ struct BlockOut {
     std::vector<std::uint64_t> key;
     std::vector<Vec3> pos;
     std::vector<std::array<std::uint32_t, 3>> tri;
+    // Dual contouring: per dual vertex (one per marching-cubes polygon of a cell) its key
+    // (global cell index * 4 + polygon ordinal), the mean of its polygon's crossing points
+    // and one of its crossing lattice edges; per crossing cell edge a record (lattice edge
+    // key * 8 + position of the cell around the edge * 2 + whether the edge's lower end is
+    // inside) with the block-local dual vertex; per cell face crossed twice by one polygon
+    // its key (global lattice point * 3 + normal axis).
+    std::vector<std::uint64_t> dkey, dedge, dface;
+    std::vector<Vec3> dpos;
+    std::vector<std::pair<std::uint64_t, std::uint32_t>> rec;
 };
 
 class Surfacer {
@@ -78,6 +87,9 @@ private:
     double centre_value(const Vec3& x, double hd) const;
     void contour_block(std::uint64_t block, BlockOut& out, std::vector<double>& vals,
                        std::vector<std::int32_t>& lmap, std::vector<std::uint32_t>& near) const;
+    // Dual contouring of the cells of one block (local lattice values @p vals).
+    void dual_cells(const std::int64_t o[3], const int n[3], const std::vector<double>& vals,
+                    BlockOut& out) const;
     Vec3 project(const Vec3& x, Feature& feat, double& err, const Vec3* edge = nullptr) const;
     double ses_value(const Vec3& x, Vec3& y, double& D, bool& inside) const;
     void relax(MeshEditor& ed, std::vector<Feature>& feat, int iterations) const;
@@ -99,6 +111,7 @@ private:
     SurfaceType type_ = SurfaceType::SES;
     double h_ = 0.5, p_ = 0.0, clamp_ = 1.0;
     int threads_ = 1;
+    bool dual_ = true;
     std::unique_ptr<UnionOfBalls> U_;
     // Gaussian
     std::vector<Vec3> gc_;
@@ -279,6 +292,10 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
                 (v < 0 ? nneg : npos)++;
             }
     if (nneg == 0 || npos == 0) return;
+    if (dual_) {
+        dual_cells(o, n, vals, out);
+        return;
+    }
     std::fill(lmap.begin(), lmap.end(), -1);
     const std::uint64_t NX = static_cast<std::uint64_t>(ncell_[0] + 1);
     const std::uint64_t NY = static_cast<std::uint64_t>(ncell_[1] + 1);
@@ -359,6 +376,168 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
                             out.tri.push_back({ead, ebd, ebc});
                         }
                     }
+                }
+            }
+}
+
+// Dual contouring (docs/surfaces.md): the marching-cubes polygons of a cell are found from
+// the signs of its corners (a face with four crossings separates its inside corners, a rule
+// that depends on signs only and so agrees between the two cells sharing the face); each
+// polygon gives one dual vertex, and each crossing lattice edge later gives one quad of the
+// dual vertices of the four cells around it.
+void Surfacer::dual_cells(const std::int64_t o[3], const int n[3], const std::vector<double>& vals,
+                          BlockOut& out) const {
+    auto lidx = [](int i, int j, int k) { return i + kBP * (j + kBP * k); };
+    const std::uint64_t NX = static_cast<std::uint64_t>(ncell_[0] + 1);
+    const std::uint64_t NY = static_cast<std::uint64_t>(ncell_[1] + 1);
+    const std::uint64_t CX = static_cast<std::uint64_t>(ncell_[0]);
+    const std::uint64_t CY = static_cast<std::uint64_t>(ncell_[1]);
+    // Cube edge e = 4 a + (bit b) + 2 (bit c) along axis a, b = a + 1, c = a + 2 (mod 3),
+    // from corner lo (bit a clear) to lo | (1 << a); corners are bit masks x = 1, y = 2, z = 4.
+    struct EdgeDef {
+        int a, lo, hi;
+    };
+    static const auto kEdges = [] {
+        std::array<EdgeDef, 12> E{};
+        for (int a = 0; a < 3; ++a)
+            for (int q = 0; q < 4; ++q) {
+                const int b = (a + 1) % 3, c = (a + 2) % 3;
+                const int lo = ((q & 1) << b) | (((q >> 1) & 1) << c);
+                E[static_cast<std::size_t>(4 * a + q)] = {a, lo, lo | (1 << a)};
+            }
+        return E;
+    }();
+    auto edge_of = [](int c0, int c1) {
+        const int d = c0 ^ c1, lo = c0 & c1;
+        const int a = d == 1 ? 0 : (d == 2 ? 1 : 2);
+        const int b = (a + 1) % 3, c = (a + 2) % 3;
+        return 4 * a + ((lo >> b) & 1) + 2 * ((lo >> c) & 1);
+    };
+    // Faces (normal axis a, side s): corners in the cyclic order (0,0), (1,0), (1,1), (0,1)
+    // of the other two axes in increasing order; edge q joins corners q and q + 1.
+    struct FaceDef {
+        int a, s, corner[4], edge[4];
+    };
+    static const auto kFaces = [&] {
+        std::array<FaceDef, 6> F{};
+        for (int a = 0; a < 3; ++a)
+            for (int s = 0; s < 2; ++s) {
+                const int u = a == 0 ? 1 : 0, v = a == 2 ? 1 : 2;
+                FaceDef& f = F[static_cast<std::size_t>(2 * a + s)];
+                f.a = a;
+                f.s = s;
+                const int base = s << a;
+                f.corner[0] = base;
+                f.corner[1] = base | (1 << u);
+                f.corner[2] = base | (1 << u) | (1 << v);
+                f.corner[3] = base | (1 << v);
+                for (int q = 0; q < 4; ++q) f.edge[q] = edge_of(f.corner[q], f.corner[(q + 1) % 4]);
+            }
+        return F;
+    }();
+    for (int k = 0; k < n[2]; ++k)
+        for (int j = 0; j < n[1]; ++j)
+            for (int i = 0; i < n[0]; ++i) {
+                double cv[8];
+                int neg = 0;
+                for (int c = 0; c < 8; ++c) {
+                    cv[c] = vals[lidx(i + (c & 1), j + ((c >> 1) & 1), k + ((c >> 2) & 1))];
+                    neg += cv[c] < 0;
+                }
+                if (neg == 0 || neg == 8) continue;
+                int par[12];
+                bool cross[12];
+                for (int e = 0; e < 12; ++e) {
+                    par[e] = e;
+                    cross[e] = (cv[kEdges[e].lo] < 0) != (cv[kEdges[e].hi] < 0);
+                }
+                auto find = [&](int x) {
+                    while (par[x] != x) x = par[x];
+                    return x;
+                };
+                auto unite = [&](int x, int y) {
+                    x = find(x);
+                    y = find(y);
+                    if (x != y) par[std::max(x, y)] = std::min(x, y);
+                };
+                int ambiguous = 0;  // bit mask of faces with four crossings
+                for (int fi = 0; fi < 6; ++fi) {
+                    const FaceDef& f = kFaces[static_cast<std::size_t>(fi)];
+                    int cnt = 0, first = -1, second = -1;
+                    for (int q = 0; q < 4; ++q)
+                        if (cross[f.edge[q]]) {
+                            (first < 0 ? first : second) = f.edge[q];
+                            ++cnt;
+                        }
+                    if (cnt == 2) {
+                        unite(first, second);
+                    } else if (cnt == 4) {
+                        ambiguous |= 1 << fi;
+                        // Each inside corner gets its own segment (its two face edges).
+                        const int c0 = cv[f.corner[0]] < 0 ? 0 : 1;
+                        unite(f.edge[(c0 + 3) % 4], f.edge[c0]);
+                        unite(f.edge[(c0 + 1) % 4], f.edge[(c0 + 2) % 4]);
+                    }
+                }
+                const std::uint64_t cell = static_cast<std::uint64_t>(o[0] + i) +
+                                           CX * (static_cast<std::uint64_t>(o[1] + j) +
+                                                 CY * static_cast<std::uint64_t>(o[2] + k));
+                int local[12];  // dual vertex (block-local) of each crossing edge's polygon
+                int ord = 0;
+                Vec3 sum[12];
+                int cnt[12];
+                for (int e = 0; e < 12; ++e) {
+                    if (!cross[e]) continue;
+                    const int r = find(e);
+                    if (r == e) {
+                        local[e] = static_cast<int>(out.dkey.size());
+                        out.dkey.push_back(cell * 4 + static_cast<std::uint64_t>(ord++));
+                        sum[e] = Vec3::Zero();
+                        cnt[e] = 0;
+                    } else {
+                        local[e] = local[r];
+                    }
+                    // Crossing point by linear interpolation of the lattice values.
+                    const EdgeDef& ed = kEdges[static_cast<std::size_t>(e)];
+                    const double va = cv[ed.lo], vb = cv[ed.hi];
+                    const double t = va / (va - vb);
+                    const std::int64_t p0 = o[0] + i + (ed.lo & 1),
+                                       p1 = o[1] + j + ((ed.lo >> 1) & 1),
+                                       p2 = o[2] + k + ((ed.lo >> 2) & 1);
+                    Vec3 pa = lo_ + h_ * Vec3(static_cast<double>(p0), static_cast<double>(p1),
+                                              static_cast<double>(p2));
+                    pa[ed.a] += t * h_;
+                    sum[r] += pa;
+                    ++cnt[r];
+                    const std::uint64_t g =
+                        static_cast<std::uint64_t>(p0) +
+                        NX * (static_cast<std::uint64_t>(p1) + NY * static_cast<std::uint64_t>(p2));
+                    const std::uint64_t ekey = g * 8 + (std::uint64_t{1} << ed.a);
+                    if (r == e) out.dedge.push_back(ekey);
+                    // Position of the cell around the edge: (bit b, bit c) of the edge's lower
+                    // corner (1,1) -> 0, (0,1) -> 1, (0,0) -> 2, (1,0) -> 3 (counter-clockwise
+                    // about +a).
+                    const int b = (ed.a + 1) % 3, c = (ed.a + 2) % 3;
+                    const int bb = (ed.lo >> b) & 1, bc = (ed.lo >> c) & 1;
+                    const int q = bb ? (bc ? 0 : 3) : (bc ? 1 : 2);
+                    out.rec.emplace_back(
+                        ((ekey * 4 + static_cast<std::uint64_t>(q)) << 1) | (va < 0 ? 1u : 0u),
+                        static_cast<std::uint32_t>(local[e]));
+                }
+                for (int e = 0; e < 12; ++e)
+                    if (cross[e] && find(e) == e)
+                        out.dpos.push_back(sum[e] / static_cast<double>(cnt[e]));
+                // A face whose two segments belong to one polygon: if the cell across it says
+                // the same, the two dual vertices would be joined by two edges (mended later).
+                for (int fi = 0; fi < 6; ++fi) {
+                    if (!((ambiguous >> fi) & 1)) continue;
+                    const FaceDef& f = kFaces[static_cast<std::size_t>(fi)];
+                    if (find(f.edge[0]) != find(f.edge[2])) continue;
+                    const std::uint64_t g =
+                        static_cast<std::uint64_t>(o[0] + i + (f.corner[0] & 1)) +
+                        NX * (static_cast<std::uint64_t>(o[1] + j + ((f.corner[0] >> 1) & 1)) +
+                              NY * static_cast<std::uint64_t>(o[2] + k + ((f.corner[0] >> 2) & 1)));
+                    out.dface.push_back(g * 3 + static_cast<std::uint64_t>(f.a));
                 }
             }
 }
@@ -582,6 +761,10 @@ Mesh Surfacer::run(SurfaceReport* report) {
              ? o_.spacing
              : (type_ == SurfaceType::SAS ? 0.25 : (type_ == SurfaceType::VdW ? 0.3 : 0.5));
     threads_ = o_.threads > 0 ? o_.threads : omp_get_max_threads();
+    // SAS and vdW keep marching tetrahedra: their creases lose first-order area with the
+    // coarser dual mesh (docs/surfaces.md, measured against FreeSASA).
+    dual_ = o_.mesher == SurfaceMesher::Dual ||
+            (o_.mesher == SurfaceMesher::Auto && type_ == SurfaceType::SES);
     clamp_ = h_;
 
     const std::size_t na = s_.atoms.size();
@@ -716,80 +899,248 @@ Mesh Surfacer::run(SurfaceReport* report) {
     if (cancelled) fail<Cancelled>("surface: cancelled during contouring");
     const double tf1 = now();
 
-    // Merge the vertices of all blocks by grid-edge key.
-    std::size_t nv_raw = 0, nf = 0;
-    for (const BlockOut& b : outs) {
-        nv_raw += b.pos.size();
-        nf += b.tri.size();
-    }
-    if (nv_raw >= static_cast<std::size_t>(kInvalid) || nf >= static_cast<std::size_t>(kInvalid))
-        fail<InvalidArgument>("surface: more than 2^32 vertices; use a larger spacing");
-    std::vector<std::pair<std::uint64_t, std::uint32_t>> keys;
-    keys.reserve(nv_raw);
-    for (const BlockOut& b : outs)
-        for (std::size_t v = 0; v < b.key.size(); ++v)
-            keys.emplace_back(b.key[v], static_cast<std::uint32_t>(keys.size()));
-    std::sort(keys.begin(), keys.end());
-    std::vector<Index> remap(nv_raw);
-    std::vector<Vec3> raw_pos(nv_raw);
-    {
-        std::size_t q = 0;
-        for (const BlockOut& b : outs)
-            for (const Vec3& p : b.pos) raw_pos[q++] = p;
-    }
+    // Vertices (positions before projection, and the lattice edge each one comes from) and
+    // faces; dual contouring makes its faces after the projection, from `polys`.
     std::vector<Vec3> P;
     std::vector<std::uint64_t> vkey;
-    P.reserve(nv_raw / 2 + 1);
-    for (std::size_t q = 0; q < keys.size(); ++q) {
-        if (q == 0 || keys[q].first != keys[q - 1].first) {
-            P.push_back(raw_pos[keys[q].second]);
-            vkey.push_back(keys[q].first);
-        }
-        remap[keys[q].second] = static_cast<Index>(P.size() - 1);
-    }
     std::vector<Face> F;
-    F.reserve(nf);
-    {
-        std::size_t off = 0;
-        for (BlockOut& b : outs) {
-            for (const auto& t : b.tri)
-                F.push_back({remap[off + t[0]], remap[off + t[1]], remap[off + t[2]]});
-            off += b.pos.size();
-            b = BlockOut{};
+    // Dual contouring: one polygon per crossing lattice edge (the dual vertices of the four
+    // cells around it, counter-clockwise seen from outside), with its edge key and which end
+    // is inside; a fifth vertex is inserted where two polygons would share two edges.
+    struct Poly {
+        Index v[5];
+        int n;
+        std::uint64_t ekey;
+        bool low_inside;
+    };
+    std::vector<Poly> polys;
+    std::vector<std::uint64_t> doubled;  // faces crossed twice by one polygon on both sides
+    std::size_t doubled_split = 0;
+    if (!dual_) {
+        // Merge the vertices of all blocks by grid-edge key.
+        std::size_t nv_raw = 0, nf = 0;
+        for (const BlockOut& b : outs) {
+            nv_raw += b.pos.size();
+            nf += b.tri.size();
         }
+        if (nv_raw >= static_cast<std::size_t>(kInvalid) ||
+            nf >= static_cast<std::size_t>(kInvalid))
+            fail<InvalidArgument>("surface: more than 2^32 vertices; use a larger spacing");
+        std::vector<std::pair<std::uint64_t, std::uint32_t>> keys;
+        keys.reserve(nv_raw);
+        for (const BlockOut& b : outs)
+            for (std::size_t v = 0; v < b.key.size(); ++v)
+                keys.emplace_back(b.key[v], static_cast<std::uint32_t>(keys.size()));
+        std::sort(keys.begin(), keys.end());
+        std::vector<Index> remap(nv_raw);
+        std::vector<Vec3> raw_pos(nv_raw);
+        {
+            std::size_t q = 0;
+            for (const BlockOut& b : outs)
+                for (const Vec3& p : b.pos) raw_pos[q++] = p;
+        }
+        P.reserve(nv_raw / 2 + 1);
+        for (std::size_t q = 0; q < keys.size(); ++q) {
+            if (q == 0 || keys[q].first != keys[q - 1].first) {
+                P.push_back(raw_pos[keys[q].second]);
+                vkey.push_back(keys[q].first);
+            }
+            remap[keys[q].second] = static_cast<Index>(P.size() - 1);
+        }
+        F.reserve(nf);
+        {
+            std::size_t off = 0;
+            for (BlockOut& b : outs) {
+                for (const auto& t : b.tri)
+                    F.push_back({remap[off + t[0]], remap[off + t[1]], remap[off + t[2]]});
+                off += b.pos.size();
+                b = BlockOut{};
+            }
+        }
+        // Canonical face order (independent of the thread count): smallest index first, sorted.
+        for (Face& t : F) {
+            while (t[0] > t[1] || t[0] > t[2]) t = {t[1], t[2], t[0]};
+        }
+        std::sort(F.begin(), F.end());
+        keys.clear();
+        keys.shrink_to_fit();
+        raw_pos.clear();
+        raw_pos.shrink_to_fit();
+    } else {
+        std::size_t nd = 0, nr = 0;
+        for (const BlockOut& b : outs) {
+            nd += b.dkey.size();
+            nr += b.rec.size();
+        }
+        if (nd >= static_cast<std::size_t>(kInvalid) / 2 ||
+            nr / 2 >= static_cast<std::size_t>(kInvalid))
+            fail<InvalidArgument>("surface: more than 2^31 vertices; use a larger spacing");
+        // Canonical vertex order: by key (global cell, polygon ordinal), whatever the threads.
+        std::vector<std::pair<std::uint64_t, std::uint32_t>> keys;
+        keys.reserve(nd);
+        for (const BlockOut& b : outs)
+            for (std::uint64_t k : b.dkey)
+                keys.emplace_back(k, static_cast<std::uint32_t>(keys.size()));
+        std::sort(keys.begin(), keys.end());
+        std::vector<Index> remap(nd);
+        for (std::size_t q = 0; q < nd; ++q) remap[keys[q].second] = static_cast<Index>(q);
+        keys.clear();
+        keys.shrink_to_fit();
+        P.resize(nd);
+        vkey.resize(nd);
+        std::vector<std::pair<std::uint64_t, std::uint32_t>> recs;
+        recs.reserve(nr);
+        {
+            std::size_t off = 0;
+            for (BlockOut& b : outs) {
+                for (std::size_t v = 0; v < b.dkey.size(); ++v) {
+                    P[remap[off + v]] = b.dpos[v];
+                    vkey[remap[off + v]] = b.dedge[v];
+                }
+                for (const auto& [key, v] : b.rec) recs.emplace_back(key, remap[off + v]);
+                doubled.insert(doubled.end(), b.dface.begin(), b.dface.end());
+                off += b.dkey.size();
+                b = BlockOut{};
+            }
+        }
+        std::sort(recs.begin(), recs.end());
+        polys.reserve(recs.size() / 4);
+        for (std::size_t q = 0; q < recs.size();) {
+            const std::uint64_t ekey = recs[q].first >> 3;
+            std::size_t e = q;
+            while (e < recs.size() && (recs[e].first >> 3) == ekey) ++e;
+            if (e - q != 4)
+                fail<Error>("surface: internal error: lattice edge with ", e - q,
+                            " cells instead of 4; please report this structure");
+            Poly pl{};
+            pl.n = 4;
+            pl.ekey = ekey;
+            pl.low_inside = (recs[q].first & 1) != 0;
+            for (int c = 0; c < 4; ++c)
+                pl.v[pl.low_inside ? c : 3 - c] = recs[q + static_cast<std::size_t>(c)].second;
+            polys.push_back(pl);
+            q = e;
+        }
+        std::sort(doubled.begin(), doubled.end());
+        std::vector<std::uint64_t> both;
+        for (std::size_t q = 0; q + 1 < doubled.size(); ++q)
+            if (doubled[q] == doubled[q + 1]) both.push_back(doubled[q]);
+        doubled.swap(both);
+        if (debug)
+            std::fprintf(stderr, "surface: dual: %zu vertices, %zu quads, %zu doubled faces\n",
+                         P.size(), polys.size(), doubled.size());
     }
-    // Canonical face order (independent of the thread count): smallest index first, sorted.
-    for (Face& t : F) {
-        while (t[0] > t[1] || t[0] > t[2]) t = {t[1], t[2], t[0]};
-    }
-    std::sort(F.begin(), F.end());
-    keys.clear();
-    keys.shrink_to_fit();
-    raw_pos.clear();
-    raw_pos.shrink_to_fit();
     check_cancel(0.7, "surface: projection");
     stamp("surface: projection");
 
     // Projection onto the exact surface.
+    const std::uint64_t NX = static_cast<std::uint64_t>(ncell_[0] + 1),
+                        NY = static_cast<std::uint64_t>(ncell_[1] + 1);
+    auto edge_ends = [&](std::uint64_t key, Vec3 edge[2]) {
+        const std::uint64_t g = key / 8, d = key % 8;
+        edge[0] = lo_ + h_ * Vec3(static_cast<double>(g % NX), static_cast<double>((g / NX) % NY),
+                                  static_cast<double>(g / (NX * NY)));
+        edge[1] = edge[0] + h_ * Vec3(static_cast<double>(d & 1), static_cast<double>((d >> 1) & 1),
+                                      static_cast<double>((d >> 2) & 1));
+    };
     const std::size_t nv = P.size();
     std::vector<Feature> feat(nv);
     double max_err = 0.0;
 #pragma omp parallel for schedule(dynamic, 1024) num_threads(threads_) reduction(max : max_err)
     for (std::size_t v = 0; v < nv; ++v) {
         double e;
-        const std::uint64_t g = vkey[v] / 8, d = vkey[v] % 8;
-        const std::uint64_t NX = static_cast<std::uint64_t>(ncell_[0] + 1),
-                            NY = static_cast<std::uint64_t>(ncell_[1] + 1);
         Vec3 edge[2];
-        edge[0] = lo_ + h_ * Vec3(static_cast<double>(g % NX), static_cast<double>((g / NX) % NY),
-                                  static_cast<double>(g / (NX * NY)));
-        edge[1] = edge[0] + h_ * Vec3(static_cast<double>(d & 1), static_cast<double>((d >> 1) & 1),
-                                      static_cast<double>((d >> 2) & 1));
+        edge_ends(vkey[v], edge);
         P[v] = project(P[v], feat[v], e, edge);
         max_err = std::max(max_err, e);
     }
     vkey.clear();
     vkey.shrink_to_fit();
+    if (dual_) {
+        // Two cells whose polygons both cross their common face twice: their dual vertices
+        // u, w would be joined by two edges (each shared by two quads). One of the two is
+        // split by a new vertex on the surface, inserted between u and w in its two quads
+        // (those of the face's two lattice edges around one inside corner).
+        auto find_poly = [&](std::uint64_t ekey) -> Poly* {
+            auto it = std::lower_bound(polys.begin(), polys.end(), ekey,
+                                       [](const Poly& pl, std::uint64_t k) { return pl.ekey < k; });
+            return it != polys.end() && it->ekey == ekey ? &*it : nullptr;
+        };
+        for (std::uint64_t fk : doubled) {
+            const std::uint64_t g = fk / 3;
+            const int a = static_cast<int>(fk % 3);
+            const int u = a == 0 ? 1 : 0, v = a == 2 ? 1 : 2;
+            const std::uint64_t step[3] = {1, NX, NX * NY};
+            // Face edges: 0 = (g, u), 1 = (g + e_u, v), 2 = (g + e_v, u), 3 = (g, v).
+            const std::uint64_t e0 = g * 8 + (1u << u), e1 = (g + step[u]) * 8 + (1u << v),
+                                e3 = g * 8 + (1u << v);
+            Poly* q0 = find_poly(e0);
+            if (!q0) continue;
+            Poly* q1 = find_poly(q0->low_inside ? e3 : e1);  // around f00, else around f10
+            if (!q1) continue;
+            Index shared[2];
+            int ns = 0;
+            for (int c = 0; c < 4; ++c)
+                for (int d = 0; d < 4; ++d)
+                    if (q0->v[c] == q1->v[d] && ns < 2) shared[ns++] = q0->v[c];
+            if (ns != 2) continue;
+            Feature ft;
+            double e;
+            Vec3 edge[2];
+            edge_ends(e0, edge);
+            const Vec3 m = project(0.5 * (P[shared[0]] + P[shared[1]]), ft, e, edge);
+            max_err = std::max(max_err, e);
+            const Index mid = static_cast<Index>(P.size());
+            ++doubled_split;
+            P.push_back(m);
+            feat.push_back(ft);
+            for (Poly* pl : {q0, q1}) {
+                for (int c = 0; c < 4; ++c) {
+                    const Index x = pl->v[c], y = pl->v[(c + 1) % 4];
+                    if ((x == shared[0] && y == shared[1]) || (x == shared[1] && y == shared[0])) {
+                        for (int d = 4; d > c + 1; --d) pl->v[d] = pl->v[d - 1];
+                        pl->v[c + 1] = mid;
+                        pl->n = 5;
+                        break;
+                    }
+                }
+            }
+        }
+        // Quads split along the diagonal that gives the better triangles, facing outward
+        // (the normal along the lattice edge from its inside to its outside end).
+        F.reserve(2 * polys.size() + doubled.size() * 2);
+        for (const Poly& pl : polys) {
+            const int axis = (pl.ekey % 8) == 1 ? 0 : ((pl.ekey % 8) == 2 ? 1 : 2);
+            auto score = [&](Index x, Index y, Index z) {
+                const Vec3 nrm = (P[y] - P[x]).cross(P[z] - P[x]);
+                const double s = detail::triangle_min_sine(P[x], P[y], P[z]);
+                return (pl.low_inside ? nrm[axis] : -nrm[axis]) > 0 ? s : s - 2.0;
+            };
+            if (pl.n == 4) {
+                const Index* w = pl.v;
+                const double s1 = std::min(score(w[0], w[1], w[2]), score(w[0], w[2], w[3]));
+                const double s2 = std::min(score(w[0], w[1], w[3]), score(w[1], w[2], w[3]));
+                if (s1 >= s2) {
+                    F.push_back({w[0], w[1], w[2]});
+                    F.push_back({w[0], w[2], w[3]});
+                } else {
+                    F.push_back({w[0], w[1], w[3]});
+                    F.push_back({w[1], w[2], w[3]});
+                }
+            } else {
+                int c = 0;
+                while (pl.v[c] < static_cast<Index>(nv)) ++c;  // the inserted vertex
+                for (int t = 1; t < 4; ++t)
+                    F.push_back({pl.v[c], pl.v[(c + t) % 5], pl.v[(c + t + 1) % 5]});
+            }
+        }
+        polys.clear();
+        polys.shrink_to_fit();
+        for (Face& t : F) {
+            while (t[0] > t[1] || t[0] > t[2]) t = {t[1], t[2], t[0]};
+        }
+        std::sort(F.begin(), F.end());
+    }
 
     MeshEditor ed;
     ed.P = std::move(P);
@@ -1263,6 +1614,7 @@ Mesh Surfacer::run(SurfaceReport* report) {
         r.cavities_dropped = dropped;
         r.max_surface_error = max_err;
         r.blocks = blocks.size();
+        r.doubled_edges_split = doubled_split;
         for (std::size_t c = 0; c < comps.size(); ++c)
             if (keep_comp[c]) {
                 r.components.push_back(comps[c]);

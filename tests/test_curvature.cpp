@@ -250,9 +250,19 @@ TEST(Curvature, AttributesSurviveDecomposeAndExactReconstruct) {
 // sharpest features. On a mesh without small vertices (an icosphere) nothing changes.
 TEST(Curvature, AreaFloorTamesTinyTriangleClusters) {
     const Structure s = read_structure(std::string(MOLMRA_TEST_DATA) + "/structures/1ubq.cif");
-    const Mesh m = surface(s, SurfaceOptions{});
+    // Marching tetrahedra leave clusters of tiny triangles after the clean-up; the default
+    // (dual) SES mesher does not, so its raw curvature needs no floor.
+    SurfaceOptions tetra;
+    tetra.mesher = SurfaceMesher::Tetra;
+    const Mesh m = surface(s, tetra);
     CurvatureOptions off;
     off.min_area_fraction = 0.0;
+    {
+        const Curvature dual = curvature(surface(s, SurfaceOptions{}), off);
+        double kmax = 0.0;
+        for (double v : dual.gaussian) kmax = std::max(kmax, std::abs(v));
+        EXPECT_LT(kmax, 1e3);
+    }
     const Curvature raw = curvature(m, off), c = curvature(m);
     auto max_abs = [](const std::vector<double>& x) {
         double r = 0.0;

@@ -100,10 +100,11 @@ double rel(double a, double b) {
 TEST(Surface, SingleSphereAllTypes) {
     const Structure s = make({{Vec3(0.3, -0.2, 0.1), 1.8}});
     for (SurfaceType t : {SurfaceType::VdW, SurfaceType::SAS, SurfaceType::SES}) {
-        // SES of small atoms: the inscribed-mesh (chord) deficit is second order, about 0.8 %
-        // for r = 1.8 at the default 0.5 A (docs/surfaces.md); 0.3 A brings it under 0.5 %.
+        // SES of small atoms: the inscribed-mesh (chord) deficit is second order, about 1.6 %
+        // for r = 1.8 at the default 0.5 A with the dual mesher (docs/surfaces.md); 0.2 A
+        // brings it under 0.5 %.
         SurfaceReport rep;
-        Mesh m = run(s, t, 1.4, rep, t == SurfaceType::SES ? 0.3 : 0.0);
+        Mesh m = run(s, t, 1.4, rep, t == SurfaceType::SES ? 0.2 : 0.0);
         const double r = t == SurfaceType::SAS ? 3.2 : 1.8;
         ASSERT_EQ(rep.components.size(), 1u);
         EXPECT_EQ(rep.components[0].euler, 2);
@@ -262,7 +263,7 @@ TEST(Surface, LabelsAreTheNearestAtom) {
 TEST(Surface, SesConvergesWithSpacing) {
     const Structure s = make({{Vec3(0, 0, 0), 1.7}, {Vec3(3.0, 0, 0), 1.5}});
     double prev = 1.0;
-    for (double h : {0.6, 0.4, 0.25}) {
+    for (double h : {0.5, 0.35, 0.2}) {
         SurfaceReport rep;
         run(s, SurfaceType::SES, 1.4, rep, h);
         const double r1 = 1.7, r2 = 1.5, p = 1.4, d = 3.0, R1 = r1 + p, R2 = r2 + p;
@@ -276,6 +277,49 @@ TEST(Surface, SesConvergesWithSpacing) {
         prev = err;
     }
     EXPECT_LT(prev, 0.003);
+}
+
+// Random clusters of atoms have cells whose marching-cubes polygon crosses a face twice on
+// both sides of it; the dual mesher mends the double edge this would make (docs/surfaces.md).
+// Every type through the dual mesher, and SES at several spacings, is a closed 2-manifold.
+TEST(Surface, DualMesherIsManifoldOnRandomClusters) {
+    std::size_t mended = 0;
+    std::uint64_t state = 12345;
+    auto uniform = [&state](double lo, double hi) {
+        state = state * 6364136223846793005ull + 1442695040888963407ull;
+        return lo + (hi - lo) * static_cast<double>(state >> 11) * 0x1.0p-53;
+    };
+    for (int cluster = 0; cluster < 3; ++cluster) {
+        std::vector<std::pair<Vec3, double>> b;
+        for (int i = 0; i < 150; ++i)
+            b.push_back({Vec3(uniform(0, 15), uniform(0, 15), uniform(0, 15)), uniform(1.4, 1.9)});
+        const Structure s = make(b);
+        for (double h : {0.5, 0.7, 1.0}) {
+            SurfaceOptions o;
+            o.spacing = h;
+            o.mesher = SurfaceMesher::Dual;
+            SurfaceReport rep;
+            const Mesh m = surface(s, o, &rep);
+            ValidateOptions vo;
+            vo.require_closed = true;
+            EXPECT_NO_THROW(validate(m, vo)) << "cluster " << cluster << " spacing " << h;
+            EXPECT_LE(rep.max_surface_error, 0.01 * h);
+            mended += rep.doubled_edges_split;
+        }
+        for (SurfaceType t : {SurfaceType::SAS, SurfaceType::VdW, SurfaceType::Gaussian}) {
+            SurfaceOptions o;
+            o.type = t;
+            o.spacing = 0.5;
+            o.mesher = SurfaceMesher::Dual;
+            SurfaceReport rep;
+            const Mesh m = surface(s, o, &rep);
+            ValidateOptions vo;
+            vo.require_closed = true;
+            EXPECT_NO_THROW(validate(m, vo)) << "type " << static_cast<int>(t);
+            mended += rep.doubled_edges_split;
+        }
+    }
+    EXPECT_GT(mended, 0u) << "no double edge was mended: the test no longer covers that path";
 }
 
 TEST(Surface, GaussianIsClosedAndOnItsLevelSet) {

@@ -3,9 +3,9 @@
 /// solvent-accessible (SAS), van der Waals (vdW) and Gaussian surfaces of a Structure.
 ///
 /// All lengths are in Angstrom, areas in Angstrom^2, volumes in Angstrom^3. The algorithm
-/// (sparse marching tetrahedra on the exact distance to the union of balls, projection of every
-/// vertex onto the exact surface, crease refinement and a clean-up pass) is described in
-/// docs/surfaces.md.
+/// (a sparse grid on the exact distance to the union of balls, contoured by dual marching
+/// cubes or marching tetrahedra, projection of every vertex onto the exact surface, crease
+/// refinement and a clean-up pass) is described in docs/surfaces.md.
 #pragma once
 
 #include <array>
@@ -24,6 +24,14 @@ enum class SurfaceType {
     Gaussian,  ///< level set of a sum of atomic Gaussians
 };
 
+/// How the grid is contoured (docs/surfaces.md).
+enum class SurfaceMesher {
+    Auto,   ///< Dual for SES, Tetra for SAS, vdW and Gaussian
+    Dual,   ///< dual marching cubes: one vertex per cell polygon, projected onto the surface;
+            ///< about half the vertices of Tetra at the same spacing, well-shaped triangles
+    Tetra,  ///< marching tetrahedra (Kuhn subdivision), then relaxation where needed
+};
+
 struct SurfaceOptions {
     SurfaceType type = SurfaceType::SES;
     double probe = 1.4;  ///< probe radius, Angstrom (SES and SAS); must be >= 0
@@ -37,6 +45,7 @@ struct SurfaceOptions {
     /// surface is the level set of the sum at `gaussian_level` (ChimeraX-like defaults).
     double gaussian_decay = 2.0;
     double gaussian_level = 1.0;
+    SurfaceMesher mesher = SurfaceMesher::Auto;
     /// Improve triangle quality (edge collapses and flips keeping vertices on the surface).
     bool cleanup = true;
     /// Insert vertices on the creases (circles where two spheres meet) of SAS and vdW.
@@ -69,6 +78,9 @@ struct SurfaceReport {
     /// to the exact surface; Gaussian: |level - field| / |gradient|).
     double max_surface_error = 0.0;
     std::size_t blocks = 0;      ///< grid blocks (8^3 cells) visited near the surface
+    /// Dual mesher: pairs of vertices that two quads would have joined by two edges, mended
+    /// by a vertex inserted on one of them (docs/surfaces.md).
+    std::size_t doubled_edges_split = 0;
     double seconds_field = 0.0;  ///< time of the field evaluation and contouring
     double seconds_total = 0.0;
 };
