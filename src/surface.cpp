@@ -83,8 +83,12 @@ private:
     }
     // Field value of a lattice point, given the atoms (indices into the union / Gaussian
     // arrays) that can matter for the block.
-    double value(const Vec3& x, const std::vector<std::uint32_t>& near) const;
-    double centre_value(const Vec3& x, double hd) const;
+    // SES: @p among, if given, holds every ball whose sphere passes within p + clamp of x.
+    double value(const Vec3& x, const std::vector<std::uint32_t>& near,
+                 const std::vector<std::uint32_t>* among = nullptr) const;
+    // @p among, if given, holds every ball within hd + p + 1 of x (see contour_block).
+    double centre_value(const Vec3& x, double hd,
+                        const std::vector<std::uint32_t>* among = nullptr) const;
     void contour_block(std::uint64_t block, BlockOut& out, std::vector<double>& vals,
                        std::vector<std::int32_t>& lmap, std::vector<std::uint32_t>& near) const;
     // Dual contouring of the cells of one block (local lattice values @p vals).
@@ -139,7 +143,8 @@ double Surfacer::gaussian(const Vec3& x, Vec3* grad) const {
     return o_.gaussian_level - sum;
 }
 
-double Surfacer::value(const Vec3& x, const std::vector<std::uint32_t>& near) const {
+double Surfacer::value(const Vec3& x, const std::vector<std::uint32_t>& near,
+                       const std::vector<std::uint32_t>* among) const {
     double v;
     if (type_ == SurfaceType::Gaussian) {
         const double k = o_.gaussian_decay;
@@ -163,10 +168,13 @@ double Surfacer::value(const Vec3& x, const std::vector<std::uint32_t>& near) co
             double D;
             Feature ft;
             // Only the sign must be exact (vertices are projected afterwards): stop at the
-            // first boundary point closer than p.
-            v = U_->nearest(x, p_ + clamp_, y, D, ft, nullptr, p_)
+            // first boundary point closer than p. |v| is a lower bound of the true |value|
+            // (the dual mesher proves the signs of neighbours with it), exact inside up to
+            // `reach`.
+            const double reach = dual_ ? 0.75 * clamp_ : clamp_;
+            v = U_->nearest(x, p_ + reach, y, D, ft, nullptr, p_, among)
                     ? std::clamp(p_ - D, -clamp_, clamp_)
-                    : -clamp_;
+                    : -reach;
         }
     }
     if (v == 0.0) v = 1e-12 * h_;  // zero counts as outside, consistently
@@ -174,15 +182,16 @@ double Surfacer::value(const Vec3& x, const std::vector<std::uint32_t>& near) co
 }
 
 // A value at the block centre with |v| exact up to hd (1-Lipschitz fields only).
-double Surfacer::centre_value(const Vec3& x, double hd) const {
-    const double f = U_->field(x, hd + p_ + 1.0);
+double Surfacer::centre_value(const Vec3& x, double hd,
+                              const std::vector<std::uint32_t>* among) const {
+    const double f = U_->field(x, hd + p_ + 1.0, among);
     if (type_ != SurfaceType::SES) return f;
     if (f >= 0.0) return p_ + f;
     if (-f - p_ > hd) return -(hd + 1.0);
     Vec3 y;
     double D;
     Feature ft;
-    if (!U_->nearest(x, p_ + hd + 1e-9, y, D, ft)) return -(hd + 1.0);
+    if (!U_->nearest(x, p_ + hd + 1e-9, y, D, ft, nullptr, 0.0, among)) return -(hd + 1.0);
     return p_ - D;
 }
 
@@ -222,6 +231,23 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
             if ((bc - U_->centre(i)).norm() - U_->radius(i) < hd + clamp_) near.push_back(i);
         });
     }
+    // The exact queries of the block look only at the balls whose sphere passes within
+    // hd + p + max(clamp, 1) of its centre (cell-list order, so results are bit for bit those
+    // of the cell-list queries): that covers every ball within reach of the queries of
+    // centre_value() and value() for any point of the block. Balls containing the centre
+    // deeper than that cannot exist here: the block's centre value would have proven it
+    // inside.
+    thread_local std::vector<std::uint32_t> shell, boxlist;
+    const bool ses = type_ == SurfaceType::SES;
+    const double reach = p_ + std::max(clamp_, 1.0) + 1e-9 * h_;
+    if (ses) {
+        shell.clear();
+        U_->cells().query(bc, hd + reach + U_->max_radius(), [&](std::uint32_t i) {
+            if (std::abs((bc - U_->centre(i)).norm() - U_->radius(i)) < hd + reach)
+                shell.push_back(i);
+        });
+    }
+    const std::vector<std::uint32_t>* among = ses ? &shell : nullptr;
     if (near.empty()) return;
     auto lidx = [](int i, int j, int k) { return i + kBP * (j + kBP * k); };
     // The lattice values matter only on grid edges that cross the surface; elsewhere only
@@ -237,6 +263,7 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
     const bool lipschitz = type_ != SurfaceType::Gaussian;
     struct Box {
         int lo[3], hi[3];  // cells lo .. hi (points lo .. hi inclusive)
+        double centre_value;
     };
     thread_local std::vector<Box> mixed;  // boxes whose points are all evaluated
     mixed.clear();
@@ -259,37 +286,123 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
         for (int c = 0; c < halves[2]; ++c)
             for (int b = 0; b < halves[1]; ++b)
                 for (int a = 0; a < halves[0]; ++a) {
-                    const Box s{{cuts[0][a], cuts[1][b], cuts[2][c]},
-                                {cuts[0][a + 1], cuts[1][b + 1], cuts[2][c + 1]}};
+                    Box s{{cuts[0][a], cuts[1][b], cuts[2][c]},
+                          {cuts[0][a + 1], cuts[1][b + 1], cuts[2][c + 1]},
+                          0.0};
                     const int d0 = s.hi[0] - s.lo[0], d1 = s.hi[1] - s.lo[1],
                               d2 = s.hi[2] - s.lo[2];
                     const Vec3 sc =
                         corner +
                         0.5 * h_ * Vec3(s.lo[0] + s.hi[0], s.lo[1] + s.hi[1], s.lo[2] + s.hi[2]);
                     const double shd = 0.5 * h_ * std::sqrt(double(d0 * d0 + d1 * d1 + d2 * d2));
-                    const double v = centre_value(sc, shd);
+                    const double v = centre_value(sc, shd, among);
                     if (std::abs(v) > shd * 1.0001 + 1e-9)
                         set_sign(s, v < 0 ? -1 : 1);
-                    else if (std::max({d0, d1, d2}) <= kLeaf)
+                    else if (std::max({d0, d1, d2}) <= kLeaf) {
+                        s.centre_value = v;
                         mixed.push_back(s);
-                    else
+                    } else
                         self(self, s);
                 }
     };
     // Without a Lipschitz bound every point is evaluated (all signs stay 0).
-    if (lipschitz) split(split, Box{{0, 0, 0}, {n[0], n[1], n[2]}});
+    if (lipschitz) split(split, Box{{0, 0, 0}, {n[0], n[1], n[2]}, 0.0});
     // Points of boxes with a possible sign change are evaluated, also where a neighbouring
     // proven box set their sign.
-    for (const Box& b : mixed) set_sign(b, 0);
+    // Dual contouring needs only the signs of the lattice points (its vertices come from the
+    // projection), so a sign proven by a box stays, and each evaluated point proves the sign
+    // of its neighbours closer than |value| (a lower bound of the 1-Lipschitz field); the
+    // box centre, known from the proof attempt, comes first. Marching tetrahedra
+    // interpolate: every point of a box with a possible sign change is evaluated.
+    const bool lazy = dual_ && lipschitz;
+    if (!lazy)
+        for (const Box& b : mixed) set_sign(b, 0);
+    // Points of a box with a possible sign change, with the box's own short list of balls
+    // (SES: those whose sphere passes within p + clamp of some point of the box).
+    thread_local std::vector<unsigned char> known;
+    known.assign(static_cast<std::size_t>(kBP) * kBP * kBP, 0);
+    thread_local std::vector<float> proof;  // radius of the sign proof of an evaluated point
+    if (lazy) proof.assign(static_cast<std::size_t>(kBP) * kBP * kBP, 0.0f);
+    // A point of a box: proven by an evaluated neighbour, or evaluated.
+    auto lazy_point = [&](int i, int j, int k, const std::vector<std::uint32_t>* list) {
+        const int l = lidx(i, j, k);
+        if (known[l] || sign[l] != 0) return;
+        known[l] = 1;
+        for (int dk = -1; dk <= 1; ++dk)
+            for (int dj = -1; dj <= 1; ++dj)
+                for (int di = -1; di <= 1; ++di) {
+                    const int a = i + di, b = j + dj, c = k + dk;
+                    if ((di | dj | dk) == 0 || a < 0 || b < 0 || c < 0 || a > n[0] || b > n[1] ||
+                        c > n[2])
+                        continue;
+                    const int m = lidx(a, b, c);
+                    const double dist = h_ * std::sqrt(double(di * di + dj * dj + dk * dk));
+                    if (proof[m] > dist * (1.0 + 1e-9)) {
+                        sign[l] = sign[m];
+                        vals[l] = sign[m] * std::max(double(proof[m]) - dist, 1e-3 * h_);
+                        return;
+                    }
+                }
+        const double v = value(lattice(i, j, k), near, list);
+        vals[l] = v;
+        sign[l] = v < 0 ? -1 : 1;
+        // float rounds; keep the proof radius below the double value.
+        proof[l] = static_cast<float>(std::abs(v) * (1.0 - 1e-6));
+    };
+    for (const Box& b : mixed) {
+        const std::vector<std::uint32_t>* list = nullptr;
+        if (ses) {
+            const Vec3 sc =
+                corner + 0.5 * h_ * Vec3(b.lo[0] + b.hi[0], b.lo[1] + b.hi[1], b.lo[2] + b.hi[2]);
+            const int d0 = b.hi[0] - b.lo[0], d1 = b.hi[1] - b.lo[1], d2 = b.hi[2] - b.lo[2];
+            const double shd = 0.5 * h_ * std::sqrt(double(d0 * d0 + d1 * d1 + d2 * d2));
+            const double lim = shd + p_ + clamp_ + 1e-9 * h_;
+            boxlist.clear();
+            for (std::uint32_t i : shell)
+                if (std::abs((sc - U_->centre(i)).norm() - U_->radius(i)) < lim)
+                    boxlist.push_back(i);
+            list = &boxlist;
+        }
+        if (lazy) {
+            const int ci = b.lo[0] + b.hi[0], cj = b.lo[1] + b.hi[1], ck = b.lo[2] + b.hi[2];
+            if (ci % 2 == 0 && cj % 2 == 0 && ck % 2 == 0 && b.centre_value != 0.0) {
+                // The centre is a lattice point whose exact value the proof attempt found.
+                const int l = lidx(ci / 2, cj / 2, ck / 2);
+                if (!known[l] && sign[l] == 0) {
+                    known[l] = 1;
+                    vals[l] = b.centre_value;
+                    sign[l] = b.centre_value < 0 ? -1 : 1;
+                    proof[l] = static_cast<float>(std::abs(b.centre_value) * (1.0 - 1e-6));
+                }
+            }
+            // Nearer the centre first: face centres, edge midpoints, corners.
+            for (int ring = 1; ring <= 3; ++ring)
+                for (int k = b.lo[2]; k <= b.hi[2]; ++k)
+                    for (int j = b.lo[1]; j <= b.hi[1]; ++j)
+                        for (int i = b.lo[0]; i <= b.hi[0]; ++i) {
+                            const int r = (2 * i != ci) + (2 * j != cj) + (2 * k != ck);
+                            if (r == ring || (ring == 3 && r == 0)) lazy_point(i, j, k, list);
+                        }
+            continue;
+        }
+        for (int k = b.lo[2]; k <= b.hi[2]; ++k)
+            for (int j = b.lo[1]; j <= b.hi[1]; ++j)
+                for (int i = b.lo[0]; i <= b.hi[0]; ++i) {
+                    const int l = lidx(i, j, k);
+                    if (known[l]) continue;
+                    known[l] = 1;
+                    vals[l] = value(lattice(i, j, k), near, list);
+                }
+    }
     int nneg = 0, npos = 0;
     for (int k = 0; k <= n[2]; ++k)
         for (int j = 0; j <= n[1]; ++j)
             for (int i = 0; i <= n[0]; ++i) {
                 const int l = lidx(i, j, k);
-                const double v =
-                    sign[l] != 0 ? (sign[l] < 0 ? -h_ : h_) : value(lattice(i, j, k), near);
-                vals[l] = v;
-                (v < 0 ? nneg : npos)++;
+                if (!known[l])
+                    vals[l] = sign[l] != 0 ? (sign[l] < 0 ? -h_ : h_)
+                                           : value(lattice(i, j, k), near, among);
+                (vals[l] < 0 ? nneg : npos)++;
             }
     if (nneg == 0 || npos == 0) return;
     if (dual_) {
@@ -611,6 +724,9 @@ Vec3 Surfacer::project(const Vec3& x0, Feature& feat, double& err, const Vec3* e
         Vec3 a = edge[0], b = edge[1];
         bool ins;
         if (ses_value(a, y, D, ins) > 0.0) std::swap(a, b);
+        // Dual vertices of the cells around one lattice edge share it: bracketing from the
+        // start point keeps their positions apart.
+        if (dual_) (ses_value(x0, y, D, ins) > 0.0 ? b : a) = x0;
         for (int it = 0; it < 40 && (a - b).norm() > 1e-7 * h_; ++it) {
             const Vec3 m = 0.5 * (a + b);
             (ses_value(m, y, D, ins) <= 0.0 ? a : b) = m;
@@ -763,6 +879,12 @@ Mesh Surfacer::run(SurfaceReport* report) {
     threads_ = o_.threads > 0 ? o_.threads : omp_get_max_threads();
     // SAS and vdW keep marching tetrahedra: their creases lose first-order area with the
     // coarser dual mesh (docs/surfaces.md, measured against FreeSASA).
+    if (o_.mesher == SurfaceMesher::Dual &&
+        (type_ == SurfaceType::SAS || type_ == SurfaceType::VdW))
+        fail<InvalidArgument>(
+            "surface: the dual mesher is for SES and Gaussian surfaces only (SAS and vdW "
+            "vertices projected onto a corner where three spheres meet can coincide); use the "
+            "auto or tetra mesher");
     dual_ = o_.mesher == SurfaceMesher::Dual ||
             (o_.mesher == SurfaceMesher::Auto && type_ == SurfaceType::SES);
     clamp_ = h_;
@@ -908,7 +1030,7 @@ Mesh Surfacer::run(SurfaceReport* report) {
     // cells around it, counter-clockwise seen from outside), with its edge key and which end
     // is inside; a fifth vertex is inserted where two polygons would share two edges.
     struct Poly {
-        Index v[5];
+        Index v[8];  // the four cells' vertices, and up to one inserted vertex per side
         int n;
         std::uint64_t ekey;
         bool low_inside;
@@ -1075,15 +1197,20 @@ Mesh Surfacer::run(SurfaceReport* report) {
             const std::uint64_t e0 = g * 8 + (1u << u), e1 = (g + step[u]) * 8 + (1u << v),
                                 e3 = g * 8 + (1u << v);
             Poly* q0 = find_poly(e0);
-            if (!q0) continue;
-            Poly* q1 = find_poly(q0->low_inside ? e3 : e1);  // around f00, else around f10
-            if (!q1) continue;
+            Poly* q1 = q0 ? find_poly(q0->low_inside ? e3 : e1) : nullptr;  // around f00 / f10
+            if (!q0 || !q1)
+                fail<Error>(
+                    "surface: internal error: a face crossed twice has no quads; "
+                    "please report this structure");
             Index shared[2];
             int ns = 0;
-            for (int c = 0; c < 4; ++c)
-                for (int d = 0; d < 4; ++d)
+            for (int c = 0; c < q0->n; ++c)
+                for (int d = 0; d < q1->n; ++d)
                     if (q0->v[c] == q1->v[d] && ns < 2) shared[ns++] = q0->v[c];
-            if (ns != 2) continue;
+            if (ns != 2)
+                fail<Error>(
+                    "surface: internal error: cannot mend a double edge of the dual "
+                    "mesh; please report this structure");
             Feature ft;
             double e;
             Vec3 edge[2];
@@ -1095,15 +1222,20 @@ Mesh Surfacer::run(SurfaceReport* report) {
             P.push_back(m);
             feat.push_back(ft);
             for (Poly* pl : {q0, q1}) {
-                for (int c = 0; c < 4; ++c) {
-                    const Index x = pl->v[c], y = pl->v[(c + 1) % 4];
+                bool put = false;
+                for (int c = 0; c < pl->n && !put; ++c) {
+                    const Index x = pl->v[c], y = pl->v[(c + 1) % pl->n];
                     if ((x == shared[0] && y == shared[1]) || (x == shared[1] && y == shared[0])) {
-                        for (int d = 4; d > c + 1; --d) pl->v[d] = pl->v[d - 1];
+                        for (int d = pl->n; d > c + 1; --d) pl->v[d] = pl->v[d - 1];
                         pl->v[c + 1] = mid;
-                        pl->n = 5;
-                        break;
+                        ++pl->n;
+                        put = true;
                     }
                 }
+                if (!put)
+                    fail<Error>(
+                        "surface: internal error: double edge of the dual mesh not "
+                        "found; please report this structure");
             }
         }
         // Quads split along the diagonal that gives the better triangles, facing outward
@@ -1128,10 +1260,25 @@ Mesh Surfacer::run(SurfaceReport* report) {
                     F.push_back({w[1], w[2], w[3]});
                 }
             } else {
+                // A fan from the first inserted vertex.
                 int c = 0;
-                while (pl.v[c] < static_cast<Index>(nv)) ++c;  // the inserted vertex
-                for (int t = 1; t < 4; ++t)
-                    F.push_back({pl.v[c], pl.v[(c + t) % 5], pl.v[(c + t + 1) % 5]});
+                while (pl.v[c] < static_cast<Index>(nv)) ++c;
+                for (int t = 1; t + 1 < pl.n; ++t)
+                    F.push_back({pl.v[c], pl.v[(c + t) % pl.n], pl.v[(c + t + 1) % pl.n]});
+            }
+        }
+        if (debug) {
+            Mesh dm;
+            dm.resize_vertices(static_cast<Index>(P.size()));
+            for (std::size_t v = 0; v < P.size(); ++v) dm.set_position(static_cast<Index>(v), P[v]);
+            for (const Face& t : F) dm.add_face(t[0], t[1], t[2]);
+            try {
+                ValidateOptions vo;
+                vo.require_closed = true;
+                validate(dm, vo);
+                std::fprintf(stderr, "surface: dual mesh before clean-up is valid\n");
+            } catch (const std::exception& e) {
+                std::fprintf(stderr, "surface: dual mesh before clean-up: %s\n", e.what());
             }
         }
         polys.clear();

@@ -241,9 +241,10 @@ void UnionOfBalls::drop_contained_balls(int threads) {
     cells_.build(c_, std::max(1.5 * rmax_, 1e-3));
 }
 
-double UnionOfBalls::field(const Vec3& x, double cutoff) const {
+double UnionOfBalls::field(const Vec3& x, double cutoff,
+                           const std::vector<std::uint32_t>* among) const {
     double f = cutoff;
-    cells_.query(x, rmax_ + cutoff, [&](std::uint32_t i) {
+    visit(x, cutoff, among, [&](std::uint32_t i) {
         const double d = (x - c_[i]).norm() - r_[i];
         if (d < f) f = d;
     });
@@ -306,7 +307,8 @@ bool UnionOfBalls::nearest_on_circle(std::uint32_t k, const Vec3& x, Vec3& y, bo
 }
 
 bool UnionOfBalls::nearest(const Vec3& x, double dmax, Vec3& y, double& dist, Feature& feature,
-                           bool* inside, double stop_below) const {
+                           bool* inside, double stop_below,
+                           const std::vector<std::uint32_t>* among) const {
     // Candidate balls sorted by the distance of x to their sphere, a lower bound of the
     // distance to any boundary point on that sphere: the scan stops at the first ball whose
     // bound exceeds the best distance found.
@@ -315,7 +317,7 @@ bool UnionOfBalls::nearest(const Vec3& x, double dmax, Vec3& y, double& dist, Fe
     thread_local std::vector<std::pair<double, std::uint32_t>> cand;
     cand.clear();
     bool in = false;
-    cells_.query(x, rmax_ + dmax, [&](std::uint32_t i) {
+    visit(x, dmax, among, [&](std::uint32_t i) {
         const double d2 = (x - c_[i]).squaredNorm();
         const double R = r_[i];
         in |= d2 < R * R;

@@ -74,15 +74,21 @@ public:
     UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii, int threads);
 
     /// min_i |x - c_i| - R_i over balls passing within @p cutoff of x, clamped to cutoff.
-    double field(const Vec3& x, double cutoff) const;
+    /// With @p among, only those balls are looked at (in their order): the caller promises
+    /// that they include every ball within cutoff of x (a list gathered for a whole box).
+    double field(const Vec3& x, double cutoff,
+                 const std::vector<std::uint32_t>* among = nullptr) const;
     /// The nearest point of the boundary within distance @p dmax of x (exact: spherical
     /// patches, exposed arcs of intersection circles and their end points). Returns false if
     /// there is none closer than dmax.
     /// If @p inside is given it receives whether x is inside the union (x within dmax of the
     /// boundary or inside). With @p stop_below > 0 the search returns the first boundary point
     /// closer than stop_below (enough to decide whether the distance is below it).
+    /// With @p among, only those balls are candidates (in their order; they must include every
+    /// ball whose sphere passes within dmax of x, and then @p inside is not reliable).
     bool nearest(const Vec3& x, double dmax, Vec3& y, double& dist, Feature& feature,
-                 bool* inside = nullptr, double stop_below = 0.0) const;
+                 bool* inside = nullptr, double stop_below = 0.0,
+                 const std::vector<std::uint32_t>* among = nullptr) const;
     /// Nearest point on exposed circle @p k to x; returns false if the circle is buried.
     bool nearest_on_circle(std::uint32_t k, const Vec3& x, Vec3& y, bool& corner) const;
     /// True if y is strictly inside a ball other than @p self.
@@ -106,6 +112,16 @@ public:
     }
 
 private:
+    // Visits the balls that may pass within @p radius of x: those of the cell list, or the
+    // given list.
+    template <class F>
+    void visit(const Vec3& x, double radius, const std::vector<std::uint32_t>* among, F&& f) const {
+        if (among) {
+            for (std::uint32_t i : *among) f(i);
+        } else {
+            cells_.query(x, rmax_ + radius, f);
+        }
+    }
     // Removes the balls that lie inside another one (docs/surfaces.md), before anything else.
     void drop_contained_balls(int threads);
     struct Circle {

@@ -281,7 +281,8 @@ TEST(Surface, SesConvergesWithSpacing) {
 
 // Random clusters of atoms have cells whose marching-cubes polygon crosses a face twice on
 // both sides of it; the dual mesher mends the double edge this would make (docs/surfaces.md).
-// Every type through the dual mesher, and SES at several spacings, is a closed 2-manifold.
+// SES and Gaussian surfaces through the dual mesher at several spacings are closed
+// 2-manifolds; SAS and vdW refuse it.
 TEST(Surface, DualMesherIsManifoldOnRandomClusters) {
     std::size_t mended = 0;
     std::uint64_t state = 12345;
@@ -294,7 +295,7 @@ TEST(Surface, DualMesherIsManifoldOnRandomClusters) {
         for (int i = 0; i < 150; ++i)
             b.push_back({Vec3(uniform(0, 15), uniform(0, 15), uniform(0, 15)), uniform(1.4, 1.9)});
         const Structure s = make(b);
-        for (double h : {0.5, 0.7, 1.0}) {
+        for (double h : {0.5, 0.7, 1.0, 3.0}) {
             SurfaceOptions o;
             o.spacing = h;
             o.mesher = SurfaceMesher::Dual;
@@ -306,17 +307,23 @@ TEST(Surface, DualMesherIsManifoldOnRandomClusters) {
             EXPECT_LE(rep.max_surface_error, 0.01 * h);
             mended += rep.doubled_edges_split;
         }
-        for (SurfaceType t : {SurfaceType::SAS, SurfaceType::VdW, SurfaceType::Gaussian}) {
+        for (double h : {0.5, 1.5}) {
             SurfaceOptions o;
-            o.type = t;
-            o.spacing = 0.5;
+            o.type = SurfaceType::Gaussian;
+            o.spacing = h;
             o.mesher = SurfaceMesher::Dual;
             SurfaceReport rep;
             const Mesh m = surface(s, o, &rep);
             ValidateOptions vo;
             vo.require_closed = true;
-            EXPECT_NO_THROW(validate(m, vo)) << "type " << static_cast<int>(t);
+            EXPECT_NO_THROW(validate(m, vo)) << "Gaussian, spacing " << h;
             mended += rep.doubled_edges_split;
+        }
+        for (SurfaceType t : {SurfaceType::SAS, SurfaceType::VdW}) {
+            SurfaceOptions o;
+            o.type = t;
+            o.mesher = SurfaceMesher::Dual;
+            EXPECT_THROW(surface(s, o), InvalidArgument);
         }
     }
     EXPECT_GT(mended, 0u) << "no double edge was mended: the test no longer covers that path";

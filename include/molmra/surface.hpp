@@ -77,7 +77,7 @@ struct SurfaceReport {
     /// Largest distance of a vertex from the exact surface, Angstrom (SES, SAS, vdW: distance
     /// to the exact surface; Gaussian: |level - field| / |gradient|).
     double max_surface_error = 0.0;
-    std::size_t blocks = 0;      ///< grid blocks (8^3 cells) visited near the surface
+    std::size_t blocks = 0;  ///< grid blocks (8^3 cells) visited near the surface
     /// Dual mesher: pairs of vertices that two quads would have joined by two edges, mended
     /// by a vertex inserted on one of them (docs/surfaces.md).
     std::size_t doubled_edges_split = 0;
@@ -92,8 +92,9 @@ struct SurfaceReport {
 /// SAS: nearest expanded sphere). Fills @p report if given.
 ///
 /// Throws InvalidArgument for an empty structure, non-finite or negative atom radii, a probe
-/// < 0, a spacing < 0 or > 10, Gaussian parameters <= 0, or a grid whose estimated memory
-/// exceeds the limit; Cancelled if the progress callback returns false.
+/// < 0, a spacing < 0 or > 10, Gaussian parameters <= 0, the dual mesher asked for a SAS or
+/// vdW surface, or a grid whose estimated memory exceeds the limit; Cancelled if the progress
+/// callback returns false.
 Mesh surface(const Structure& structure, const SurfaceOptions& options = {},
              SurfaceReport* report = nullptr);
 
