@@ -51,6 +51,33 @@ constexpr int kPerm[6][2] = {{1, 2}, {2, 4}, {4, 1}, {1, 4}, {4, 2}, {2, 1}};
 // Even permutations of (0,1,2,3) starting with a given vertex / a given pair.
 constexpr int kFirst[4][4] = {{0, 1, 2, 3}, {1, 0, 3, 2}, {2, 3, 0, 1}, {3, 2, 1, 0}};
 
+// std::sort on `threads` chunks in parallel, then pairwise merges (the same result as
+// std::sort for a strict total order).
+template <class T>
+void parallel_sort(std::vector<T>& v, int threads) {
+    const std::size_t n = v.size();
+    const int parts = std::min(threads, 16);
+    if (parts < 2 || n < 65536) {
+        std::sort(v.begin(), v.end());
+        return;
+    }
+    std::vector<std::size_t> cut(static_cast<std::size_t>(parts) + 1);
+    for (int c = 0; c <= parts; ++c)
+        cut[static_cast<std::size_t>(c)] =
+            n * static_cast<std::size_t>(c) / static_cast<std::size_t>(parts);
+    const auto at = [&](int c) {
+        return v.begin() +
+               static_cast<std::ptrdiff_t>(cut[static_cast<std::size_t>(std::min(c, parts))]);
+    };
+#pragma omp parallel for schedule(static, 1) num_threads(parts)
+    for (int c = 0; c < parts; ++c) std::sort(at(c), at(c + 1));
+    for (int w = 1; w < parts; w *= 2) {
+#pragma omp parallel for schedule(static, 1) num_threads(parts)
+        for (int c = 0; c < parts; c += 2 * w)
+            if (c + w < parts) std::inplace_merge(at(c), at(c + w), at(c + 2 * w));
+    }
+}
+
 double now() {
     return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch())
         .count();
@@ -998,6 +1025,9 @@ Mesh Surfacer::run(SurfaceReport* report) {
     // Contouring, block by block in parallel.
     const double tf0 = now();
     std::vector<BlockOut> outs(static_cast<std::size_t>(threads_));
+    // Per block: the thread that contoured it and its dual vertices in that thread's output.
+    std::vector<int> blk_thread(blocks.size(), 0);
+    std::vector<std::size_t> blk_start(blocks.size(), 0), blk_count(blocks.size(), 0);
     std::atomic<bool> cancelled{false};
     std::atomic<std::size_t> done{0};
 #pragma omp parallel num_threads(threads_)
@@ -1009,7 +1039,11 @@ Mesh Surfacer::run(SurfaceReport* report) {
 #pragma omp for schedule(dynamic, 4)
         for (std::size_t b = 0; b < blocks.size(); ++b) {
             if (cancelled.load(std::memory_order_relaxed)) continue;
+            const std::size_t d0 = out.dkey.size();
             contour_block(blocks[b], out, vals, lmap, near);
+            blk_thread[b] = omp_get_thread_num();
+            blk_start[b] = d0;
+            blk_count[b] = out.dkey.size() - d0;
             const std::size_t d = ++done;
             if (omp_get_thread_num() == 0 && o_.progress && (d & 255) == 0 &&
                 !o_.progress(
@@ -1020,6 +1054,7 @@ Mesh Surfacer::run(SurfaceReport* report) {
     }
     if (cancelled) fail<Cancelled>("surface: cancelled during contouring");
     const double tf1 = now();
+    stamp("contouring");
 
     // Vertices (positions before projection, and the lattice edge each one comes from) and
     // faces; dual contouring makes its faces after the projection, from `polys`.
@@ -1053,7 +1088,7 @@ Mesh Surfacer::run(SurfaceReport* report) {
         for (const BlockOut& b : outs)
             for (std::size_t v = 0; v < b.key.size(); ++v)
                 keys.emplace_back(b.key[v], static_cast<std::uint32_t>(keys.size()));
-        std::sort(keys.begin(), keys.end());
+        parallel_sort(keys, threads_);
         std::vector<Index> remap(nv_raw);
         std::vector<Vec3> raw_pos(nv_raw);
         {
@@ -1083,7 +1118,7 @@ Mesh Surfacer::run(SurfaceReport* report) {
         for (Face& t : F) {
             while (t[0] > t[1] || t[0] > t[2]) t = {t[1], t[2], t[0]};
         }
-        std::sort(F.begin(), F.end());
+        parallel_sort(F, threads_);
         keys.clear();
         keys.shrink_to_fit();
         raw_pos.clear();
@@ -1097,17 +1132,19 @@ Mesh Surfacer::run(SurfaceReport* report) {
         if (nd >= static_cast<std::size_t>(kInvalid) / 2 ||
             nr / 2 >= static_cast<std::size_t>(kInvalid))
             fail<InvalidArgument>("surface: more than 2^31 vertices; use a larger spacing");
-        // Canonical vertex order: by key (global cell, polygon ordinal), whatever the threads.
-        std::vector<std::pair<std::uint64_t, std::uint32_t>> keys;
-        keys.reserve(nd);
-        for (const BlockOut& b : outs)
-            for (std::uint64_t k : b.dkey)
-                keys.emplace_back(k, static_cast<std::uint32_t>(keys.size()));
-        std::sort(keys.begin(), keys.end());
+        // Canonical vertex order, whatever the threads: by block, then in the block's own
+        // order (cells, then polygons); neighbours in space stay near in memory.
+        std::vector<std::size_t> toff(outs.size() + 1, 0);
+        for (std::size_t t = 0; t < outs.size(); ++t) toff[t + 1] = toff[t] + outs[t].dkey.size();
         std::vector<Index> remap(nd);
-        for (std::size_t q = 0; q < nd; ++q) remap[keys[q].second] = static_cast<Index>(q);
-        keys.clear();
-        keys.shrink_to_fit();
+        {
+            Index next = 0;
+            for (std::size_t b = 0; b < blocks.size(); ++b) {
+                const std::size_t from =
+                    toff[static_cast<std::size_t>(blk_thread[b])] + blk_start[b];
+                for (std::size_t q = 0; q < blk_count[b]; ++q) remap[from + q] = next++;
+            }
+        }
         P.resize(nd);
         vkey.resize(nd);
         std::vector<std::pair<std::uint64_t, std::uint32_t>> recs;
@@ -1125,7 +1162,7 @@ Mesh Surfacer::run(SurfaceReport* report) {
                 b = BlockOut{};
             }
         }
-        std::sort(recs.begin(), recs.end());
+        parallel_sort(recs, threads_);
         polys.reserve(recs.size() / 4);
         for (std::size_t q = 0; q < recs.size();) {
             const std::uint64_t ekey = recs[q].first >> 3;
@@ -1178,6 +1215,7 @@ Mesh Surfacer::run(SurfaceReport* report) {
     }
     vkey.clear();
     vkey.shrink_to_fit();
+    stamp("projection loop");
     if (dual_) {
         // Two cells whose polygons both cross their common face twice: their dual vertices
         // u, w would be joined by two edges (each shared by two quads). One of the two is
@@ -1267,6 +1305,7 @@ Mesh Surfacer::run(SurfaceReport* report) {
                     F.push_back({pl.v[c], pl.v[(c + t) % pl.n], pl.v[(c + t + 1) % pl.n]});
             }
         }
+        stamp("dual faces");
         if (debug) {
             Mesh dm;
             dm.resize_vertices(static_cast<Index>(P.size()));
@@ -1281,12 +1320,9 @@ Mesh Surfacer::run(SurfaceReport* report) {
                 std::fprintf(stderr, "surface: dual mesh before clean-up: %s\n", e.what());
             }
         }
+        // The faces are in quad order (by lattice edge), whatever the threads.
         polys.clear();
         polys.shrink_to_fit();
-        for (Face& t : F) {
-            while (t[0] > t[1] || t[0] > t[2]) t = {t[1], t[2], t[0]};
-        }
-        std::sort(F.begin(), F.end());
     }
 
     MeshEditor ed;

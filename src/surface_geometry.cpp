@@ -130,8 +130,11 @@ UnionOfBalls::UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii,
                     if (k == j) continue;
                     const Vec3 w = c_[k] - C.c;
                     const double wu = w.dot(C.u), wv = w.dot(C.v);
-                    const double m = std::hypot(wu, wv);
+                    const double m2 = wu * wu + wv * wv;
                     const double q = C.rho * C.rho + w.squaredNorm() - r_[k] * r_[k];
+                    // Ball k misses the circle (q >= 2 rho m, the common case): no trigonometry.
+                    if (q > 0.0 && q * q >= 4.0 * C.rho * C.rho * m2) continue;
+                    const double m = std::sqrt(m2);
                     if (m < 1e-12 * C.rho) {
                         if (q < 0) buried = true;
                         continue;
