@@ -183,7 +183,12 @@ double Surfacer::value(const Vec3& x, const std::vector<std::uint32_t>& near,
         v = o_.gaussian_level - sum;
     } else {
         double f = clamp_;
-        for (std::uint32_t i : near) f = std::min(f, (x - U_->centre(i)).norm() - U_->radius(i));
+        for (std::uint32_t i : near) {  // a square root only for balls that may lower f
+            const double R = U_->radius(i), t = R + f;
+            if (t <= 0.0) continue;
+            const double d2 = (x - U_->centre(i)).squaredNorm();
+            if (d2 < t * t * (1.0 + 1e-12)) f = std::min(f, std::sqrt(d2) - R);
+        }
         if (type_ != SurfaceType::SES) {
             v = f;
         } else if (f >= 0.0) {
@@ -211,6 +216,20 @@ double Surfacer::value(const Vec3& x, const std::vector<std::uint32_t>& near,
 // A value at the block centre with |v| exact up to hd (1-Lipschitz fields only).
 double Surfacer::centre_value(const Vec3& x, double hd,
                               const std::vector<std::uint32_t>* among) const {
+    if (type_ == SurfaceType::SES && among) {
+        // One query: `among` holds every ball containing x (see contour_block), so the
+        // inside flag is exact; outside the union the distance to it gives p + D. Inside, a
+        // boundary point closer than p - hd proves the box positive at once.
+        Vec3 y;
+        double D;
+        Feature ft;
+        bool in = false;
+        const double dmax = p_ + hd + 1e-9;
+        const bool found = U_->nearest(x, dmax, y, D, ft, &in, std::max(0.0, p_ - hd), among);
+        if (!in) return p_ + (found ? D : dmax);
+        if (!found) return -(hd + 1.0);
+        return p_ - D;
+    }
     const double f = U_->field(x, hd + p_ + 1.0, among);
     if (type_ != SurfaceType::SES) return f;
     if (f >= 0.0) return p_ + f;
@@ -264,7 +283,7 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
     // centre_value() and value() for any point of the block. Balls containing the centre
     // deeper than that cannot exist here: the block's centre value would have proven it
     // inside.
-    thread_local std::vector<std::uint32_t> shell, boxlist;
+    thread_local std::vector<std::uint32_t> shell, boxlist, boxnear;
     const bool ses = type_ == SurfaceType::SES;
     const double reach = p_ + std::max(clamp_, 1.0) + 1e-9 * h_;
     if (ses) {
@@ -350,6 +369,7 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
     known.assign(static_cast<std::size_t>(kBP) * kBP * kBP, 0);
     thread_local std::vector<float> proof;  // radius of the sign proof of an evaluated point
     if (lazy) proof.assign(static_cast<std::size_t>(kBP) * kBP * kBP, 0.0f);
+    const std::vector<std::uint32_t>* bnear = &near;  // value()'s balls for the current box
     // A point of a box: proven by an evaluated neighbour, or evaluated.
     auto lazy_point = [&](int i, int j, int k, const std::vector<std::uint32_t>* list) {
         const int l = lidx(i, j, k);
@@ -370,7 +390,7 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
                         return;
                     }
                 }
-        const double v = value(lattice(i, j, k), near, list);
+        const double v = value(lattice(i, j, k), *bnear, list);
         vals[l] = v;
         sign[l] = v < 0 ? -1 : 1;
         // float rounds; keep the proof radius below the double value.
@@ -378,11 +398,20 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
     };
     for (const Box& b : mixed) {
         const std::vector<std::uint32_t>* list = nullptr;
+        const Vec3 sc =
+            corner + 0.5 * h_ * Vec3(b.lo[0] + b.hi[0], b.lo[1] + b.hi[1], b.lo[2] + b.hi[2]);
+        const int d0 = b.hi[0] - b.lo[0], d1 = b.hi[1] - b.lo[1], d2 = b.hi[2] - b.lo[2];
+        const double shd = 0.5 * h_ * std::sqrt(double(d0 * d0 + d1 * d1 + d2 * d2));
+        // The balls within reach of the box's points for value(): |x - c| - R < clamp.
+        bnear = &near;
+        if (type_ != SurfaceType::Gaussian) {
+            boxnear.clear();
+            for (std::uint32_t i : near)
+                if ((sc - U_->centre(i)).norm() - U_->radius(i) < shd + clamp_ + 1e-9 * h_)
+                    boxnear.push_back(i);
+            bnear = &boxnear;
+        }
         if (ses) {
-            const Vec3 sc =
-                corner + 0.5 * h_ * Vec3(b.lo[0] + b.hi[0], b.lo[1] + b.hi[1], b.lo[2] + b.hi[2]);
-            const int d0 = b.hi[0] - b.lo[0], d1 = b.hi[1] - b.lo[1], d2 = b.hi[2] - b.lo[2];
-            const double shd = 0.5 * h_ * std::sqrt(double(d0 * d0 + d1 * d1 + d2 * d2));
             const double lim = shd + p_ + clamp_ + 1e-9 * h_;
             boxlist.clear();
             for (std::uint32_t i : shell)
@@ -418,7 +447,7 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
                     const int l = lidx(i, j, k);
                     if (known[l]) continue;
                     known[l] = 1;
-                    vals[l] = value(lattice(i, j, k), near, list);
+                    vals[l] = value(lattice(i, j, k), *bnear, list);
                 }
     }
     int nneg = 0, npos = 0;

@@ -201,6 +201,13 @@ UnionOfBalls::UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii,
         }
         arcs_.insert(arcs_.end(), arcs[i].begin(), arcs[i].end());
     }
+    // A sphere with neighbours has boundary points only if some circle on it keeps an
+    // exposed arc (its exposed region, if any, is bounded by such arcs); the others are
+    // buried whole and never carry a nearest point.
+    exposed_.assign(n, 0);
+    for (std::size_t i = 0; i < n; ++i)
+        if (nbr_start_[i] == nbr_start_[i + 1]) exposed_[i] = 1;
+    for (const Circle& C : circles_) exposed_[C.i] = exposed_[C.j] = 1;
     arc_frames_.resize(arcs_.size());
     for (std::size_t a = 0; a < arcs_.size(); ++a) {
         const auto [st, len] = arcs_[a];
@@ -247,9 +254,11 @@ void UnionOfBalls::drop_contained_balls(int threads) {
 double UnionOfBalls::field(const Vec3& x, double cutoff,
                            const std::vector<std::uint32_t>* among) const {
     double f = cutoff;
-    visit(x, cutoff, among, [&](std::uint32_t i) {
-        const double d = (x - c_[i]).norm() - r_[i];
-        if (d < f) f = d;
+    visit(x, cutoff, among, [&](std::uint32_t i) {  // a square root only where f may drop
+        const double t = r_[i] + f;
+        if (t <= 0.0) return;
+        const double d2 = (x - c_[i]).squaredNorm();
+        if (d2 < t * t * (1.0 + 1e-12)) f = std::min(f, std::sqrt(d2) - r_[i]);
     });
     return f;
 }
@@ -324,12 +333,14 @@ bool UnionOfBalls::nearest(const Vec3& x, double dmax, Vec3& y, double& dist, Fe
         const double d2 = (x - c_[i]).squaredNorm();
         const double R = r_[i];
         in |= d2 < R * R;
+        if (!exposed_[i]) return;
         const double hi = R + dmax, lo = R - dmax;
         if (d2 >= hi * hi || (lo > 0.0 && d2 <= lo * lo)) return;
         const double gap = std::abs(std::sqrt(d2) - R);
         if (gap < dmax) cand.emplace_back(gap, i);
     });
     if (inside) *inside = in;
+    if (!in) stop_below = 0.0;  // outside the union the exact distance is wanted
     double best = dmax;
     bool found = false;
     std::size_t remaining = cand.size(), next = 0;

@@ -144,6 +144,7 @@ private:
     std::vector<Cap> caps_;
     std::vector<std::uint32_t> circ_start_;  // CSR: circles with i = min ball
     std::vector<Circle> circles_;
+    std::vector<std::uint8_t> exposed_;  // per ball: some of its sphere is on the boundary
     std::vector<std::pair<double, double>> arcs_;  // (start angle, length) in the (u, v) frame
     // Per arc, for nearest_on_circle() without trigonometry: unit directions (in the circle's
     // (u, v) frame) of its middle, start and end, and cos(length / 2) (-2 for a full circle).
