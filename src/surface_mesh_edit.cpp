@@ -107,7 +107,12 @@ bool MeshEditor::collapse(Index a, Index b, double min_angle_after) {
             if (v == a) v = b;
         const Vec3 n1 = normal(t[0], t[1], t[2]);
         const double l0 = n0.norm(), l1 = n1.norm();
-        if (l1 <= 0.0) return false;
+        // A face of zero area may stay so (coincident vertices, e.g. several projected onto
+        // one corner, are merged one collapse at a time); no other face may become one.
+        if (l1 <= 0.0) {
+            if (l0 > 0.0) return false;
+            continue;
+        }
         if (l0 > 0.0 && n0.dot(n1) < 0.5 * l0 * l1) return false;
         if (triangle_min_sine(P[t[0]], P[t[1]], P[t[2]]) < min_sine_after) return false;
     }

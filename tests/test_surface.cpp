@@ -12,6 +12,8 @@
 #include <string>
 #include <vector>
 
+#include "../src/surface_mesh_edit.hpp"
+
 using namespace molmra;
 
 namespace {
@@ -491,3 +493,46 @@ TEST_P(SurfaceFreeSasa, SesManifoldAndQuality) {
 
 INSTANTIATE_TEST_SUITE_P(Proteins, SurfaceFreeSasa,
                          ::testing::Values("1ubq.pdb", "1d3z.pdb", "1a0q.pdb"));
+
+// Several vertices projected onto one point (a corner where three vdW spheres meet) form a
+// patch of zero-area faces. Collapses must be able to merge them one at a time: a collapse
+// may leave a face of zero area as it was (before the fix every such collapse was refused
+// and 3p3w's vdW surface failed validation with 12 degenerate faces).
+TEST(Surface, CoincidentVerticesCollapse) {
+    detail::MeshEditor ed;
+    const int n = 6;
+    const Vec3 apex(0, 0, 1);
+    for (int i = 0; i < n; ++i) {
+        const double t = 2.0 * kPi * i / n;
+        ed.P.push_back(Vec3(std::cos(t), std::sin(t), 0.0));  // ring 0..5
+    }
+    for (int i = 0; i < n; ++i) ed.P.push_back(apex);  // coincident ring 6..11
+    ed.P.push_back(apex);                              // coincident centre 12
+    ed.P.push_back(Vec3(0, 0, -1));                    // bottom 13
+    for (int i = 0; i < n; ++i) {
+        const Index r0 = static_cast<Index>(i), r1 = static_cast<Index>((i + 1) % n);
+        const Index c0 = r0 + n, c1 = r1 + n;
+        ed.F.push_back({13, r1, r0});
+        ed.F.push_back({r0, r1, c1});
+        ed.F.push_back({r0, c1, c0});
+        ed.F.push_back({c0, c1, 12});
+    }
+    ed.prio.assign(ed.P.size(), 0);
+    ed.tag.assign(ed.P.size(), {kInvalid, kInvalid});
+    ed.build();
+    // Merge the coincident vertices: the centre first, then around the ring.
+    EXPECT_TRUE(ed.collapse(12, 6, 0.0));
+    for (int round = 0; round < 4; ++round)
+        for (Index a = 7; a < 12; ++a)
+            if (ed.alive_vertex(a)) ed.collapse(a, 6, 0.0);
+    std::vector<Index> keep;
+    ed.compact(keep);
+    Mesh m;
+    m.resize_vertices(static_cast<Index>(ed.P.size()));
+    for (std::size_t v = 0; v < ed.P.size(); ++v) m.set_position(static_cast<Index>(v), ed.P[v]);
+    for (const Face& t : ed.F) m.add_face(t[0], t[1], t[2]);
+    ValidateOptions vo;
+    vo.require_closed = true;
+    EXPECT_NO_THROW(validate(m, vo));
+    EXPECT_EQ(m.num_vertices(), 8u);  // a hexagonal bipyramid
+}
