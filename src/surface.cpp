@@ -370,6 +370,7 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
     thread_local std::vector<float> proof;  // radius of the sign proof of an evaluated point
     if (lazy) proof.assign(static_cast<std::size_t>(kBP) * kBP * kBP, 0.0f);
     const std::vector<std::uint32_t>* bnear = &near;  // value()'s balls for the current box
+    const double step[4] = {0.0, h_, h_ * std::sqrt(2.0), h_ * std::sqrt(3.0)};
     // A point of a box: proven by an evaluated neighbour, or evaluated.
     auto lazy_point = [&](int i, int j, int k, const std::vector<std::uint32_t>* list) {
         const int l = lidx(i, j, k);
@@ -383,7 +384,7 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
                         c > n[2])
                         continue;
                     const int m = lidx(a, b, c);
-                    const double dist = h_ * std::sqrt(double(di * di + dj * dj + dk * dk));
+                    const double dist = step[di * di + dj * dj + dk * dk];
                     if (proof[m] > dist * (1.0 + 1e-9)) {
                         sign[l] = sign[m];
                         vals[l] = sign[m] * std::max(double(proof[m]) - dist, 1e-3 * h_);
@@ -1543,8 +1544,14 @@ Mesh Surfacer::run(SurfaceReport* report) {
     ed.build();
     {
         const double tiny = 1e-4 * h_;
+        // Faces with an edge shorter than `tiny`, found in parallel (there are few).
+        std::vector<unsigned char> has_tiny(ed.F.size(), 0);
+#pragma omp parallel for schedule(static) num_threads(threads_)
+        for (std::size_t f = 0; f < ed.F.size(); ++f)
+            for (int e = 0; e < 3; ++e)
+                if ((ed.P[ed.F[f][e]] - ed.P[ed.F[f][(e + 1) % 3]]).norm() < tiny) has_tiny[f] = 1;
         for (Index f = 0; f < ed.F.size(); ++f) {
-            if (!ed.alive_face(f)) continue;
+            if (!has_tiny[f] || !ed.alive_face(f)) continue;
             for (int e = 0; e < 3 && ed.alive_face(f); ++e) {
                 const Index a = ed.F[f][e], b = ed.F[f][(e + 1) % 3];
                 if ((ed.P[a] - ed.P[b]).norm() < tiny) {
@@ -1567,7 +1574,13 @@ Mesh Surfacer::run(SurfaceReport* report) {
         // failed, or that is not poor, is skipped until it is marked: the sweeps make the
         // same edits in the same order as full sweeps would, without retrying every poor
         // face in every iteration.
-        std::vector<unsigned char> dirty(ed.F.size(), 3);
+        // Faces of 30 degrees or more are skipped by both sweeps until an edit marks them;
+        // found in parallel, so that the sequential sweeps visit the poor faces only.
+        std::vector<unsigned char> dirty(ed.F.size(), 0);
+#pragma omp parallel for schedule(static) num_threads(threads_)
+        for (std::size_t f = 0; f < ed.F.size(); ++f)
+            if (ed.alive_face(static_cast<Index>(f)) && ed.min_sine(static_cast<Index>(f)) < 0.5)
+                dirty[f] = 3;
         ed.touched = &dirty;
         for (int iter = 0; iter < iterations; ++iter) {
             std::size_t changes = 0;

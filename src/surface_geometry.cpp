@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 
 namespace molmra::detail {
 
@@ -325,8 +326,10 @@ bool UnionOfBalls::nearest(const Vec3& x, double dmax, Vec3& y, double& dist, Fe
     // distance to any boundary point on that sphere: the scan stops at the first ball whose
     // bound exceeds the best distance found.
     // The candidates are taken in increasing order by repeated minimum selection (the scan
-    // usually ends after one or two), switching to a sort if many are visited.
-    thread_local std::vector<std::pair<double, std::uint32_t>> cand;
+    // usually ends after one or two), switching to a sort if many are visited. A candidate
+    // is one integer: the bits of its bound as a float rounded down (still a lower bound;
+    // the order of non-negative floats is that of their bits) above the ball index.
+    thread_local std::vector<std::uint64_t> cand;
     cand.clear();
     bool in = false;
     visit(x, dmax, among, [&](std::uint32_t i) {
@@ -337,7 +340,12 @@ bool UnionOfBalls::nearest(const Vec3& x, double dmax, Vec3& y, double& dist, Fe
         const double hi = R + dmax, lo = R - dmax;
         if (d2 >= hi * hi || (lo > 0.0 && d2 <= lo * lo)) return;
         const double gap = std::abs(std::sqrt(d2) - R);
-        if (gap < dmax) cand.emplace_back(gap, i);
+        if (!(gap < dmax)) return;
+        float g = static_cast<float>(gap);
+        if (static_cast<double>(g) > gap) g = std::nextafter(g, 0.0f);
+        std::uint32_t bits;
+        std::memcpy(&bits, &g, sizeof bits);
+        cand.push_back((static_cast<std::uint64_t>(bits) << 32) | i);
     });
     if (inside) *inside = in;
     if (!in) stop_below = 0.0;  // outside the union the exact distance is wanted
@@ -346,7 +354,7 @@ bool UnionOfBalls::nearest(const Vec3& x, double dmax, Vec3& y, double& dist, Fe
     std::size_t remaining = cand.size(), next = 0;
     bool sorted = false;
     while (remaining > 0) {
-        std::pair<double, std::uint32_t> c;
+        std::uint64_t c;
         if (sorted) {
             c = cand[next++];
             --remaining;
@@ -362,11 +370,17 @@ bool UnionOfBalls::nearest(const Vec3& x, double dmax, Vec3& y, double& dist, Fe
                 next = 0;
             }
         }
-        const double gap = c.first;
-        const std::uint32_t i = c.second;
-        if (gap >= best) break;
+        const std::uint32_t i = static_cast<std::uint32_t>(c & 0xffffffffu);
+        {
+            const std::uint32_t bits = static_cast<std::uint32_t>(c >> 32);
+            float g;
+            std::memcpy(&g, &bits, sizeof g);
+            if (static_cast<double>(g) >= best) break;
+        }
         const Vec3 d = x - c_[i];
         const double dc = d.norm();
+        const double gap = std::abs(dc - r_[i]);
+        if (gap >= best) continue;
         if (dc > 1e-12) {
             const Vec3 yc = c_[i] + d * (r_[i] / dc);
             if (!buried(yc, i)) {
