@@ -96,6 +96,15 @@ struct BlockOut {
     std::vector<std::uint64_t> dkey, dedge, dface;
     std::vector<Vec3> dpos;
     std::vector<std::pair<std::uint64_t, std::uint32_t>> rec;
+    // Quads of the lattice edges whose four cells are all in one block, made in the block:
+    // block-local dual vertices (counter-clockwise about +a), the edge key and whether its
+    // lower end is inside. Records are kept for the other edges only.
+    struct Quad {
+        std::uint32_t v[4];
+        std::uint64_t ekey;
+        bool low_inside;
+    };
+    std::vector<Quad> quad;
 };
 
 class Surfacer {
@@ -605,6 +614,10 @@ void Surfacer::dual_cells(const std::int64_t o[3], const int n[3], const std::ve
             }
         return F;
     }();
+    // Block-local dual vertex of each crossing (cell, cube edge), for the in-block quads.
+    auto cidx = [](int i, int j, int k) { return i + kB * (j + kB * k); };
+    thread_local std::vector<std::int32_t> cev;
+    cev.assign(static_cast<std::size_t>(kB) * kB * kB * 12, -1);
     for (int k = 0; k < n[2]; ++k)
         for (int j = 0; j < n[1]; ++j)
             for (int i = 0; i < n[0]; ++i) {
@@ -690,6 +703,12 @@ void Surfacer::dual_cells(const std::int64_t o[3], const int n[3], const std::ve
                     const int b = (ed.a + 1) % 3, c = (ed.a + 2) % 3;
                     const int bb = (ed.lo >> b) & 1, bc = (ed.lo >> c) & 1;
                     const int q = bb ? (bc ? 0 : 3) : (bc ? 1 : 2);
+                    cev[static_cast<std::size_t>(cidx(i, j, k) * 12 + e)] = local[e];
+                    // The cell at position 0 around the edge, and whether all four cells
+                    // are in this block (then the block makes the quad itself).
+                    const int cc[3] = {i, j, k};
+                    const int ob = cc[b] - (1 - bb), oc = cc[c] - (1 - bc);
+                    if (ob >= 0 && ob + 1 < n[b] && oc >= 0 && oc + 1 < n[c]) continue;
                     out.rec.emplace_back(
                         ((ekey * 4 + static_cast<std::uint64_t>(q)) << 1) | (va < 0 ? 1u : 0u),
                         static_cast<std::uint32_t>(local[e]));
@@ -710,6 +729,41 @@ void Surfacer::dual_cells(const std::int64_t o[3], const int n[3], const std::ve
                     out.dface.push_back(g * 3 + static_cast<std::uint64_t>(f.a));
                 }
             }
+    // Quads of the lattice edges inside the block, from the cell at position 0 (the edge at
+    // its corner with bits b and c set: cube edge 4 a + 3); the other three cells are at +b
+    // (cube edge 4 a + 2), +b +c (4 a) and +c (4 a + 1).
+    for (int k = 0; k < n[2]; ++k)
+        for (int j = 0; j < n[1]; ++j)
+            for (int i = 0; i < n[0]; ++i)
+                for (int a = 0; a < 3; ++a) {
+                    const int e0 = 4 * a + 3;
+                    const std::int32_t v0 = cev[static_cast<std::size_t>(cidx(i, j, k) * 12 + e0)];
+                    if (v0 < 0) continue;
+                    const int b = (a + 1) % 3, c = (a + 2) % 3;
+                    int cb[3] = {i, j, k}, cc[3] = {i, j, k}, cbc[3] = {i, j, k};
+                    cb[b] += 1;
+                    cc[c] += 1;
+                    cbc[b] += 1;
+                    cbc[c] += 1;
+                    if (cbc[b] >= n[b] || cbc[c] >= n[c]) continue;  // made from records
+                    BlockOut::Quad qd;
+                    qd.v[0] = static_cast<std::uint32_t>(v0);
+                    qd.v[1] = static_cast<std::uint32_t>(
+                        cev[static_cast<std::size_t>(cidx(cb[0], cb[1], cb[2]) * 12 + 4 * a + 2)]);
+                    qd.v[2] = static_cast<std::uint32_t>(
+                        cev[static_cast<std::size_t>(cidx(cbc[0], cbc[1], cbc[2]) * 12 + 4 * a)]);
+                    qd.v[3] = static_cast<std::uint32_t>(
+                        cev[static_cast<std::size_t>(cidx(cc[0], cc[1], cc[2]) * 12 + 4 * a + 1)]);
+                    // The edge's lower end: corner (bits b, c set) of the position-0 cell.
+                    const int lo = (1 << b) | (1 << c);
+                    const int pi = i + (lo & 1), pj = j + ((lo >> 1) & 1), pk = k + ((lo >> 2) & 1);
+                    qd.low_inside = vals[lidx(pi, pj, pk)] < 0;
+                    const std::uint64_t g = static_cast<std::uint64_t>(o[0] + pi) +
+                                            NX * (static_cast<std::uint64_t>(o[1] + pj) +
+                                                  NY * static_cast<std::uint64_t>(o[2] + pk));
+                    qd.ekey = g * 8 + (std::uint64_t{1} << a);
+                    out.quad.push_back(qd);
+                }
 }
 
 // SES: g = p - D (D = distance to the SAS boundary inside the SAS union), > 0 outside.
@@ -1058,6 +1112,7 @@ Mesh Surfacer::run(SurfaceReport* report) {
     // Per block: the thread that contoured it and its dual vertices in that thread's output.
     std::vector<int> blk_thread(blocks.size(), 0);
     std::vector<std::size_t> blk_start(blocks.size(), 0), blk_count(blocks.size(), 0);
+    std::vector<std::size_t> blk_qstart(blocks.size(), 0), blk_qcount(blocks.size(), 0);
     std::atomic<bool> cancelled{false};
     std::atomic<std::size_t> done{0};
 #pragma omp parallel num_threads(threads_)
@@ -1069,11 +1124,13 @@ Mesh Surfacer::run(SurfaceReport* report) {
 #pragma omp for schedule(dynamic, 4)
         for (std::size_t b = 0; b < blocks.size(); ++b) {
             if (cancelled.load(std::memory_order_relaxed)) continue;
-            const std::size_t d0 = out.dkey.size();
+            const std::size_t d0 = out.dkey.size(), q0 = out.quad.size();
             contour_block(blocks[b], out, vals, lmap, near);
             blk_thread[b] = omp_get_thread_num();
             blk_start[b] = d0;
             blk_count[b] = out.dkey.size() - d0;
+            blk_qstart[b] = q0;
+            blk_qcount[b] = out.quad.size() - q0;
             const std::size_t d = ++done;
             if (omp_get_thread_num() == 0 && o_.progress && (d & 255) == 0 &&
                 !o_.progress(
@@ -1177,6 +1234,24 @@ Mesh Surfacer::run(SurfaceReport* report) {
         }
         P.resize(nd);
         vkey.resize(nd);
+        std::size_t nq = 0;
+        for (const BlockOut& b : outs) nq += b.quad.size();
+        polys.reserve(nq + nr / 4);
+        // In-block quads first, in block order.
+        for (std::size_t b = 0; b < blocks.size(); ++b) {
+            const std::size_t t = static_cast<std::size_t>(blk_thread[b]);
+            const std::vector<BlockOut::Quad>& qs = outs[t].quad;
+            for (std::size_t q = blk_qstart[b]; q < blk_qstart[b] + blk_qcount[b]; ++q) {
+                const BlockOut::Quad& qd = qs[q];
+                Poly pl{};
+                pl.n = 4;
+                pl.ekey = qd.ekey;
+                pl.low_inside = qd.low_inside;
+                for (int c = 0; c < 4; ++c)
+                    pl.v[pl.low_inside ? c : 3 - c] = remap[toff[t] + qd.v[c]];
+                polys.push_back(pl);
+            }
+        }
         std::vector<std::pair<std::uint64_t, std::uint32_t>> recs;
         recs.reserve(nr);
         {
@@ -1193,7 +1268,6 @@ Mesh Surfacer::run(SurfaceReport* report) {
             }
         }
         parallel_sort(recs, threads_);
-        polys.reserve(recs.size() / 4);
         for (std::size_t q = 0; q < recs.size();) {
             const std::uint64_t ekey = recs[q].first >> 3;
             std::size_t e = q;
@@ -1251,10 +1325,30 @@ Mesh Surfacer::run(SurfaceReport* report) {
         // u, w would be joined by two edges (each shared by two quads). One of the two is
         // split by a new vertex on the surface, inserted between u and w in its two quads
         // (those of the face's two lattice edges around one inside corner).
+        // The polygons of the lattice edges of the doubled faces (polygons are not sorted by
+        // edge key: in-block quads come first).
+        std::vector<std::uint64_t> need;
+        for (std::uint64_t fk : doubled) {
+            const std::uint64_t g = fk / 3;
+            const int a = static_cast<int>(fk % 3);
+            const int u = a == 0 ? 1 : 0, v = a == 2 ? 1 : 2;
+            const std::uint64_t step[3] = {1, NX, NX * NY};
+            need.push_back(g * 8 + (1u << u));
+            need.push_back((g + step[u]) * 8 + (1u << v));
+            need.push_back(g * 8 + (1u << v));
+        }
+        std::sort(need.begin(), need.end());
+        need.erase(std::unique(need.begin(), need.end()), need.end());
+        std::vector<std::pair<std::uint64_t, std::size_t>> where;
+        if (!need.empty())
+            for (std::size_t q = 0; q < polys.size(); ++q)
+                if (std::binary_search(need.begin(), need.end(), polys[q].ekey))
+                    where.emplace_back(polys[q].ekey, q);
+        std::sort(where.begin(), where.end());
         auto find_poly = [&](std::uint64_t ekey) -> Poly* {
-            auto it = std::lower_bound(polys.begin(), polys.end(), ekey,
-                                       [](const Poly& pl, std::uint64_t k) { return pl.ekey < k; });
-            return it != polys.end() && it->ekey == ekey ? &*it : nullptr;
+            auto it =
+                std::lower_bound(where.begin(), where.end(), std::make_pair(ekey, std::size_t{0}));
+            return it != where.end() && it->first == ekey ? &polys[it->second] : nullptr;
         };
         for (std::uint64_t fk : doubled) {
             const std::uint64_t g = fk / 3;

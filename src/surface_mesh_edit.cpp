@@ -27,6 +27,11 @@ void MeshEditor::build() {
     vdead_.assign(P.size(), 0);
     if (prio.size() != P.size()) prio.assign(P.size(), 0);
     if (tag.size() != P.size()) tag.assign(P.size(), {kInvalid, kInvalid});
+    // One allocation per vertex: its degree, with room for a few edits.
+    std::vector<std::uint32_t> degree(P.size(), 0);
+    for (const Face& t : F)
+        for (Index v : t) ++degree[v];
+    for (std::size_t v = 0; v < P.size(); ++v) vf_[v].reserve(degree[v] + 2);
     for (Index f = 0; f < F.size(); ++f)
         for (Index v : F[f]) vf_[v].push_back(f);
 }
