@@ -78,6 +78,18 @@ void parallel_sort(std::vector<T>& v, int threads) {
     }
 }
 
+// The lattice values at the eight corners of cell (i, j, k) of a block (corner c has bits
+// x = 1, y = 2, z = 4); returns how many are negative (inside).
+int cell_values(const std::vector<double>& vals, int i, int j, int k, double cv[8]) {
+    int neg = 0;
+    for (int c = 0; c < 8; ++c) {
+        cv[c] = vals[static_cast<std::size_t>(
+            i + (c & 1) + kBP * (j + ((c >> 1) & 1) + kBP * (k + ((c >> 2) & 1))))];
+        neg += cv[c] < 0;
+    }
+    return neg;
+}
+
 double now() {
     return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch())
         .count();
@@ -501,11 +513,7 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
         for (int j = 0; j < n[1]; ++j)
             for (int i = 0; i < n[0]; ++i) {
                 double cv[8];
-                int neg = 0;
-                for (int c = 0; c < 8; ++c) {
-                    cv[c] = vals[lidx(i + (c & 1), j + ((c >> 1) & 1), k + ((c >> 2) & 1))];
-                    neg += cv[c] < 0;
-                }
+                const int neg = cell_values(vals, i, j, k, cv);
                 if (neg == 0 || neg == 8) continue;
                 for (int t = 0; t < 6; ++t) {
                     const int a = kPerm[t][0], ab = kPerm[t][0] | kPerm[t][1];
@@ -622,11 +630,7 @@ void Surfacer::dual_cells(const std::int64_t o[3], const int n[3], const std::ve
         for (int j = 0; j < n[1]; ++j)
             for (int i = 0; i < n[0]; ++i) {
                 double cv[8];
-                int neg = 0;
-                for (int c = 0; c < 8; ++c) {
-                    cv[c] = vals[lidx(i + (c & 1), j + ((c >> 1) & 1), k + ((c >> 2) & 1))];
-                    neg += cv[c] < 0;
-                }
+                const int neg = cell_values(vals, i, j, k, cv);
                 if (neg == 0 || neg == 8) continue;
                 int par[12];
                 bool cross[12];

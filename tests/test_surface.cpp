@@ -297,28 +297,21 @@ TEST(Surface, DualMesherIsManifoldOnRandomClusters) {
         for (int i = 0; i < 150; ++i)
             b.push_back({Vec3(uniform(0, 15), uniform(0, 15), uniform(0, 15)), uniform(1.4, 1.9)});
         const Structure s = make(b);
-        for (double h : {0.5, 0.7, 1.0, 3.0}) {
+        const std::pair<SurfaceType, double> runs[] = {
+            {SurfaceType::SES, 0.5}, {SurfaceType::SES, 0.7},      {SurfaceType::SES, 1.0},
+            {SurfaceType::SES, 3.0}, {SurfaceType::Gaussian, 0.5}, {SurfaceType::Gaussian, 1.5}};
+        for (const auto& [type, h] : runs) {
             SurfaceOptions o;
+            o.type = type;
             o.spacing = h;
             o.mesher = SurfaceMesher::Dual;
             SurfaceReport rep;
             const Mesh m = surface(s, o, &rep);
             ValidateOptions vo;
             vo.require_closed = true;
-            EXPECT_NO_THROW(validate(m, vo)) << "cluster " << cluster << " spacing " << h;
+            EXPECT_NO_THROW(validate(m, vo))
+                << "cluster " << cluster << " type " << static_cast<int>(type) << " spacing " << h;
             EXPECT_LE(rep.max_surface_error, 0.01 * h);
-            mended += rep.doubled_edges_split;
-        }
-        for (double h : {0.5, 1.5}) {
-            SurfaceOptions o;
-            o.type = SurfaceType::Gaussian;
-            o.spacing = h;
-            o.mesher = SurfaceMesher::Dual;
-            SurfaceReport rep;
-            const Mesh m = surface(s, o, &rep);
-            ValidateOptions vo;
-            vo.require_closed = true;
-            EXPECT_NO_THROW(validate(m, vo)) << "Gaussian, spacing " << h;
             mended += rep.doubled_edges_split;
         }
         for (SurfaceType t : {SurfaceType::SAS, SurfaceType::VdW}) {
