@@ -117,6 +117,10 @@ struct BlockOut {
         bool low_inside;
     };
     std::vector<Quad> quad;
+    // Dual vertices are projected in their block (the balls near it are in cache): their
+    // features and the largest distance left.
+    std::vector<detail::Feature> dfeat;
+    double max_err = 0.0;
 };
 
 class Surfacer {
@@ -143,6 +147,16 @@ private:
     void dual_cells(const std::int64_t o[3], const int n[3], const std::vector<double>& vals,
                     BlockOut& out) const;
     Vec3 project(const Vec3& x, Feature& feat, double& err, const Vec3* edge = nullptr) const;
+    // The end points of the lattice edge with key point index * 8 + direction.
+    void edge_ends(std::uint64_t key, Vec3 edge[2]) const {
+        const std::uint64_t NX = static_cast<std::uint64_t>(ncell_[0] + 1),
+                            NY = static_cast<std::uint64_t>(ncell_[1] + 1);
+        const std::uint64_t g = key / 8, d = key % 8;
+        edge[0] = lo_ + h_ * Vec3(static_cast<double>(g % NX), static_cast<double>((g / NX) % NY),
+                                  static_cast<double>(g / (NX * NY)));
+        edge[1] = edge[0] + h_ * Vec3(static_cast<double>(d & 1), static_cast<double>((d >> 1) & 1),
+                                      static_cast<double>((d >> 2) & 1));
+    }
     double ses_value(const Vec3& x, Vec3& y, double& D, bool& inside) const;
     void relax(MeshEditor& ed, std::vector<Feature>& feat, int iterations) const;
     void set_tags(MeshEditor& ed, const std::vector<Feature>& feat) const {
@@ -484,7 +498,17 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
             }
     if (nneg == 0 || npos == 0) return;
     if (dual_) {
+        const std::size_t d0 = out.dpos.size();
         dual_cells(o, n, vals, out);
+        for (std::size_t v = d0; v < out.dpos.size(); ++v) {
+            Vec3 edge[2];
+            edge_ends(out.dedge[v], edge);
+            Feature f;
+            double e;
+            out.dpos[v] = project(out.dpos[v], f, e, edge);
+            out.dfeat.push_back(f);
+            out.max_err = std::max(out.max_err, e);
+        }
         return;
     }
     std::fill(lmap.begin(), lmap.end(), -1);
@@ -1164,6 +1188,8 @@ Mesh Surfacer::run(SurfaceReport* report) {
     std::vector<Poly> polys;
     std::vector<std::uint64_t> doubled;  // faces crossed twice by one polygon on both sides
     std::size_t doubled_split = 0;
+    std::vector<Feature> feat;  // per vertex: the feature of the exact surface it lies on
+    double max_err = 0.0;       // largest distance of a vertex from the exact surface
     if (!dual_) {
         // Merge the vertices of all blocks by grid-edge key.
         std::size_t nv_raw = 0, nf = 0;
@@ -1238,6 +1264,7 @@ Mesh Surfacer::run(SurfaceReport* report) {
         }
         P.resize(nd);
         vkey.resize(nd);
+        feat.resize(nd);
         std::size_t nq = 0;
         for (const BlockOut& b : outs) nq += b.quad.size();
         polys.reserve(nq + nr / 4);
@@ -1264,7 +1291,9 @@ Mesh Surfacer::run(SurfaceReport* report) {
                 for (std::size_t v = 0; v < b.dkey.size(); ++v) {
                     P[remap[off + v]] = b.dpos[v];
                     vkey[remap[off + v]] = b.dedge[v];
+                    feat[remap[off + v]] = b.dfeat[v];
                 }
+                max_err = std::max(max_err, b.max_err);
                 for (const auto& [key, v] : b.rec) recs.emplace_back(key, remap[off + v]);
                 doubled.insert(doubled.end(), b.dface.begin(), b.dface.end());
                 off += b.dkey.size();
@@ -1303,23 +1332,17 @@ Mesh Surfacer::run(SurfaceReport* report) {
     // Projection onto the exact surface.
     const std::uint64_t NX = static_cast<std::uint64_t>(ncell_[0] + 1),
                         NY = static_cast<std::uint64_t>(ncell_[1] + 1);
-    auto edge_ends = [&](std::uint64_t key, Vec3 edge[2]) {
-        const std::uint64_t g = key / 8, d = key % 8;
-        edge[0] = lo_ + h_ * Vec3(static_cast<double>(g % NX), static_cast<double>((g / NX) % NY),
-                                  static_cast<double>(g / (NX * NY)));
-        edge[1] = edge[0] + h_ * Vec3(static_cast<double>(d & 1), static_cast<double>((d >> 1) & 1),
-                                      static_cast<double>((d >> 2) & 1));
-    };
     const std::size_t nv = P.size();
-    std::vector<Feature> feat(nv);
-    double max_err = 0.0;
+    if (!dual_) {  // dual vertices were projected in their blocks
+        feat.assign(nv, Feature{});
 #pragma omp parallel for schedule(dynamic, 1024) num_threads(threads_) reduction(max : max_err)
-    for (std::size_t v = 0; v < nv; ++v) {
-        double e;
-        Vec3 edge[2];
-        edge_ends(vkey[v], edge);
-        P[v] = project(P[v], feat[v], e, edge);
-        max_err = std::max(max_err, e);
+        for (std::size_t v = 0; v < nv; ++v) {
+            double e;
+            Vec3 edge[2];
+            edge_ends(vkey[v], edge);
+            P[v] = project(P[v], feat[v], e, edge);
+            max_err = std::max(max_err, e);
+        }
     }
     vkey.clear();
     vkey.shrink_to_fit();
@@ -1972,8 +1995,11 @@ Mesh surface(const Structure& structure, const SurfaceOptions& options, SurfaceR
     // The promise of the pipeline: a closed 2-manifold, or an error (never a broken mesh).
     ValidateOptions vo;
     vo.require_closed = true;
+    const double tv = now();
     try {
         validate(mesh, vo);
+        if (std::getenv("MOLMRA_SURFACE_DEBUG"))
+            std::fprintf(stderr, "surface: validation            %.3f s\n", now() - tv);
     } catch (const MeshError& e) {
         fail<MeshError>(structure.source.empty() ? std::string("surface") : structure.source,
                         ": the surface is not a closed 2-manifold (", e.what(),

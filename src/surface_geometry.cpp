@@ -210,6 +210,7 @@ UnionOfBalls::UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii,
         if (nbr_start_[i] == nbr_start_[i + 1]) exposed_[i] = 1;
     for (const Circle& C : circles_) exposed_[C.i] = exposed_[C.j] = 1;
     arc_frames_.resize(arcs_.size());
+#pragma omp parallel for schedule(static) num_threads(threads)
     for (std::size_t a = 0; a < arcs_.size(); ++a) {
         const auto [st, len] = arcs_[a];
         ArcFrame& f = arc_frames_[a];
