@@ -99,13 +99,13 @@ struct BlockOut {
     std::vector<std::uint64_t> key;
     std::vector<Vec3> pos;
     std::vector<std::array<std::uint32_t, 3>> tri;
-    // Dual contouring: per dual vertex (one per marching-cubes polygon of a cell) its key
-    // (global cell index * 4 + polygon ordinal), the mean of its polygon's crossing points
-    // and one of its crossing lattice edges; per crossing cell edge a record (lattice edge
-    // key * 8 + position of the cell around the edge * 2 + whether the edge's lower end is
-    // inside) with the block-local dual vertex; per cell face crossed twice by one polygon
+    // Dual contouring: per dual vertex (one per marching-cubes polygon of a cell) the mean of
+    // its polygon's crossing points, projected, and one of its crossing lattice edges (for
+    // the projection's fallback); per crossing cell edge on a block face a record (lattice
+    // edge key * 8 + position of the cell around the edge * 2 + whether the edge's lower end
+    // is inside) with the block-local dual vertex; per cell face crossed twice by one polygon
     // its key (global lattice point * 3 + normal axis).
-    std::vector<std::uint64_t> dkey, dedge, dface;
+    std::vector<std::uint64_t> dedge, dface;
     std::vector<Vec3> dpos;
     std::vector<std::pair<std::uint64_t, std::uint32_t>> rec;
     // Quads of the lattice edges whose four cells are all in one block, made in the block:
@@ -218,12 +218,7 @@ double Surfacer::value(const Vec3& x, const std::vector<std::uint32_t>& near,
         v = o_.gaussian_level - sum;
     } else {
         double f = clamp_;
-        for (std::uint32_t i : near) {  // a square root only for balls that may lower f
-            const double R = U_->radius(i), t = R + f;
-            if (t <= 0.0) continue;
-            const double d2 = (x - U_->centre(i)).squaredNorm();
-            if (d2 < t * t * (1.0 + 1e-12)) f = std::min(f, std::sqrt(d2) - R);
-        }
+        for (std::uint32_t i : near) f = std::min(f, (x - U_->centre(i)).norm() - U_->radius(i));
         if (type_ != SurfaceType::SES) {
             v = f;
         } else if (f >= 0.0) {
@@ -318,6 +313,7 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
     // centre_value() and value() for any point of the block. Balls containing the centre
     // deeper than that cannot exist here: the block's centre value would have proven it
     // inside.
+    if (near.empty()) return;
     thread_local std::vector<std::uint32_t> shell, boxlist, boxnear;
     const bool ses = type_ == SurfaceType::SES;
     const double reach = p_ + std::max(clamp_, 1.0) + 1e-9 * h_;
@@ -329,7 +325,6 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
         });
     }
     const std::vector<std::uint32_t>* among = ses ? &shell : nullptr;
-    if (near.empty()) return;
     auto lidx = [](int i, int j, int k) { return i + kBP * (j + kBP * k); };
     // The lattice values matter only on grid edges that cross the surface; elsewhere only
     // their signs do. The 1-Lipschitz fields (all but Gaussian) prove the sign of a whole
@@ -406,6 +401,14 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
     if (lazy) proof.assign(static_cast<std::size_t>(kBP) * kBP * kBP, 0.0f);
     const std::vector<std::uint32_t>* bnear = &near;  // value()'s balls for the current box
     const double step[4] = {0.0, h_, h_ * std::sqrt(2.0), h_ * std::sqrt(3.0)};
+    // An evaluated point: its value, sign and the radius of the sign proof it gives.
+    auto evaluated = [&](int l, double v) {
+        known[l] = 1;
+        vals[l] = v;
+        sign[l] = v < 0 ? -1 : 1;
+        // float rounds; keep the proof radius below the double value.
+        proof[l] = static_cast<float>(std::abs(v) * (1.0 - 1e-6));
+    };
     // A point of a box: proven by an evaluated neighbour, or evaluated.
     auto lazy_point = [&](int i, int j, int k, const std::vector<std::uint32_t>* list) {
         const int l = lidx(i, j, k);
@@ -426,11 +429,7 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
                         return;
                     }
                 }
-        const double v = value(lattice(i, j, k), *bnear, list);
-        vals[l] = v;
-        sign[l] = v < 0 ? -1 : 1;
-        // float rounds; keep the proof radius below the double value.
-        proof[l] = static_cast<float>(std::abs(v) * (1.0 - 1e-6));
+        evaluated(l, value(lattice(i, j, k), *bnear, list));
     };
     for (const Box& b : mixed) {
         const std::vector<std::uint32_t>* list = nullptr;
@@ -460,12 +459,7 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
             if (ci % 2 == 0 && cj % 2 == 0 && ck % 2 == 0 && b.centre_value != 0.0) {
                 // The centre is a lattice point whose exact value the proof attempt found.
                 const int l = lidx(ci / 2, cj / 2, ck / 2);
-                if (!known[l] && sign[l] == 0) {
-                    known[l] = 1;
-                    vals[l] = b.centre_value;
-                    sign[l] = b.centre_value < 0 ? -1 : 1;
-                    proof[l] = static_cast<float>(std::abs(b.centre_value) * (1.0 - 1e-6));
-                }
+                if (!known[l] && sign[l] == 0) evaluated(l, b.centre_value);
             }
             // Nearer the centre first: face centres, edge midpoints, corners.
             for (int ring = 1; ring <= 3; ++ring)
@@ -601,8 +595,6 @@ void Surfacer::dual_cells(const std::int64_t o[3], const int n[3], const std::ve
     auto lidx = [](int i, int j, int k) { return i + kBP * (j + kBP * k); };
     const std::uint64_t NX = static_cast<std::uint64_t>(ncell_[0] + 1);
     const std::uint64_t NY = static_cast<std::uint64_t>(ncell_[1] + 1);
-    const std::uint64_t CX = static_cast<std::uint64_t>(ncell_[0]);
-    const std::uint64_t CY = static_cast<std::uint64_t>(ncell_[1]);
     // Cube edge e = 4 a + (bit b) + 2 (bit c) along axis a, b = a + 1, c = a + 2 (mod 3),
     // from corner lo (bit a clear) to lo | (1 << a); corners are bit masks x = 1, y = 2, z = 4.
     struct EdgeDef {
@@ -690,19 +682,15 @@ void Surfacer::dual_cells(const std::int64_t o[3], const int n[3], const std::ve
                         unite(f.edge[(c0 + 1) % 4], f.edge[(c0 + 2) % 4]);
                     }
                 }
-                const std::uint64_t cell = static_cast<std::uint64_t>(o[0] + i) +
-                                           CX * (static_cast<std::uint64_t>(o[1] + j) +
-                                                 CY * static_cast<std::uint64_t>(o[2] + k));
                 int local[12];  // dual vertex (block-local) of each crossing edge's polygon
-                int ord = 0;
+                int nlocal = static_cast<int>(out.dpos.size());
                 Vec3 sum[12];
                 int cnt[12];
                 for (int e = 0; e < 12; ++e) {
                     if (!cross[e]) continue;
                     const int r = find(e);
                     if (r == e) {
-                        local[e] = static_cast<int>(out.dkey.size());
-                        out.dkey.push_back(cell * 4 + static_cast<std::uint64_t>(ord++));
+                        local[e] = nlocal++;
                         sum[e] = Vec3::Zero();
                         cnt[e] = 0;
                     } else {
@@ -1152,11 +1140,11 @@ Mesh Surfacer::run(SurfaceReport* report) {
 #pragma omp for schedule(dynamic, 4)
         for (std::size_t b = 0; b < blocks.size(); ++b) {
             if (cancelled.load(std::memory_order_relaxed)) continue;
-            const std::size_t d0 = out.dkey.size(), q0 = out.quad.size();
+            const std::size_t d0 = out.dpos.size(), q0 = out.quad.size();
             contour_block(blocks[b], out, vals, lmap, near);
             blk_thread[b] = omp_get_thread_num();
             blk_start[b] = d0;
-            blk_count[b] = out.dkey.size() - d0;
+            blk_count[b] = out.dpos.size() - d0;
             blk_qstart[b] = q0;
             blk_qcount[b] = out.quad.size() - q0;
             const std::size_t d = ++done;
@@ -1171,8 +1159,9 @@ Mesh Surfacer::run(SurfaceReport* report) {
     const double tf1 = now();
     stamp("contouring");
 
-    // Vertices (positions before projection, and the lattice edge each one comes from) and
-    // faces; dual contouring makes its faces after the projection, from `polys`.
+    // Vertices and faces. Marching tetrahedra: positions before projection and the lattice
+    // edge each vertex comes from (`vkey`). Dual contouring: vertices already projected in
+    // their blocks; faces made from `polys` after the mending below.
     std::vector<Vec3> P;
     std::vector<std::uint64_t> vkey;
     std::vector<Face> F;
@@ -1243,7 +1232,7 @@ Mesh Surfacer::run(SurfaceReport* report) {
     } else {
         std::size_t nd = 0, nr = 0;
         for (const BlockOut& b : outs) {
-            nd += b.dkey.size();
+            nd += b.dpos.size();
             nr += b.rec.size();
         }
         if (nd >= static_cast<std::size_t>(kInvalid) / 2 ||
@@ -1252,7 +1241,7 @@ Mesh Surfacer::run(SurfaceReport* report) {
         // Canonical vertex order, whatever the threads: by block, then in the block's own
         // order (cells, then polygons); neighbours in space stay near in memory.
         std::vector<std::size_t> toff(outs.size() + 1, 0);
-        for (std::size_t t = 0; t < outs.size(); ++t) toff[t + 1] = toff[t] + outs[t].dkey.size();
+        for (std::size_t t = 0; t < outs.size(); ++t) toff[t + 1] = toff[t] + outs[t].dpos.size();
         std::vector<Index> remap(nd);
         {
             Index next = 0;
@@ -1263,7 +1252,6 @@ Mesh Surfacer::run(SurfaceReport* report) {
             }
         }
         P.resize(nd);
-        vkey.resize(nd);
         feat.resize(nd);
         std::size_t nq = 0;
         for (const BlockOut& b : outs) nq += b.quad.size();
@@ -1288,15 +1276,14 @@ Mesh Surfacer::run(SurfaceReport* report) {
         {
             std::size_t off = 0;
             for (BlockOut& b : outs) {
-                for (std::size_t v = 0; v < b.dkey.size(); ++v) {
+                for (std::size_t v = 0; v < b.dpos.size(); ++v) {
                     P[remap[off + v]] = b.dpos[v];
-                    vkey[remap[off + v]] = b.dedge[v];
                     feat[remap[off + v]] = b.dfeat[v];
                 }
                 max_err = std::max(max_err, b.max_err);
                 for (const auto& [key, v] : b.rec) recs.emplace_back(key, remap[off + v]);
                 doubled.insert(doubled.end(), b.dface.begin(), b.dface.end());
-                off += b.dkey.size();
+                off += b.dpos.size();
                 b = BlockOut{};
             }
         }
@@ -1354,15 +1341,22 @@ Mesh Surfacer::run(SurfaceReport* report) {
         // (those of the face's two lattice edges around one inside corner).
         // The polygons of the lattice edges of the doubled faces (polygons are not sorted by
         // edge key: in-block quads come first).
-        std::vector<std::uint64_t> need;
-        for (std::uint64_t fk : doubled) {
+        // Lattice edges 0 = (g, u), 1 = (g + e_u, v), 3 = (g, v) of the face with key
+        // g * 3 + normal axis (u < v the other two axes).
+        auto face_edges = [&](std::uint64_t fk, std::uint64_t e[3]) {
             const std::uint64_t g = fk / 3;
             const int a = static_cast<int>(fk % 3);
             const int u = a == 0 ? 1 : 0, v = a == 2 ? 1 : 2;
             const std::uint64_t step[3] = {1, NX, NX * NY};
-            need.push_back(g * 8 + (1u << u));
-            need.push_back((g + step[u]) * 8 + (1u << v));
-            need.push_back(g * 8 + (1u << v));
+            e[0] = g * 8 + (1u << u);
+            e[1] = (g + step[u]) * 8 + (1u << v);
+            e[2] = g * 8 + (1u << v);
+        };
+        std::vector<std::uint64_t> need;
+        for (std::uint64_t fk : doubled) {
+            std::uint64_t e[3];
+            face_edges(fk, e);
+            need.insert(need.end(), e, e + 3);
         }
         std::sort(need.begin(), need.end());
         need.erase(std::unique(need.begin(), need.end()), need.end());
@@ -1378,13 +1372,9 @@ Mesh Surfacer::run(SurfaceReport* report) {
             return it != where.end() && it->first == ekey ? &polys[it->second] : nullptr;
         };
         for (std::uint64_t fk : doubled) {
-            const std::uint64_t g = fk / 3;
-            const int a = static_cast<int>(fk % 3);
-            const int u = a == 0 ? 1 : 0, v = a == 2 ? 1 : 2;
-            const std::uint64_t step[3] = {1, NX, NX * NY};
-            // Face edges: 0 = (g, u), 1 = (g + e_u, v), 2 = (g + e_v, u), 3 = (g, v).
-            const std::uint64_t e0 = g * 8 + (1u << u), e1 = (g + step[u]) * 8 + (1u << v),
-                                e3 = g * 8 + (1u << v);
+            std::uint64_t fe[3];
+            face_edges(fk, fe);
+            const std::uint64_t e0 = fe[0], e1 = fe[1], e3 = fe[2];
             Poly* q0 = find_poly(e0);
             Poly* q1 = q0 ? find_poly(q0->low_inside ? e3 : e1) : nullptr;  // around f00 / f10
             if (!q0 || !q1)
@@ -1457,20 +1447,6 @@ Mesh Surfacer::run(SurfaceReport* report) {
             }
         }
         stamp("dual faces");
-        if (debug) {
-            Mesh dm;
-            dm.resize_vertices(static_cast<Index>(P.size()));
-            for (std::size_t v = 0; v < P.size(); ++v) dm.set_position(static_cast<Index>(v), P[v]);
-            for (const Face& t : F) dm.add_face(t[0], t[1], t[2]);
-            try {
-                ValidateOptions vo;
-                vo.require_closed = true;
-                validate(dm, vo);
-                std::fprintf(stderr, "surface: dual mesh before clean-up is valid\n");
-            } catch (const std::exception& e) {
-                std::fprintf(stderr, "surface: dual mesh before clean-up: %s\n", e.what());
-            }
-        }
         // The faces are in quad order (by lattice edge), whatever the threads.
         polys.clear();
         polys.shrink_to_fit();

@@ -6,7 +6,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstring>
 
 namespace molmra::detail {
 
@@ -256,11 +255,9 @@ void UnionOfBalls::drop_contained_balls(int threads) {
 double UnionOfBalls::field(const Vec3& x, double cutoff,
                            const std::vector<std::uint32_t>* among) const {
     double f = cutoff;
-    visit(x, cutoff, among, [&](std::uint32_t i) {  // a square root only where f may drop
-        const double t = r_[i] + f;
-        if (t <= 0.0) return;
-        const double d2 = (x - c_[i]).squaredNorm();
-        if (d2 < t * t * (1.0 + 1e-12)) f = std::min(f, std::sqrt(d2) - r_[i]);
+    visit(x, cutoff, among, [&](std::uint32_t i) {
+        const double d = (x - c_[i]).norm() - r_[i];
+        if (d < f) f = d;
     });
     return f;
 }
@@ -327,10 +324,8 @@ bool UnionOfBalls::nearest(const Vec3& x, double dmax, Vec3& y, double& dist, Fe
     // distance to any boundary point on that sphere: the scan stops at the first ball whose
     // bound exceeds the best distance found.
     // The candidates are taken in increasing order by repeated minimum selection (the scan
-    // usually ends after one or two), switching to a sort if many are visited. A candidate
-    // is one integer: the bits of its bound as a float rounded down (still a lower bound;
-    // the order of non-negative floats is that of their bits) above the ball index.
-    thread_local std::vector<std::uint64_t> cand;
+    // usually ends after one or two), switching to a sort if many are visited.
+    thread_local std::vector<std::pair<double, std::uint32_t>> cand;
     cand.clear();
     bool in = false;
     visit(x, dmax, among, [&](std::uint32_t i) {
@@ -341,12 +336,7 @@ bool UnionOfBalls::nearest(const Vec3& x, double dmax, Vec3& y, double& dist, Fe
         const double hi = R + dmax, lo = R - dmax;
         if (d2 >= hi * hi || (lo > 0.0 && d2 <= lo * lo)) return;
         const double gap = std::abs(std::sqrt(d2) - R);
-        if (!(gap < dmax)) return;
-        float g = static_cast<float>(gap);
-        if (static_cast<double>(g) > gap) g = std::nextafter(g, 0.0f);
-        std::uint32_t bits;
-        std::memcpy(&bits, &g, sizeof bits);
-        cand.push_back((static_cast<std::uint64_t>(bits) << 32) | i);
+        if (gap < dmax) cand.emplace_back(gap, i);
     });
     if (inside) *inside = in;
     if (!in) stop_below = 0.0;  // outside the union the exact distance is wanted
@@ -355,7 +345,7 @@ bool UnionOfBalls::nearest(const Vec3& x, double dmax, Vec3& y, double& dist, Fe
     std::size_t remaining = cand.size(), next = 0;
     bool sorted = false;
     while (remaining > 0) {
-        std::uint64_t c;
+        std::pair<double, std::uint32_t> c;
         if (sorted) {
             c = cand[next++];
             --remaining;
@@ -371,17 +361,11 @@ bool UnionOfBalls::nearest(const Vec3& x, double dmax, Vec3& y, double& dist, Fe
                 next = 0;
             }
         }
-        const std::uint32_t i = static_cast<std::uint32_t>(c & 0xffffffffu);
-        {
-            const std::uint32_t bits = static_cast<std::uint32_t>(c >> 32);
-            float g;
-            std::memcpy(&g, &bits, sizeof g);
-            if (static_cast<double>(g) >= best) break;
-        }
+        const double gap = c.first;
+        const std::uint32_t i = c.second;
+        if (gap >= best) break;
         const Vec3 d = x - c_[i];
         const double dc = d.norm();
-        const double gap = std::abs(dc - r_[i]);
-        if (gap >= best) continue;
         if (dc > 1e-12) {
             const Vec3 yc = c_[i] + d * (r_[i] / dc);
             if (!buried(yc, i)) {

@@ -83,7 +83,8 @@ public:
     /// there is none closer than dmax.
     /// If @p inside is given it receives whether x is inside the union (x within dmax of the
     /// boundary or inside). With @p stop_below > 0 the search returns the first boundary point
-    /// closer than stop_below (enough to decide whether the distance is below it).
+    /// closer than stop_below (enough to decide whether the distance is below it); outside
+    /// the union stop_below is ignored (the exact distance to the union is returned).
     /// With @p among, only those balls are candidates (in their order; they must include every
     /// ball whose sphere passes within dmax of x, and then @p inside is not reliable).
     bool nearest(const Vec3& x, double dmax, Vec3& y, double& dist, Feature& feature,
