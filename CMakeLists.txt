@@ -70,6 +70,7 @@ add_library(molmra
   src/render_panels.cpp
   src/plot.cpp
   src/electrostatics.cpp
+  src/pb_bem.cpp
   src/hydrophobicity.cpp
   src/property_table.cpp
   src/volume_map.cpp src/apbs.cpp

@@ -240,7 +240,7 @@ int run(const AnalyzeCli& o) {
     sel.charges = o.charges;
     sel.dielectric = o.dielectric;
     std::vector<std::string> skipped;  // outputs left out, listed in summary.json
-    if (sel.electrostatics == "coulomb" && !st.has_charges) {
+    if ((sel.electrostatics == "coulomb" || sel.electrostatics == "bem") && !st.has_charges) {
         // A structure without charged atoms (a small neutral ligand, say) has no built-in
         // potential: the rest of the job goes on without it.
         ChargeOptions co;
@@ -249,10 +249,10 @@ int run(const AnalyzeCli& o) {
         if (std::all_of(q.begin(), q.end(), [](double x) { return x == 0.0; })) {
             std::fprintf(stderr,
                          "warning: %s: no atom gets a charge (%s charges; use a PQR file for "
-                         "your own), so potential_coulomb is skipped\n",
-                         o.input.c_str(), sel.charges.c_str());
+                         "your own), so potential_%s is skipped\n",
+                         o.input.c_str(), sel.charges.c_str(), sel.electrostatics.c_str());
+            skipped.push_back("potential_" + sel.electrostatics);
             sel.electrostatics.clear();
-            skipped.push_back("potential_coulomb");
         }
     }
     const std::vector<std::string> props =
@@ -423,8 +423,9 @@ std::function<int()> register_analyze(CLI::App& app) {
         ->capture_default_str();
     cmd->add_flag("--cavities", o->cavities, "Keep interior cavities");
     cmd->add_option("--electrostatics", o->electrostatics,
-                    "Electrostatic potential: coulomb (built-in), apbs (pdb2pqr + APBS) or none")
-        ->check(CLI::IsMember({"coulomb", "apbs", "none"}))
+                    "Electrostatic potential: coulomb (built-in Coulomb sum), bem (built-in "
+                    "Poisson-Boltzmann solver), apbs (pdb2pqr + APBS) or none")
+        ->check(CLI::IsMember({"coulomb", "bem", "apbs", "none"}))
         ->capture_default_str();
     cmd->add_option("--charges", o->charges,
                     "Charges of the built-in potential for PDB/mmCIF input: parse (PARSE partial "

@@ -77,9 +77,10 @@ std::function<int()> register_properties(CLI::App& app) {
                     "octanol) or hw (Hopp-Woods)")
         ->capture_default_str();
     cmd->add_option("--electrostatics", o->sel.electrostatics,
-                    "Electrostatic potential in kT/e: coulomb (built-in, screened) or apbs "
+                    "Electrostatic potential in kT/e: coulomb (built-in screened Coulomb sum), "
+                    "bem (built-in Poisson-Boltzmann solver, boundary elements) or apbs "
                     "(pdb2pqr + APBS)")
-        ->check(CLI::IsMember({"coulomb", "apbs"}));
+        ->check(CLI::IsMember({"coulomb", "bem", "apbs"}));
     cmd->add_option("--charges", o->sel.charges,
                     "Charges of the built-in potential for PDB/mmCIF input: parse (PARSE partial "
                     "charges on amino acids, formal rules elsewhere) or formal (formal charges "

@@ -100,7 +100,7 @@ struct PropertySelection {
     bool curvature = false;
     bool hydrophobicity = false;
     std::string hydrophobicity_scale = "kd";
-    std::string electrostatics;  ///< "", "coulomb" or "apbs"
+    std::string electrostatics;  ///< "", "coulomb", "bem" or "apbs"
     /// Both potentials are evaluated this far (Angstrom) out along the vertex normals, as
     /// PyMOL's APBS plugin and ChimeraX colour surfaces (see docs/properties.md).
     double potential_offset = 1.4;

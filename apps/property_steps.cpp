@@ -6,6 +6,7 @@
 #include <molmra/electrostatics.hpp>
 #include <molmra/error.hpp>
 #include <molmra/hydrophobicity.hpp>
+#include <molmra/pb_bem.hpp>
 #include <molmra/property_table.hpp>
 #include <molmra/reconstruct.hpp>
 #include <molmra/volume_map.hpp>
@@ -100,6 +101,25 @@ std::vector<std::string> add_properties(Mesh& mesh, const Structure* structure,
         }
         bar.finish();
         added.push_back("potential_coulomb");
+    } else if (sel.electrostatics == "bem") {
+        need_structure("--electrostatics bem");
+        BemOptions bo;
+        bo.offset = sel.potential_offset;
+        bo.charges.model = charge_model_from_name(sel.charges);
+        bo.threads = g.threads;
+        bo.log = make_logger(g);
+        ProgressBar bar(g);
+        bo.progress = bar.callback();
+        if (structure->has_charges && !sc.hydrogens) {
+            // As for coulomb: a PQR file's charges and radii include its hydrogens.
+            StructureCli with_h = sc;
+            with_h.hydrogens = true;
+            add_bem_potential_attribute(mesh, read_structure_cli(structure_path, with_h, g), bo);
+        } else {
+            add_bem_potential_attribute(mesh, *structure, bo);
+        }
+        bar.finish();
+        added.push_back("potential_bem");
     } else if (sel.electrostatics == "apbs") {
         need_structure("--electrostatics apbs");
         ApbsOptions ao;
@@ -115,7 +135,7 @@ std::vector<std::string> add_properties(Mesh& mesh, const Structure* structure,
         added.push_back("potential_apbs");
     } else if (!sel.electrostatics.empty()) {
         fail<InvalidArgument>("--electrostatics: unknown method '", sel.electrostatics,
-                              "' (coulomb or apbs)");
+                              "' (coulomb, bem or apbs)");
     }
     for (const std::string& path : sel.maps) {
         ReadMapOptions ro;

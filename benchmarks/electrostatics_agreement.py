@@ -7,7 +7,11 @@ For each structure: the SES (molmra surface, 1 A spacing), then `molmra properti
 the Pearson correlation r of the two potentials over the surface vertices and their RMS
 difference (kT/e), in these columns:
 
-  parse     built-in potential with its default charges (PDB/mmCIF: PARSE partial charges,
+  bem       the built-in boundary element Poisson-Boltzmann solver (`--electrostatics bem`,
+            PARSE charges with polar hydrogens placed for PDB/mmCIF input), against APBS; the
+            last columns time the apbs and bem runs (seconds, whole `molmra properties`
+            commands) and give their ratio (environment NO_BEM=name,... skips it);
+  parse     built-in Coulomb potential with its default charges (PDB/mmCIF: PARSE partial charges,
             `--charges parse`; PQR: the file's charges), against APBS (pdb2pqr PARSE + APBS);
   formal    the same with `--charges formal` (formal charges of ionizable groups only);
   kept      `parse` over the vertices whose nearest atom (of pdb2pqr's PQR, hydrogens left
@@ -29,6 +33,7 @@ import os
 import struct
 import subprocess
 import sys
+import time
 
 
 def read_ply(path, names):
@@ -137,20 +142,36 @@ def run(cmd):
     subprocess.run(cmd, check=True)
 
 
-def potentials(binary, structure, base, extra_coulomb=()):
-    """SES of @p structure, the built-in and the APBS potential on it (PLY files)."""
+SECONDS = {}
+
+
+def timed(key, cmd):
+    t0 = time.monotonic()
+    run(cmd)
+    SECONDS[key] = time.monotonic() - t0
+
+
+def potentials(binary, structure, base, extra_coulomb=(), bem=False):
+    """SES of @p structure, the built-in and the APBS potential on it (PLY files); with
+    @p bem also the boundary element potential. Times the apbs and bem runs (SECONDS)."""
     if not os.path.exists(base + "_ses.ply"):
         run([binary, "surface", structure, "-o", base + "_ses.ply", "--spacing", "1.0",
              "--quiet"])
-    if not os.path.exists(base + "_apbs.ply"):
-        run([binary, "properties", base + "_ses.ply", "--structure", structure, "-o",
-             base + "_apbs.ply", "--electrostatics", "apbs", "--quiet"] + OFFSET)
+    timed(base + " apbs", [binary, "properties", base + "_ses.ply", "--structure", structure,
+                           "-o", base + "_apbs.ply", "--electrostatics", "apbs", "--quiet"]
+          + OFFSET)
     out = {}
     for charges in (["parse"] + list(extra_coulomb)):
         path = base + "_coulomb_" + charges + ".ply"
         run([binary, "properties", base + "_ses.ply", "--structure", structure, "-o", path,
              "--electrostatics", "coulomb", "--charges", charges, "--quiet"] + OFFSET)
         out[charges] = read_ply_property(path, "potential_coulomb")
+    if bem:
+        path = base + "_bem.ply"
+        timed(base + " bem", [binary, "properties", base + "_ses.ply", "--structure",
+                              structure, "-o", path, "--electrostatics", "bem", "--quiet"]
+              + OFFSET)
+        out["bem"] = read_ply_property(path, "potential_bem")
     x, y, z, a = read_ply(base + "_apbs.ply", ["x", "y", "z", "potential_apbs"])
     return out, a, list(zip(x, y, z))
 
@@ -163,18 +184,24 @@ def main():
         "/usr/share/freesasa/test-data/1d3z.pdb",
         "/usr/share/pymol/data/demo/il2.pdb",
         "tests/data/structures/1ubq.pqr.gz", "tests/data/structures/1bbl.pqr"]
+    no_bem = set(os.environ.get("NO_BEM", "").split(","))
     os.makedirs(out, exist_ok=True)
-    print("| structure | vertices | r parse | RMS parse | r formal | RMS formal "
-          "| r kept (vertices left out) | r pqr | RMS pqr | APBS range |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("| structure | vertices | r bem | RMS bem | r parse | RMS parse | r formal | RMS formal "
+          "| r kept (vertices left out) | r pqr | RMS pqr | APBS range | s apbs | s bem | "
+          "apbs / bem |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for s in structures:
         name = os.path.basename(s)
         base = os.path.join(out, name.replace(".", "_"))
         is_pqr = ".pqr" in name
         is_pdb = not is_pqr and (".pdb" in name or ".ent" in name)
-        pots, a, pts = potentials(binary, s, base, () if is_pqr else ("formal",))
+        bem = name not in no_bem
+        pots, a, pts = potentials(binary, s, base, () if is_pqr else ("formal",), bem)
         c = pots["parse"]
-        row = [name, "%d" % len(a), "%.3f" % pearson(c, a), "%.2f" % rms(c, a)]
+        row = [name, "%d" % len(a)]
+        row += ["%.3f" % pearson(pots["bem"], a), "%.2f" % rms(pots["bem"], a)] if bem \
+            else ["-", "-"]
+        row += ["%.3f" % pearson(c, a), "%.2f" % rms(c, a)]
         if "formal" in pots:
             row += ["%.3f" % pearson(pots["formal"], a), "%.2f" % rms(pots["formal"], a)]
         else:
@@ -196,8 +223,10 @@ def main():
         else:
             row += ["-", "-", "-"]
         row.append("%.1f .. %.1f" % (min(a), max(a)))
+        ta = SECONDS[base + " apbs"]
+        tb = SECONDS.get(base + " bem")
+        row += ["%.1f" % ta, "%.1f" % tb if tb else "-", "%.2f" % (ta / tb) if tb else "-"]
         print("| " + " | ".join(row) + " |", flush=True)
-
 
 if __name__ == "__main__":
     main()

@@ -87,7 +87,7 @@ void check_options(const ApbsOptions& o) {
 
 /// Unit outward vertex normals (area-weighted face normals) of @p mesh, after checking
 /// positions; empty when @p needed is false.
-std::vector<Vec3> vertex_normals(const Mesh& mesh, bool needed) {
+std::vector<Vec3> checked_vertex_normals(const Mesh& mesh, bool needed) {
     const Index nv = mesh.num_vertices();
     for (Index v = 0; v < nv; ++v) {
         const Vec3 p = mesh.position(v);
@@ -95,21 +95,11 @@ std::vector<Vec3> vertex_normals(const Mesh& mesh, bool needed) {
             fail<InvalidArgument>("apbs: mesh vertex ", v, " has a non-finite position");
     }
     if (!needed) return {};
-    std::vector<Vec3> normal(nv, Vec3::Zero());
-    for (const Face& f : mesh.faces()) {
-        if (f[0] >= nv || f[1] >= nv || f[2] >= nv)
-            fail<InvalidArgument>("apbs: a face index is not below the vertex count ", nv);
-        const Vec3 n = (mesh.position(f[1]) - mesh.position(f[0]))
-                           .cross(mesh.position(f[2]) - mesh.position(f[0]));
-        for (const Index v : f) normal[v] += n;
-    }
-    for (Index v = 0; v < nv; ++v) {
-        const double len = normal[v].norm();
-        if (!(len > 0.0) || !std::isfinite(len))
+    std::vector<Vec3> normal = vertex_normals(mesh);
+    for (Index v = 0; v < nv; ++v)
+        if (normal[v].squaredNorm() == 0.0)
             fail<InvalidArgument>("apbs: sample_offset needs vertex normals, but vertex ", v,
                                   " is used by no face of non-zero area");
-        normal[v] /= len;
-    }
     return normal;
 }
 
@@ -611,7 +601,7 @@ std::vector<double> apbs_potential(const Mesh& mesh, const std::string& structur
     check_options(o);
     const Index nv = mesh.num_vertices();
     if (nv == 0) fail<InvalidArgument>("apbs: the mesh has no vertices");
-    const std::vector<Vec3> normal = vertex_normals(mesh, o.sample_offset != 0.0);
+    const std::vector<Vec3> normal = checked_vertex_normals(mesh, o.sample_offset != 0.0);
     Vec3 lo = Vec3::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
     for (Index v = 0; v < nv; ++v) {
         const Vec3 p = mesh.position(v);

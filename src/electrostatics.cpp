@@ -33,6 +33,7 @@
 #include <utility>
 #include <vector>
 
+#include "charges_detail.hpp"
 #include "structure_detail.hpp"
 
 namespace molmra {
@@ -142,6 +143,14 @@ struct FormAtom {
 };
 using Form = std::vector<FormAtom>;
 
+// A residue's PARSE form (with its termini) and, per form atom, the index of the input atom
+// of that name (the atom count if absent).
+struct MappedForm {
+    Form f;
+    std::vector<std::size_t> at;
+    bool nt = false, ct = false;
+};
+
 struct ParseTables {
     std::unordered_map<std::string, Form> forms;  // base forms; terminal forms: changes only
     std::unordered_map<std::string, std::unordered_map<std::string, std::string>> aliases;
@@ -156,6 +165,13 @@ const ParseTables& parse_tables() {
         return p;
     }();
     return t;
+}
+
+// The index of atom @p name in @p f (f.size() if it has none).
+std::size_t form_slot(const Form& f, std::string_view name) {
+    for (std::size_t k = 0; k < f.size(); ++k)
+        if (f[k].name == name) return k;
+    return f.size();
 }
 
 // The PARSE form of base residue @p base with the terminal forms @p n_form and @p c_form
@@ -201,28 +217,8 @@ public:
         sum.model = o_.model;
         const auto& atoms = s_.atoms;
         std::vector<Residue> res;
-        for (std::size_t i = 0; i < atoms.size(); ++i) {
-            if (res.empty() || !same_residue(atoms[res.back().begin], atoms[i]))
-                res.push_back({i, i});
-            res.back().end = i + 1;
-        }
-        // Residues of each chain in file order, without waters and ions.
-        std::map<Index, std::vector<std::size_t>> chain_res;
-        std::vector<char> ion_res(res.size(), 0);
-        for (std::size_t r = 0; r < res.size(); ++r) {
-            const Atom& a = atoms[res[r].begin];
-            const std::string& name = a.residue_name;
-            if (is_water(name)) continue;
-            if (res[r].end - res[r].begin == 1 && ion_charges().count(name)) {
-                ion_res[r] = 1;
-                continue;
-            }
-            chain_res[a.chain].push_back(r);
-        }
-        n_flag_.assign(res.size(), 0);
-        c_flag_.assign(res.size(), 0);
-        for (const auto& [chain, list] : chain_res) termini(res, list);
-        if (o_.model == ChargeModel::Parse) find_disulfides(res);
+        std::vector<char> ion_res;
+        prepare(res, ion_res);
         for (std::size_t r = 0; r < res.size(); ++r) {
             if (ion_res[r]) {
                 if (o_.ions) ion(res[r], sum);
@@ -246,7 +242,189 @@ public:
         return std::move(q_);
     }
 
+    // The structure with the polar hydrogens of the PARSE forms placed (see
+    // add_polar_hydrogens()); each residue's new atoms follow its own.
+    Structure with_hydrogens(PolarHydrogenSummary& sum) {
+        std::vector<Residue> res;
+        std::vector<char> ion_res;
+        prepare(res, ion_res);
+        Structure out = s_;
+        out.atoms.clear();
+        out.atoms.reserve(s_.atoms.size() * 3 / 2);
+        for (std::size_t r = 0; r < res.size(); ++r) {
+            out.atoms.insert(out.atoms.end(), s_.atoms.begin() + res[r].begin,
+                             s_.atoms.begin() + res[r].end);
+            if (ion_res[r] || has_hydrogens(res[r])) continue;
+            const std::string base = parse_base(res[r], r);
+            if (base.empty()) continue;
+            const MappedForm m = map_form(res[r], base, r);
+            std::vector<Atom> h;
+            if (place_residue(res, r, m, h)) {
+                out.atoms.insert(out.atoms.end(), h.begin(), h.end());
+                sum.placed += h.size();
+                if (!h.empty()) ++sum.residues;
+            } else {
+                ++sum.skipped_residues;
+                sum.skipped.push_back(label(res[r]));
+            }
+        }
+        return out;
+    }
+
 private:
+    // Residues, ion residues, termini and disulfides of the structure.
+    void prepare(std::vector<Residue>& res, std::vector<char>& ion_res) {
+        const auto& atoms = s_.atoms;
+        res.clear();
+        for (std::size_t i = 0; i < atoms.size(); ++i) {
+            if (res.empty() || !same_residue(atoms[res.back().begin], atoms[i]))
+                res.push_back({i, i});
+            res.back().end = i + 1;
+        }
+        // Residues of each chain in file order, without waters and ions.
+        std::map<Index, std::vector<std::size_t>> chain_res;
+        ion_res.assign(res.size(), 0);
+        for (std::size_t r = 0; r < res.size(); ++r) {
+            const Atom& a = atoms[res[r].begin];
+            const std::string& name = a.residue_name;
+            if (is_water(name)) continue;
+            if (res[r].end - res[r].begin == 1 && ion_charges().count(name)) {
+                ion_res[r] = 1;
+                continue;
+            }
+            chain_res[a.chain].push_back(r);
+        }
+        n_flag_.assign(res.size(), 0);
+        c_flag_.assign(res.size(), 0);
+        for (const auto& [chain, list] : chain_res) termini(res, list);
+        if (o_.model == ChargeModel::Parse) find_disulfides(res);
+    }
+
+    // ---- Polar hydrogens ----------------------------------------------------------------
+
+    // Places the hydrogens of form @p m (residue @p ri) that carry a charge, on their heavy
+    // atoms, from the heavy atoms bonded to those (in the residue and its file neighbours of
+    // the same chain). False if one cannot be placed (then none of the residue is).
+    bool place_residue(const std::vector<Residue>& res, std::size_t ri, const MappedForm& m,
+                       std::vector<Atom>& out) const {
+        const Form& f = m.f;
+        const std::size_t none = s_.atoms.size();
+        // Heavy atoms carrying a charged hydrogen, in form order.
+        std::vector<std::size_t> carriers;
+        for (const FormAtom& a : f) {
+            if (!a.hydrogen || a.charge == 0.0) continue;
+            const std::size_t k = form_slot(f, a.link);
+            if (k == f.size() || m.at[k] == none) return false;
+            if (std::find(carriers.begin(), carriers.end(), k) == carriers.end())
+                carriers.push_back(k);
+        }
+        const std::size_t lo =
+            ri > 0 && s_.atoms[res[ri - 1].begin].chain == s_.atoms[res[ri].begin].chain
+                ? res[ri - 1].begin
+                : res[ri].begin;
+        const std::size_t hi = ri + 1 < res.size() && s_.atoms[res[ri + 1].begin].chain ==
+                                                          s_.atoms[res[ri].begin].chain
+                                   ? res[ri + 1].end
+                                   : res[ri].end;
+        auto bonded = [&](std::size_t x) {
+            std::vector<std::size_t> nb;
+            const Atom& ax = s_.atoms[x];
+            for (std::size_t j = lo; j < hi; ++j) {
+                const Atom& aj = s_.atoms[j];
+                if (j == x || is_hydrogen_atom(aj)) continue;
+                const double cut = ax.element == "S" || aj.element == "S" ? 2.2 : 1.9;
+                if ((aj.position - ax.position).squaredNorm() < cut * cut) nb.push_back(j);
+            }
+            return nb;
+        };
+        for (std::size_t k : carriers) {
+            const std::size_t x = m.at[k];
+            std::vector<const FormAtom*> hs;
+            for (const FormAtom& a : f)
+                if (a.hydrogen && a.link == f[k].name) hs.push_back(&a);
+            const Atom& ax = s_.atoms[x];
+            const double len = ax.element == "S" ? 1.34 : ax.element == "O" ? 0.96 : 1.01;
+            const std::vector<std::size_t> nb = bonded(x);
+            std::vector<Vec3> dirs;
+            if (!polar_hydrogen_directions(x, nb, hs.size(), bonded, dirs)) return false;
+            for (std::size_t i = 0; i < hs.size(); ++i) {
+                Atom h;
+                h.position = ax.position + len * dirs[i];
+                h.radius = 1.1;
+                h.occupancy = ax.occupancy;
+                h.residue_number = ax.residue_number;
+                h.insertion_code = ax.insertion_code;
+                h.altloc = ax.altloc;
+                h.chain = ax.chain;
+                h.atom_name = hs[i]->name;
+                h.residue_name = ax.residue_name;
+                h.element.assign(1, 'H');
+                out.push_back(std::move(h));
+            }
+        }
+        return true;
+    }
+
+    // Unit directions of @p count hydrogens on heavy atom @p x with bonded heavy atoms @p nb:
+    // sp2 (two neighbours, one hydrogen: along the outer bisector; one neighbour Y, two
+    // hydrogens: 120 degrees from X-Y in the plane of Y's other neighbour Z) or sp3 (one
+    // neighbour, one or three hydrogens: 109.5 degrees from X-Y, staggered: anti to Z, and
+    // +-120 degrees from that; two neighbours, two hydrogens: tetrahedral). A TYR OH hydrogen
+    // lies in the ring plane (Z = CE1), a SER/THR/CYS one anti to CA.
+    template <class Bonded>
+    bool polar_hydrogen_directions(std::size_t x, const std::vector<std::size_t>& nb,
+                                   std::size_t count, const Bonded& bonded,
+                                   std::vector<Vec3>& dirs) const {
+        const Vec3 px = s_.atoms[x].position;
+        auto unit = [&](std::size_t j) { return (s_.atoms[j].position - px).normalized(); };
+        const double deg = constants::kPi / 180.0;
+        if (nb.size() == 2 && (count == 1 || count == 2)) {
+            const Vec3 u1 = unit(nb[0]), u2 = unit(nb[1]);
+            const Vec3 b = -(u1 + u2);
+            const Vec3 c = u1.cross(u2);
+            if (b.norm() < 1e-3 || c.norm() < 1e-3) return false;
+            if (count == 1) {
+                dirs.push_back(b.normalized());
+            } else {
+                const double half = 54.75 * deg;
+                dirs.push_back(std::cos(half) * b.normalized() + std::sin(half) * c.normalized());
+                dirs.push_back(std::cos(half) * b.normalized() - std::sin(half) * c.normalized());
+            }
+            return true;
+        }
+        if (nb.size() != 1 || count < 1 || count > 3) return false;
+        const std::size_t y = nb[0];
+        const Vec3 u = unit(y);
+        // Z: a heavy atom bonded to Y other than X (the first one), for the dihedral.
+        Vec3 w = Vec3::Zero();
+        for (std::size_t z : bonded(y)) {
+            if (z == x) continue;
+            const Vec3 d = s_.atoms[z].position - s_.atoms[y].position;
+            w = d - d.dot(u) * u;
+            if (w.norm() > 1e-3) break;
+        }
+        if (w.norm() <= 1e-3) w = u.unitOrthogonal();
+        w.normalize();
+        const Vec3 v = u.cross(w);
+        const bool sp2 = count == 2 || s_.atoms[x].residue_name == "TYR";
+        const double theta = (sp2 ? 120.0 : 109.5) * deg;
+        auto dir = [&](double phi) {
+            return (std::cos(theta) * u + std::sin(theta) * (std::cos(phi) * w + std::sin(phi) * v))
+                .normalized();
+        };
+        if (count == 2) {
+            dirs.push_back(dir(0.0));
+            dirs.push_back(dir(constants::kPi));
+        } else {
+            dirs.push_back(dir(constants::kPi));
+            if (count == 3) {
+                dirs.push_back(dir(constants::kPi / 3.0));
+                dirs.push_back(dir(-constants::kPi / 3.0));
+            }
+        }
+        return true;
+    }
+
     const Atom* find(const Residue& r, std::string_view name) const {
         for (std::size_t i = r.begin; i < r.end; ++i)
             if (s_.atoms[i].atom_name == name) return &s_.atoms[i];
@@ -438,7 +616,7 @@ private:
             else if (h && has("HE2"))
                 b = "HIE";
             else
-                b = o_.protonate_histidine ? "HIP" : "HIE";
+                b = o_.protonate_histidine ? "HIP" : his_tautomer(r);
         } else if (b == "CYS") {
             if (bonded_[ri] || (h && !has("HG"))) b = "CYX";
         } else if (h) {
@@ -456,6 +634,57 @@ private:
         return b;
     }
 
+    // The neutral tautomer of HIS residue @p r without hydrogens, by pdb2pqr 3.5.2's rule
+    // (aa.HIS.set_state) on hydrogen bonds found by geometry: HID if ND1 donates and does not
+    // accept, HIE if NE2 donates and does not accept, HIE if ND1 only accepts, else HID.
+    // A ring nitrogen donates (accepts) when an acceptor (donor) atom of another residue is
+    // within 3.4 Angstrom of it and within 40 degrees of the outer bisector of its ring
+    // bonds, where its hydrogen or its lone pair points. Acceptors: every O, HIS ring N;
+    // donors: N other than PRO N (HIS ring N included), hydroxyl O (SER OG, THR OG1, TYR OH)
+    // and water O.
+    std::string his_tautomer(const Residue& r) const {
+        struct Role {
+            bool donor = false, acceptor = false;
+        };
+        auto role = [&](const char* n, const char* a, const char* b) -> Role {
+            const Atom* x = find(r, n);
+            const Atom* p = find(r, a);
+            const Atom* q = find(r, b);
+            Role out;
+            if (!x || !p || !q) return out;
+            const Vec3 dir = (2.0 * x->position - p->position - q->position).normalized();
+            for (const Atom& o : s_.atoms) {
+                if (o.chain == x->chain && o.residue_number == x->residue_number &&
+                    o.insertion_code == x->insertion_code)
+                    continue;
+                if (o.element != "O" && o.element != "N") continue;
+                const Vec3 d = o.position - x->position;
+                const double len = d.norm();
+                if (len > 3.4 || len < 1e-6 ||
+                    d.dot(dir) < std::cos(40.0 * constants::kPi / 180.0) * len)
+                    continue;
+                const bool ring_n = (o.residue_name == "HIS" || o.residue_name == "HID" ||
+                                     o.residue_name == "HIE" || o.residue_name == "HIP") &&
+                                    (o.atom_name == "ND1" || o.atom_name == "NE2");
+                const bool hydroxyl = o.atom_name == "OG" || o.atom_name == "OG1" ||
+                                      o.atom_name == "OH" || is_water(o.residue_name);
+                if (o.element == "O") {
+                    out.donor = true;  // x donates to an acceptor
+                    if (hydroxyl) out.acceptor = true;
+                } else {
+                    if (!(o.atom_name == "N" && o.residue_name == "PRO")) out.acceptor = true;
+                    if (ring_n) out.donor = true;
+                }
+            }
+            return out;
+        };
+        const Role d1 = role("ND1", "CG", "CE1"), e2 = role("NE2", "CD2", "CE1");
+        if (d1.donor && !d1.acceptor) return "HID";
+        if (e2.donor && !e2.acceptor) return "HIE";
+        if (d1.acceptor && !d1.donor) return "HIE";
+        return "HID";
+    }
+
     void unknown_residue(const Residue& r) {
         const std::string& name = s_.atoms[r.begin].residue_name;
         if (!warned_residues_.insert(name).second) return;
@@ -464,21 +693,22 @@ private:
              "ionizable groups");
     }
 
-    // Charges residue @p r with the PARSE form of @p base.
-    void parse_residue(const Residue& r, const std::string& base, std::size_t ri,
-                       ChargeSummary& sum) {
+    // The PARSE form of residue @p r (index @p ri, base form @p base) with its termini, and
+    // for each form atom the index of the input atom of that name (atoms.size() if absent;
+    // unknown names are warned).
+    MappedForm map_form(const Residue& r, const std::string& base, std::size_t ri) {
+        MappedForm m;
         const bool cap = base == "ACE" || base == "NME";
-        const bool nt = !cap && n_flag_[ri], ct = !cap && c_flag_[ri];
-        const Form f = parse_form(base, nt ? (o_.n_terminus ? "N" : "NEUTRAL-N") : "",
-                                  ct ? (o_.c_terminus ? "C" : "NEUTRAL-C") : "");
+        m.nt = !cap && n_flag_[ri];
+        m.ct = !cap && c_flag_[ri];
+        m.f = parse_form(base, m.nt ? (o_.n_terminus ? "N" : "NEUTRAL-N") : "",
+                         m.ct ? (o_.c_terminus ? "C" : "NEUTRAL-C") : "");
+        const Form& f = m.f;
+        const bool nt = m.nt, ct = m.ct;
         const ParseTables& t = parse_tables();
         const auto base_alias = t.aliases.find(base);
         const auto term_alias = t.aliases.find("*");
-        auto slot_of = [&](const std::string& name) -> std::size_t {
-            for (std::size_t k = 0; k < f.size(); ++k)
-                if (f[k].name == name) return k;
-            return f.size();
-        };
+        auto slot_of = [&](const std::string& name) { return form_slot(f, name); };
         // Input atom -> form atom.
         std::vector<std::size_t> at(f.size(), s_.atoms.size());
         const std::string& resname = s_.atoms[r.begin].residue_name;
@@ -501,6 +731,18 @@ private:
                      "; it gets charge 0 (reported once per residue and atom name)");
             }
         }
+        m.at = std::move(at);
+        return m;
+    }
+
+    // Charges residue @p r with the PARSE form of @p base.
+    void parse_residue(const Residue& r, const std::string& base, std::size_t ri,
+                       ChargeSummary& sum) {
+        const MappedForm m = map_form(r, base, ri);
+        const Form& f = m.f;
+        const std::vector<std::size_t>& at = m.at;
+        const bool nt = m.nt, ct = m.ct;
+        auto slot_of = [&](const std::string& name) { return form_slot(f, name); };
         double net = 0.0;
         for (const FormAtom& a : f) net += a.charge;
         // Present atoms get their own charge; a missing atom's goes to the nearest present
@@ -552,8 +794,8 @@ private:
         if (!missing_heavy.empty()) {
             ++sum.incomplete;
             std::string miss, on;
-            for (const std::string& m : missing_heavy) miss += (miss.empty() ? "" : ", ") + m;
-            for (const std::string& m : receivers) on += (on.empty() ? "" : ", ") + m;
+            for (const std::string& h : missing_heavy) miss += (miss.empty() ? "" : ", ") + h;
+            for (const std::string& h : receivers) on += (on.empty() ? "" : ", ") + h;
             warn(label(r) + ": no " + miss + " atom (PARSE form " + base +
                  "); their charges are put on " + (on.empty() ? std::string("none") : on) +
                  ", the residue keeps its net charge " + signed_number(std::round(net)));
@@ -599,7 +841,7 @@ std::string ChargeSummary::line() const {
     if (model == ChargeModel::Parse) {
         s = "PARSE charges on " + std::to_string(parse_residues) + " residues (" +
             std::to_string(formal_residues) + " by formal rules";
-        if (hydrogens) s += ", " + std::to_string(hydrogens) + " hydrogens of the file";
+        if (hydrogens) s += ", " + std::to_string(hydrogens) + " hydrogens with their own charge";
         s += "), ";
     }
     s += "net charge " + signed_number(net_charge) + " e: " + std::to_string(positive) +
@@ -633,6 +875,31 @@ std::vector<double> assign_charges(const Structure& structure, const ChargeOptio
     std::vector<double> q = a.run(sum);
     if (summary) *summary = sum;
     return q;
+}
+
+Structure add_polar_hydrogens(const Structure& structure, const ChargeOptions& options,
+                              PolarHydrogenSummary* summary) {
+    PolarHydrogenSummary sum;
+    // The form choice must not warn a second time: assign_charges() on the result warns.
+    ChargeOptions quiet = options;
+    quiet.model = ChargeModel::Parse;
+    quiet.log = {};
+    Structure out = ChargeAssigner(structure, quiet).with_hydrogens(sum);
+    if (sum.skipped_residues > 0) {
+        std::string list;
+        for (std::size_t i = 0; i < sum.skipped.size() && i < 5; ++i) {
+            if (i > 0) list += ", ";
+            list += sum.skipped[i];
+        }
+        if (sum.skipped.size() > 5) list += ", ...";
+        log_message(options.log, LogLevel::Warning,
+                    structure.source + ": the polar hydrogens of " +
+                        std::to_string(sum.skipped_residues) + " residues (" + list +
+                        ") cannot be placed (a heavy atom or a bonded neighbour is missing); "
+                        "their charges stay on their heavy atoms");
+    }
+    if (summary) *summary = sum;
+    return out;
 }
 
 std::vector<double> structure_charges(const Structure& structure, const ChargeOptions& options,
@@ -992,21 +1259,6 @@ private:
 };
 
 // Area-weighted outward vertex normals (zero for vertices of no face).
-std::vector<Vec3> vertex_normals(const Mesh& m) {
-    std::vector<Vec3> nrm(m.num_vertices(), Vec3::Zero());
-    for (const Face& f : m.faces()) {
-        if (f[0] >= m.num_vertices() || f[1] >= m.num_vertices() || f[2] >= m.num_vertices())
-            fail<InvalidArgument>("electrostatics: a face index is out of range");
-        const Vec3 a = m.position(f[0]), b = m.position(f[1]), c = m.position(f[2]);
-        const Vec3 n = (b - a).cross(c - a);
-        for (Index v : f) nrm[v] += n;
-    }
-    for (Vec3& n : nrm) {
-        const double l = n.norm();
-        n = l > 0.0 ? Vec3(n / l) : Vec3::Zero();
-    }
-    return nrm;
-}
 
 }  // namespace
 
@@ -1033,25 +1285,46 @@ std::vector<double> coulomb_potential(const Mesh& mesh, const Structure& structu
     return e.run(pts);
 }
 
-void add_coulomb_potential_attribute(Mesh& mesh, const Structure& structure,
-                                     const ElectrostaticsOptions& options) {
+namespace detail {
+
+Structure charged_structure(const Structure& structure, const ChargeOptions& options,
+                            bool polar_hydrogens, const Logger& log, std::vector<double>& q) {
     ChargeSummary sum;
-    const std::vector<double> q = structure_charges(structure, options.charges, &sum);
+    PolarHydrogenSummary hs;
+    const bool place =
+        polar_hydrogens && !structure.has_charges && options.model == ChargeModel::Parse;
+    Structure st = place ? add_polar_hydrogens(structure, options, &hs) : structure;
+    q = structure_charges(st, options, &sum);
+    if (place && hs.placed > 0)
+        log_message(log, LogLevel::Info,
+                    structure.source + ": " + std::to_string(hs.placed) +
+                        " polar hydrogens placed on " + std::to_string(hs.residues) +
+                        " residues for their PARSE charges");
     if (structure.has_charges) {
         double net = 0.0;
         for (double x : q) net += x;
         log_message(
-            options.log, LogLevel::Info,
+            log, LogLevel::Info,
             structure.source + ": charges from the file, net charge " + signed_number(net) + " e");
         if (structure.summary.hydrogens > 0)
-            log_message(options.log, LogLevel::Warning,
+            log_message(log, LogLevel::Warning,
                         structure.source + ": " + std::to_string(structure.summary.hydrogens) +
                             " hydrogen atoms were not selected, so their charges are missing "
                             "(read the PQR file with hydrogens kept)");
     } else {
-        log_message(options.log, LogLevel::Info, structure.source + ": " + sum.line());
+        log_message(log, LogLevel::Info, structure.source + ": " + sum.line());
     }
-    std::vector<double> phi = coulomb_potential(mesh, structure, q, options);
+    return st;
+}
+
+}  // namespace detail
+
+void add_coulomb_potential_attribute(Mesh& mesh, const Structure& structure,
+                                     const ElectrostaticsOptions& options) {
+    std::vector<double> q;
+    const Structure st = detail::charged_structure(structure, options.charges,
+                                                   options.polar_hydrogens, options.log, q);
+    std::vector<double> phi = coulomb_potential(mesh, st, q, options);
     if (mesh.has_attribute("potential_coulomb")) mesh.remove_attribute("potential_coulomb");
     mesh.add_attribute("potential_coulomb", 1, ScalarType::Float64).data = std::move(phi);
 }

@@ -93,6 +93,24 @@ int Mesh::num_components() const {
     return n;
 }
 
+std::vector<Vec3> vertex_normals(const Mesh& mesh) {
+    const Index nv = mesh.num_vertices();
+    std::vector<Vec3> nrm(nv, Vec3::Zero());
+    for (const Face& f : mesh.faces()) {
+        if (f[0] >= nv || f[1] >= nv || f[2] >= nv)
+            fail<InvalidArgument>("vertex normals: a face index is not below the vertex count ",
+                                  nv);
+        const Vec3 a = mesh.position(f[0]), b = mesh.position(f[1]), c = mesh.position(f[2]);
+        const Vec3 n = (b - a).cross(c - a);
+        for (const Index v : f) nrm[v] += n;
+    }
+    for (Vec3& n : nrm) {
+        const double l = n.norm();
+        n = l > 0.0 && std::isfinite(l) ? Vec3(n / l) : Vec3::Zero();
+    }
+    return nrm;
+}
+
 double Mesh::bbox_diagonal() const {
     if (num_vertices_ == 0) return 0.0;
     Vec3 lo = Vec3::Constant(INFINITY), hi = Vec3::Constant(-INFINITY);

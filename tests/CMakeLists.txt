@@ -16,6 +16,7 @@ add_executable(molmra_tests
   test_analysis.cpp
   test_render.cpp
   test_electrostatics.cpp
+  test_pb_bem.cpp
   test_hydrophobicity.cpp
   test_volume_map.cpp
   test_structure.cpp

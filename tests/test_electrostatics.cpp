@@ -904,10 +904,9 @@ TEST(ChargeParse, MatchesPdb2pqrPerAtomWithAndWithoutHydrogens) {
     for (std::size_t i = 0; i < no_h.atoms.size(); ++i) {
         const Atom& a = no_h.atoms[i];
         const double want = folded.at({a.residue_number, a.atom_name});
-        // HIS 68 without hydrogens is the default tautomer HIE, not pdb2pqr's HID.
-        if (a.residue_name != "HIS") {
-            EXPECT_NEAR(qu[i], want, 1e-9) << a.atom_name << " " << a.residue_number;
-        }
+        // HIS 68 without hydrogens is HID by pdb2pqr's rule (no hydrogen bond), as pdb2pqr
+        // chose it.
+        EXPECT_NEAR(qu[i], want, 1e-9) << a.atom_name << " " << a.residue_number;
         total += qu[i];
     }
     EXPECT_NEAR(total, 0.0, 1e-9);
@@ -1048,4 +1047,151 @@ TEST(ChargeParse, UnknownResiduesWarnOnceAndGetFormalRules) {
     EXPECT_EQ(charge_model_from_name("formal"), ChargeModel::Formal);
     EXPECT_EQ(charge_model_from_name(charge_model_name(ChargeModel::Parse)), ChargeModel::Parse);
     EXPECT_THROW(charge_model_from_name("amber"), InvalidArgument);
+}
+
+// Polar hydrogens placed on ubiquitin's PDB file against pdb2pqr's (1ubq.pqr.gz, PARSE, with
+// hydrogens): the same hydrogens with the same charges on every atom; hydrogens fixed by the
+// geometry (backbone, ARG guanidinium, HIS ring) within 0.15 A of pdb2pqr's, rotatable ones
+// (OH, NH3+) at the right bond length.
+TEST(ChargeParse, PolarHydrogensMatchPdb2pqr) {
+    const Structure pdb = read_structure(std::string(MOLMRA_EXAMPLES) + "/1ubq.pdb");
+    PolarHydrogenSummary hs;
+    const Structure placed = add_polar_hydrogens(pdb, {}, &hs);
+    ReadStructureOptions ro;
+    ro.hydrogens = true;
+    const Structure ref = read_structure(kData + "/1ubq.pqr.gz", ro);
+    std::map<std::pair<int, std::string>, const Atom*> by_name;
+    std::size_t charged_h = 0;
+    for (const Atom& a : ref.atoms) {
+        by_name[{a.residue_number, a.atom_name}] = &a;
+        if (a.element == "H" && a.charge != 0.0) ++charged_h;
+    }
+    EXPECT_EQ(hs.placed, charged_h);
+    EXPECT_EQ(hs.skipped_residues, 0u);
+    EXPECT_EQ(placed.atoms.size(), pdb.atoms.size() + hs.placed);
+    ChargeSummary sum;
+    const std::vector<double> q = assign_charges(placed, {}, &sum);
+    EXPECT_EQ(sum.hydrogens, hs.placed);
+    EXPECT_EQ(sum.net_charge, 0.0);
+    const std::set<std::string> fixed = {"H",    "HE",  "HH11", "HH12", "HH21",
+                                         "HH22", "HD1", "HE1",  "HD2",  "HE2"};
+    std::size_t checked = 0;
+    for (std::size_t i = 0; i < placed.atoms.size(); ++i) {
+        const Atom& a = placed.atoms[i];
+        const auto it = by_name.find({a.residue_number, a.atom_name});
+        ASSERT_NE(it, by_name.end())
+            << a.residue_name << " " << a.residue_number << " " << a.atom_name;
+        EXPECT_NEAR(q[i], it->second->charge, 1e-9)
+            << a.residue_name << " " << a.residue_number << " " << a.atom_name;
+        if (a.element != "H") continue;
+        // Residues stay contiguous: the hydrogen follows atoms of its own residue.
+        EXPECT_EQ(placed.atoms[i - 1].residue_number, a.residue_number);
+        double bond = INFINITY;
+        for (const Atom& b : pdb.atoms)
+            if (b.residue_number == a.residue_number)
+                bond = std::min(bond, (b.position - a.position).norm());
+        EXPECT_TRUE(std::abs(bond - 1.01) < 1e-6 || std::abs(bond - 0.96) < 1e-6 ||
+                    std::abs(bond - 1.34) < 1e-6)
+            << a.residue_name << " " << a.residue_number << " " << a.atom_name << " " << bond;
+        // (not the N-terminal NH3+, a rotor; not the amides, which pdb2pqr may flip)
+        if (fixed.count(a.atom_name) && a.residue_number != 1 && a.residue_name != "GLN" &&
+            a.residue_name != "ASN") {
+            EXPECT_LT((a.position - it->second->position).norm(), 0.15)
+                << a.residue_name << " " << a.residue_number << " " << a.atom_name;
+            ++checked;
+        }
+    }
+    EXPECT_GT(checked, 80u);
+}
+
+namespace {
+
+// A HIS side chain (regular pentagon ring in the xy plane around (0, 0, 0)) with a partner
+// atom 2.9 A out along the outer bisector of ring atom @p at (ND1 or NE2), or none.
+Structure histidine_with(const std::string& at, const std::string& partner_residue,
+                         const std::string& partner_atom) {
+    Structure s;
+    s.source = "his.pdb";
+    s.chains = {"A"};
+    auto add = [&](const std::string& res, int num, const std::string& name, Vec3 p) {
+        Atom a;
+        a.position = p;
+        a.residue_number = num;
+        a.atom_name = name;
+        a.residue_name = res;
+        a.element = name.substr(0, 1);
+        a.radius = 1.6;
+        s.atoms.push_back(a);
+    };
+    const double rr = 1.14, deg = 3.14159265358979323846 / 180.0;
+    auto ring = [&](double angle) {
+        return Vec3(rr * std::cos(angle * deg), rr * std::sin(angle * deg), 0);
+    };
+    const std::vector<std::pair<std::string, double>> atoms = {
+        {"CG", 90}, {"ND1", 162}, {"CE1", 234}, {"NE2", 306}, {"CD2", 18}};
+    const Vec3 cb = ring(90) * (1.0 + 1.5 / rr);
+    add("HIS", 1, "N", cb + Vec3(1.2, 2.0, 0.5));
+    add("HIS", 1, "CA", cb + Vec3(0.0, 1.5, 0.0));
+    add("HIS", 1, "C", cb + Vec3(-1.2, 2.2, 0.3));
+    add("HIS", 1, "O", cb + Vec3(-1.4, 3.4, 0.3));
+    add("HIS", 1, "CB", cb);
+    for (const auto& [name, angle] : atoms) add("HIS", 1, name, ring(angle));
+    if (!at.empty()) {
+        const double angle = at == "ND1" ? 162 : 306;
+        add(partner_residue, 9, partner_atom, ring(angle) * ((rr + 2.9) / rr));
+    }
+    return s;
+}
+
+std::string tautomer(const Structure& s) {
+    bool d1 = false, e2 = false;
+    for (const Atom& a : add_polar_hydrogens(s).atoms) {
+        d1 = d1 || (a.residue_name == "HIS" && a.atom_name == "HD1");
+        e2 = e2 || (a.residue_name == "HIS" && a.atom_name == "HE2");
+    }
+    return d1 && e2 ? "HIP" : d1 ? "HID" : e2 ? "HIE" : "none";
+}
+
+}  // namespace
+
+// pdb2pqr's rule on hydrogen bonds found by geometry: HID by default, HIE when NE2 donates to
+// an acceptor or ND1 only accepts from a donor.
+TEST(ChargeParse, HistidineTautomerFromHydrogenBonds) {
+    EXPECT_EQ(tautomer(histidine_with("", "", "")), "HID");
+    EXPECT_EQ(tautomer(histidine_with("NE2", "GLU", "OE1")), "HIE");  // NE2-H...O
+    EXPECT_EQ(tautomer(histidine_with("ND1", "ASP", "OD1")), "HID");  // ND1-H...O
+    EXPECT_EQ(tautomer(histidine_with("ND1", "LYS", "NZ")), "HIE");   // ND1 accepts N-H
+    EXPECT_EQ(tautomer(histidine_with("NE2", "SER", "OG")), "HID");   // OH: either way
+    // protonate_histidine gives HIP whatever the neighbours.
+    ChargeOptions o;
+    o.protonate_histidine = true;
+    bool d1 = false, e2 = false;
+    for (const Atom& a : add_polar_hydrogens(histidine_with("", "", ""), o).atoms) {
+        d1 = d1 || a.atom_name == "HD1";
+        e2 = e2 || a.atom_name == "HE2";
+    }
+    EXPECT_TRUE(d1 && e2);
+}
+
+// A residue whose hydrogens cannot all be placed (a lone LYS NZ) gets none; it is warned
+// and keeps its united-atom charges.
+TEST(ChargeParse, PolarHydrogensSkipResiduesWithMissingAtoms) {
+    Builder b;
+    b.residue("A", 1, "GLY", kBackbone, {0, 0, 0});
+    b.residue("A", 2, "LYS", {"NZ"}, {20, 0, 0});
+    std::vector<std::string> warnings;
+    ChargeOptions o;
+    o.log = [&](LogLevel l, std::string_view m) {
+        if (l == LogLevel::Warning) warnings.emplace_back(m);
+    };
+    PolarHydrogenSummary hs;
+    const Structure placed = add_polar_hydrogens(b.s, o, &hs);
+    EXPECT_GE(hs.skipped_residues, 1u);
+    ASSERT_FALSE(warnings.empty());
+    EXPECT_NE(warnings.back().find("LYS A 2"), std::string::npos) << warnings.back();
+    for (const Atom& a : placed.atoms) {
+        if (a.residue_number == 2) {
+            EXPECT_NE(a.element, "H") << a.atom_name;
+        }
+    }
 }

@@ -7,6 +7,7 @@
 #include <array>
 #include <atomic>
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <molmra/mesh.hpp>
 #include <random>
@@ -147,6 +148,22 @@ inline double roughness(const Mesh& m) {
     for (Index v = 0; v < m.num_vertices(); ++v)
         if (cnt[v]) r += (m.position(v) - sum[v] / cnt[v]).squaredNorm();
     return r / m.num_vertices();
+}
+
+/// True if @p program is an executable file in a folder of PATH.
+inline bool on_path(const std::string& program) {
+    const char* path = std::getenv("PATH");
+    if (!path) return false;
+    std::string p = path;
+    std::size_t b = 0;
+    while (b <= p.size()) {
+        std::size_t e = p.find(':', b);
+        if (e == std::string::npos) e = p.size();
+        const std::string dir = e > b ? p.substr(b, e - b) : ".";
+        if (::access((dir + "/" + program).c_str(), X_OK) == 0) return true;
+        b = e + 1;
+    }
+    return false;
 }
 
 }  // namespace molmra::test

@@ -566,24 +566,9 @@ TEST(VolumeMap, SampleOutsideGridPolicy) {
 
 namespace {
 
-bool on_path(const std::string& program) {
-    const char* path = std::getenv("PATH");
-    if (!path) return false;
-    std::string p = path;
-    std::size_t b = 0;
-    while (b <= p.size()) {
-        std::size_t e = p.find(':', b);
-        if (e == std::string::npos) e = p.size();
-        const std::string dir = e > b ? p.substr(b, e - b) : ".";
-        if (::access((dir + "/" + program).c_str(), X_OK) == 0) return true;
-        b = e + 1;
-    }
-    return false;
-}
-
 #define REQUIRE_APBS_TOOLS()                                                                       \
     do {                                                                                           \
-        if (!on_path("apbs") || !on_path("pdb2pqr"))                                               \
+        if (!test::on_path("apbs") || !test::on_path("pdb2pqr"))                                   \
             GTEST_SKIP() << "apbs or pdb2pqr not on PATH (scripts/install-deps.sh installs them)"; \
     } while (0)
 

@@ -178,6 +178,33 @@ std::vector<double> assign_charges(const Structure& structure, const ChargeOptio
 std::vector<double> structure_charges(const Structure& structure, const ChargeOptions& options = {},
                                       ChargeSummary* summary = nullptr);
 
+/// What add_polar_hydrogens() did.
+struct PolarHydrogenSummary {
+    std::size_t placed = 0;            ///< hydrogen atoms added
+    std::size_t residues = 0;          ///< residues that got hydrogens
+    std::size_t skipped_residues = 0;  ///< residues whose hydrogens could not be placed
+    std::vector<std::string> skipped;  ///< their labels, e.g. "LYS A 12"
+};
+
+/// @p structure with the charged (polar) hydrogens of the PARSE forms added, so that
+/// assign_charges() puts their charges at their own positions instead of on their heavy
+/// atoms (PARSE's apolar hydrogens carry no charge). Only residues of the PARSE table without
+/// any hydrogen get them; the form is chosen as assign_charges() chooses it (HIE, CYX,
+/// termini; ChargeOptions::protonate_histidine, n_terminus, c_terminus apply), so the result
+/// gets the same forms and net charges. Each residue's hydrogens follow its atoms, named as
+/// in the form (H, H2, H3, HE, HH11, HZ1, HG, ...), element "H", radius 1.1 Angstrom, serial
+/// 0. Bond lengths N-H 1.01, O-H 0.96, S-H 1.34 Angstrom; directions from the bonded heavy
+/// atoms (found by distance, the previous residue's C for a backbone N): on an sp2 atom with
+/// two neighbours (backbone N, HIS, TRP, ARG NE) along the outer bisector; on an sp2 NH2
+/// (ARG, ASN, GLN) at 120 degrees in the plane of the group; on sp3 atoms (LYS NZ, the
+/// N-terminal N, SER, THR, CYS) at 109.5 degrees, staggered, the first anti to the heavy atom
+/// two bonds away (TYR HH in the ring plane, anti to CE1). Rotatable hydrogens (OH, SH, NH3)
+/// are thus placed by rule, not by hydrogen-bond optimisation as pdb2pqr does. A residue
+/// whose hydrogens cannot all be placed (a missing heavy atom or neighbour) gets none (one
+/// warning through ChargeOptions::log lists them; counted in @p summary). Never throws.
+Structure add_polar_hydrogens(const Structure& structure, const ChargeOptions& options = {},
+                              PolarHydrogenSummary* summary = nullptr);
+
 // ---------------------------------------------------------------------------------------
 // Potential
 // ---------------------------------------------------------------------------------------
@@ -231,6 +258,11 @@ struct ElectrostaticsOptions {
     int threads = 0;  ///< 0: all cores (sums of under 1e6 atom-point pairs use one thread)
     /// Charge rules for structures without file charges (add_coulomb_potential_attribute).
     ChargeOptions charges;
+    /// add_coulomb_potential_attribute: for PARSE charges on a structure without file
+    /// charges, place the polar hydrogens first (add_polar_hydrogens()), so that their
+    /// charges sit at their own positions (closer agreement with APBS; see
+    /// docs/properties_electrostatics.md). false keeps the united-atom charges.
+    bool polar_hydrogens = true;
     Logger log;         ///< debug figures (pairs, seconds)
     Progress progress;  ///< stage "electrostatics"; false cancels (throws Cancelled)
 };
@@ -259,7 +291,8 @@ std::vector<double> coulomb_potential(const Mesh& mesh, const Structure& structu
                                       const ElectrostaticsOptions& options = {});
 
 /// Computes coulomb_potential(mesh, structure, structure_charges(structure, options.charges))
-/// and stores it as the Float64 vertex attribute `potential_coulomb` (replacing one of that
+/// (with the polar hydrogens placed first, see ElectrostaticsOptions::polar_hydrogens) and
+/// stores it as the Float64 vertex attribute `potential_coulomb` (replacing one of that
 /// name). Logs the charge summary (Info) through options.log. Throws as those functions.
 void add_coulomb_potential_attribute(Mesh& mesh, const Structure& structure,
                                      const ElectrostaticsOptions& options = {});

@@ -117,6 +117,11 @@ private:
     std::vector<Attribute> attributes_;
 };
 
+/// Unit vertex normals: the sum of the (area-weighted) normals of each vertex's faces,
+/// normalised; zero for a vertex of no face or of faces of zero total area. Throws
+/// InvalidArgument if a face index is not below the vertex count.
+std::vector<Vec3> vertex_normals(const Mesh& mesh);
+
 /// What validate() requires beyond the basic invariants.
 struct ValidateOptions {
     /// Require a closed surface (no border edges).
