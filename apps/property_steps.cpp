@@ -49,6 +49,16 @@ std::string map_attribute_name(const std::string& path) {
     return "map_" + stem;
 }
 
+// The structure of a built-in potential: a PQR file's charges (and radii) include its
+// hydrogens, so it is read again with them when they were not selected.
+Structure potential_structure(const Structure& structure, const std::string& path,
+                              const StructureCli& sc, const GlobalOptions& g) {
+    if (!structure.has_charges || sc.hydrogens) return structure;
+    StructureCli with_h = sc;
+    with_h.hydrogens = true;
+    return read_structure_cli(path, with_h, g);
+}
+
 }  // namespace
 
 std::vector<std::string> add_properties(Mesh& mesh, const Structure* structure,
@@ -90,15 +100,8 @@ std::vector<std::string> add_properties(Mesh& mesh, const Structure* structure,
         eo.log = make_logger(g);
         ProgressBar bar(g);
         eo.progress = bar.callback();
-        if (structure->has_charges && !sc.hydrogens) {
-            // A PQR file's charges include its hydrogens: keep them for the potential.
-            StructureCli with_h = sc;
-            with_h.hydrogens = true;
-            add_coulomb_potential_attribute(mesh, read_structure_cli(structure_path, with_h, g),
-                                            eo);
-        } else {
-            add_coulomb_potential_attribute(mesh, *structure, eo);
-        }
+        add_coulomb_potential_attribute(mesh,
+                                        potential_structure(*structure, structure_path, sc, g), eo);
         bar.finish();
         added.push_back("potential_coulomb");
     } else if (sel.electrostatics == "bem") {
@@ -110,14 +113,8 @@ std::vector<std::string> add_properties(Mesh& mesh, const Structure* structure,
         bo.log = make_logger(g);
         ProgressBar bar(g);
         bo.progress = bar.callback();
-        if (structure->has_charges && !sc.hydrogens) {
-            // As for coulomb: a PQR file's charges and radii include its hydrogens.
-            StructureCli with_h = sc;
-            with_h.hydrogens = true;
-            add_bem_potential_attribute(mesh, read_structure_cli(structure_path, with_h, g), bo);
-        } else {
-            add_bem_potential_attribute(mesh, *structure, bo);
-        }
+        add_bem_potential_attribute(mesh, potential_structure(*structure, structure_path, sc, g),
+                                    bo);
         bar.finish();
         added.push_back("potential_bem");
     } else if (sel.electrostatics == "apbs") {

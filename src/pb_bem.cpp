@@ -57,6 +57,9 @@ void check_options(const BemOptions& o) {
         fail<InvalidArgument>("bem: tolerance ", o.tolerance, " must be in (0, 0.1]");
     if (o.max_iterations < 1)
         fail<InvalidArgument>("bem: max_iterations ", o.max_iterations, " must be >= 1");
+    if (o.max_boundary_vertices < 4)
+        fail<InvalidArgument>("bem: max_boundary_vertices ", o.max_boundary_vertices,
+                              " must be >= 4");
 }
 
 // Nearest boundary vertex within a radius, through a uniform grid hash.
@@ -171,6 +174,12 @@ BemSolution::BemSolution(const Mesh& boundary, const std::vector<Vec3>& position
     const auto t0 = std::chrono::steady_clock::now();
     if (boundary.num_vertices() == 0 || boundary.num_faces() == 0)
         fail<InvalidArgument>("bem: the boundary mesh is empty");
+    if (static_cast<std::size_t>(boundary.num_vertices()) > options.max_boundary_vertices)
+        fail<InvalidArgument>("bem: the boundary has ", boundary.num_vertices(),
+                              " vertices, more than max_boundary_vertices (",
+                              options.max_boundary_vertices,
+                              "): the O(N^2) solver would take hours; use a coarser boundary "
+                              "spacing or APBS (--electrostatics apbs)");
     validate(boundary, ValidateOptions{.require_closed = true});
     if (positions.size() != charges.size())
         fail<InvalidArgument>("bem: ", charges.size(), " charges for ", positions.size(),
@@ -356,38 +365,47 @@ std::vector<double> BemSolution::potential(const std::vector<Vec3>& points) cons
     const Eigen::Index ni = static_cast<Eigen::Index>(n);
     const float kf = static_cast<float>(kappa_), inv_eps = static_cast<float>(1.0 / eps_ratio_);
     std::vector<double> out(points.size());
-#pragma omp parallel for schedule(dynamic, 64) num_threads(threads_)
-    for (std::size_t p = 0; p < points.size(); ++p) {
-        const std::size_t v = near.find(points[p], near2_);
-        if (v < n) {
-            out[p] = phi_[v];
-            continue;
-        }
-        const float px = static_cast<float>(points[p].x()), py = static_cast<float>(points[p].y()),
-                    pz = static_cast<float>(points[p].z());
-        double ext = 0.0, in = 0.0, solid = 0.0;
-        for (Eigen::Index b = 0; b < ni; b += kChunk) {
-            const Eigen::Index len = std::min(kChunk, ni - b);
-            const MapF X(x.data() + b, len), Y(y.data() + b, len), Z(z.data() + b, len),
-                NX(nx.data() + b, len), NY(ny.data() + b, len), NZ(nz.data() + b, len),
-                P(wp.data() + b, len), H(wh.data() + b, len), W(w1.data() + b, len);
-            const ArrF dx = px - X, dy = py - Y, dz = pz - Z;
-            const ArrF rr = dx.square() + dy.square() + dz.square();
-            const ArrF ir = rr.rsqrt();
-            const ArrF kr = kf * rr * ir;
-            const ArrF e = (-kr).exp();
-            const ArrF dl = (dx * NX + dy * NY + dz * NZ) * ir * ir * ir;  // double layer
-            ext += (e * (1.0f + kr) * dl * P - inv_eps * e * ir * H).sum();
-            in += (ir * H - dl * P).sum();
-            solid += (dl * W).sum();
-        }
-        if (solid < -0.5) {  // inside the boundary: Coulomb sum plus reaction field
-            double c = 0.0;
-            for (std::size_t k = 0; k < q_.size(); ++k)
-                c += q_[k] / std::max((points[p] - qpos_[k]).norm(), 1e-6);
-            out[p] = coulomb_ / eps_in_ * c + in;
-        } else {
-            out[p] = ext;
+#pragma omp parallel num_threads(threads_)
+    {
+        ArrF dx(kChunk), dy(kChunk), dz(kChunk), ir(kChunk), kr(kChunk), e(kChunk), dl(kChunk);
+#pragma omp for schedule(dynamic, 64)
+        for (std::size_t p = 0; p < points.size(); ++p) {
+            const std::size_t v = near.find(points[p], near2_);
+            if (v < n) {
+                out[p] = phi_[v];
+                continue;
+            }
+            const float px = static_cast<float>(points[p].x()),
+                        py = static_cast<float>(points[p].y()),
+                        pz = static_cast<float>(points[p].z());
+            double ext = 0.0, in = 0.0, solid = 0.0;
+            for (Eigen::Index b = 0; b < ni; b += kChunk) {
+                const Eigen::Index len = std::min(kChunk, ni - b);
+                const MapF X(x.data() + b, len), Y(y.data() + b, len), Z(z.data() + b, len),
+                    NX(nx.data() + b, len), NY(ny.data() + b, len), NZ(nz.data() + b, len),
+                    P(wp.data() + b, len), H(wh.data() + b, len), W(w1.data() + b, len);
+                auto Dx = dx.head(len), Dy = dy.head(len), Dz = dz.head(len);
+                auto Ir = ir.head(len), Kr = kr.head(len), E = e.head(len), Dl = dl.head(len);
+                Dx = px - X;
+                Dy = py - Y;
+                Dz = pz - Z;
+                Kr = Dx.square() + Dy.square() + Dz.square();
+                Ir = Kr.rsqrt();
+                Kr = kf * Kr * Ir;
+                E = (-Kr).exp();
+                Dl = (Dx * NX + Dy * NY + Dz * NZ) * Ir * Ir * Ir;  // double layer kernel
+                ext += (E * (1.0f + Kr) * Dl * P - inv_eps * E * Ir * H).sum();
+                in += (Ir * H - Dl * P).sum();
+                solid += (Dl * W).sum();
+            }
+            if (solid < -0.5) {  // inside the boundary: Coulomb sum plus reaction field
+                double c = 0.0;
+                for (std::size_t k = 0; k < q_.size(); ++k)
+                    c += q_[k] / std::max((points[p] - qpos_[k]).norm(), 1e-6);
+                out[p] = coulomb_ / eps_in_ * c + in;
+            } else {
+                out[p] = ext;
+            }
         }
     }
     return out;

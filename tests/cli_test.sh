@@ -235,6 +235,15 @@ done
 expect_ok "properties scale" "$BIN" properties "$TMP/ps.ply" --structure "$CIF" -o "$TMP/pe.ply" --hydrophobicity --scale eisenberg --quiet
 grep -a -q "property double hydropathy_eisenberg" "$TMP/pe.ply" && ok || bad "properties --scale eisenberg"
 expect_ok "properties pqr charges" "$BIN" properties "$TMP/ps.ply" --structure "$DATA/structures/1ubq.pqr.gz" -o "$TMP/pq.ply" --electrostatics coulomb --quiet
+# The built-in Poisson-Boltzmann solver: PDB input (PARSE charges, polar hydrogens placed) and
+# PQR input (the file's charges); bad input leaves no output.
+expect_ok "properties bem" "$BIN" properties "$TMP/ps.ply" --structure "$CIF" -o "$TMP/pb.ply" --electrostatics bem
+grep -q "potential_bem" "$TMP/out" && ok || bad "properties bem names potential_bem"
+grep -a -q "property double potential_bem" "$TMP/pb.ply" && ok || bad "properties bem wrote potential_bem"
+expect_ok "properties bem pqr" "$BIN" properties "$TMP/ps.ply" --structure "$DATA/structures/1ubq.pqr.gz" -o "$TMP/pbq.ply" --electrostatics bem --quiet
+expect_fail "properties bem without structure" "--structure" "$BIN" properties "$TMP/ps.ply" -o "$TMP/x.ply" --electrostatics bem
+expect_fail "properties bem mismatched structure" "does not belong" "$BIN" properties "$TMP/ps.ply" --structure "$DATA/structures/1bbl.pqr" -o "$TMP/x.ply" --electrostatics bem
+[ ! -e "$TMP/x.ply" ] && ok || bad "no output after a failed bem run"
 printf 'vertex,score\n0,1.5\n2,-3\n' >"$TMP/t.csv"
 expect_ok "properties table" "$BIN" properties "$TMP/ps.ply" -o "$TMP/pt.ply" --table "$TMP/t.csv" --table "$TMP/t.csv:other"
 grep -a -q "property double score" "$TMP/pt.ply" && grep -a -q "property double other" "$TMP/pt.ply" && ok || bad "properties --table names"

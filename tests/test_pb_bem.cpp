@@ -148,6 +148,16 @@ TEST(Bem, Errors) {
         EXPECT_NE(std::string(e.what()).find("did not converge in 1 iterations"), std::string::npos)
             << e.what();
     }
+    BemOptions small = o;
+    small.max_boundary_vertices = 100;
+    try {
+        BemSolution s(sphere, {Vec3::Zero()}, {1.0}, small);
+        ADD_FAILURE() << "no error for a boundary over the limit";
+    } catch (const InvalidArgument& e) {
+        EXPECT_NE(std::string(e.what()).find("162 vertices, more than max_boundary_vertices"),
+                  std::string::npos)
+            << e.what();
+    }
     BemOptions cancel = o;
     cancel.progress = [](double, std::string_view) { return false; };
     EXPECT_THROW(BemSolution(sphere, {Vec3::Zero()}, {1.0}, cancel), Cancelled);
@@ -173,18 +183,10 @@ TEST(Bem, UbiquitinAgreesWithApbs) {
     std::printf("[ bem      ] 1ubq: %zu boundary vertices, %zu charges, %d iterations, %.1f s\n",
                 rep.boundary_vertices, rep.charges, rep.iterations, rep.seconds);
     // Lys/Arg surface regions positive, Asp/Glu negative.
-    std::map<int, std::string> residue;
-    for (const Atom& a : st.atoms) residue[a.residue_number] = a.residue_name;
-    const Attribute& rn = mesh.attribute("residue_number");
-    double pos = 0, neg = 0;
-    int npos = 0, nneg = 0;
-    for (Index v = 0; v < mesh.num_vertices(); ++v) {
-        const std::string& r = residue[static_cast<int>(rn.data[v])];
-        if (r == "LYS" || r == "ARG") pos += bem[v], ++npos;
-        if (r == "ASP" || r == "GLU") neg += bem[v], ++nneg;
-    }
-    EXPECT_GT(pos / npos, 0.5);
-    EXPECT_LT(neg / nneg, -0.5);
+    const test::ChargedRegions m =
+        test::charged_regions(mesh, st, std::vector<double>(bem.begin(), bem.end()));
+    EXPECT_GT(m.positive, 0.5);
+    EXPECT_LT(m.negative, -0.5);
     if (!test::on_path("apbs") || !test::on_path("pdb2pqr"))
         GTEST_SKIP() << "apbs or pdb2pqr not on PATH (scripts/install-deps.sh installs them)";
     const std::vector<double> apbs = apbs_potential(mesh, path, ApbsOptions{});

@@ -9,7 +9,9 @@
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <map>
 #include <molmra/mesh.hpp>
+#include <molmra/structure.hpp>
 #include <random>
 #include <stdexcept>
 #include <string>
@@ -164,6 +166,33 @@ inline bool on_path(const std::string& program) {
         b = e + 1;
     }
     return false;
+}
+
+/// Mean of @p phi over the vertices whose nearest atom (the mesh's "residue_number"
+/// labels) belongs to LYS or ARG (positive) and to ASP or GLU (negative).
+struct ChargedRegions {
+    double positive = 0.0, negative = 0.0;
+    int positive_vertices = 0, negative_vertices = 0;
+};
+inline ChargedRegions charged_regions(const Mesh& mesh, const Structure& st,
+                                      const std::vector<double>& phi) {
+    std::map<int, std::string> residue;
+    for (const Atom& a : st.atoms) residue[a.residue_number] = a.residue_name;
+    const Attribute& rn = mesh.attribute("residue_number");
+    ChargedRegions c;
+    for (Index v = 0; v < mesh.num_vertices(); ++v) {
+        const std::string& r = residue[static_cast<int>(rn.data[v])];
+        if (r == "LYS" || r == "ARG") {
+            c.positive += phi[v];
+            ++c.positive_vertices;
+        } else if (r == "ASP" || r == "GLU") {
+            c.negative += phi[v];
+            ++c.negative_vertices;
+        }
+    }
+    if (c.positive_vertices) c.positive /= c.positive_vertices;
+    if (c.negative_vertices) c.negative /= c.negative_vertices;
+    return c;
 }
 
 }  // namespace molmra::test

@@ -757,25 +757,10 @@ TEST(Apbs, UbiquitinEndToEnd) {
     EXPECT_GT(rep.max - rep.min, 1.0);
 
     // Lys/Arg surface regions are more positive than Asp/Glu ones.
-    std::map<int, std::string> residue;
-    for (const Atom& a : st.atoms) residue[a.residue_number] = a.residue_name;
-    const Attribute& rn = mesh.attribute("residue_number");
-    double pos = 0, neg = 0;
-    int npos = 0, nneg = 0;
-    for (Index v = 0; v < mesh.num_vertices(); ++v) {
-        const std::string& r = residue[static_cast<int>(rn.data[v])];
-        if (r == "LYS" || r == "ARG") {
-            pos += phi[v];
-            ++npos;
-        } else if (r == "ASP" || r == "GLU") {
-            neg += phi[v];
-            ++nneg;
-        }
-    }
-    ASSERT_GT(npos, 100);
-    ASSERT_GT(nneg, 100);
-    pos /= npos;
-    neg /= nneg;
+    const test::ChargedRegions m = test::charged_regions(mesh, st, phi);
+    ASSERT_GT(m.positive_vertices, 100);
+    ASSERT_GT(m.negative_vertices, 100);
+    const double pos = m.positive, neg = m.negative;
     std::printf("[ apbs     ] mean potential near Lys/Arg %.2f, near Asp/Glu %.2f kT/e\n", pos,
                 neg);
     EXPECT_GT(pos, neg + 0.5);

@@ -127,8 +127,9 @@ struct ChargeSummary {
 ///
 /// ChargeModel::Parse (the table in src/charges_parse.inc, generated from pdb2pqr's PARSE
 /// files by scripts/charges_parse_generate.py): each residue of the table gets the charges of its
-/// PARSE form, chosen as pdb2pqr does: the tautomer HIE for HIS (HIP with
-/// protonate_histidine), CYX for a CYS whose SG is within 2.5 Angstrom of another SG, the
+/// PARSE form, chosen as pdb2pqr does: for HIS the neutral tautomer by pdb2pqr's rule on the
+/// hydrogen bonds of its ring nitrogens (HID unless NE2 donates or ND1 only accepts, then
+/// HIE; HIP with protonate_histidine; see docs/properties_electrostatics.md), CYX for a CYS whose SG is within 2.5 Angstrom of another SG, the
 /// N- and C-terminal forms for the residues that the Formal rules give termini, and, when the
 /// residue has hydrogens, the state they show (HIS with HD1 and/or HE2; ASP with HD2 is ASH,
 /// GLU with HE2 is GLH, LYS without HZ3 is LYN, ARG without HE is ARN, TYR without HH is

@@ -36,7 +36,10 @@ struct BemOptions {
     /// well under 0.1 % of its range.
     double tolerance = 1e-4;
     int max_iterations = 300;  ///< GMRES iterations before giving up (InvalidArgument), >= 1
-    int threads = 0;           ///< OpenMP threads; 0: all cores
+    /// Largest boundary accepted (InvalidArgument beyond: the O(N^2) iterations would take
+    /// hours); >= 4.
+    std::size_t max_boundary_vertices = 60000;
+    int threads = 0;  ///< OpenMP threads; 0: all cores
     /// add_bem_potential_attribute(): the boundary is the SES of the structure's atoms with
     /// this probe radius (Angstrom) and grid spacing (Angstrom, in [0.3, 3]); the potential is
     /// evaluated at the vertices of the mesh moved @p offset Angstrom out along their normals
