@@ -7,7 +7,9 @@
 # 2. Google Benchmark: in-process decomposition and reconstruction rates.
 # 3. Molecular surfaces against PyMOL and FreeSASA (benchmarks/surface_bench.sh; skipped with
 #    MOLMRA_BENCH_SURFACE=0, shortened with MOLMRA_BENCH_QUICK=1).
-# Results go to bench-out/results.md and bench-out/surface_results.md.
+# 4. Built-in electrostatics against APBS (benchmarks/electrostatics_agreement.py).
+# Results go to bench-out/results.md, bench-out/surface_results.md and
+# bench-out/electrostatics_results.md.
 set -euo pipefail
 BUILD="${1:-build}"
 NV="${2:-1000000}"
@@ -87,4 +89,17 @@ a1=$(median <"$OUT/t_molmra1_alg.txt"); a2=$(median <"$OUT/t_molmra2_alg.txt")
 
 if [ "${MOLMRA_BENCH_SURFACE:-1}" != 0 ]; then
   bash "$(dirname "$0")/surface_bench.sh" "$BUILD" "$OUT"
+fi
+
+# 4. Electrostatics: the built-in potentials (Coulomb sum and BEM Poisson-Boltzmann solver)
+#    against APBS, Pearson r and the apbs / bem time ratio of whole commands, in the same run
+#    (benchmarks/electrostatics_agreement.py; skipped with MOLMRA_BENCH_ELECTROSTATICS=0 or
+#    without apbs and pdb2pqr).
+if [ "${MOLMRA_BENCH_ELECTROSTATICS:-1}" != 0 ] && command -v apbs >/dev/null && command -v pdb2pqr >/dev/null; then
+  {
+    echo "# Built-in potentials against APBS ($(date -u +%Y-%m-%d), $(nproc) cores)"
+    echo
+    python3 "$(dirname "$0")/electrostatics_agreement.py" "$BIN/molmra" "$OUT/electrostatics" \
+      examples/1ubq.pdb /usr/share/pymol/data/demo/il2.pdb tests/data/structures/1bbl.pqr
+  } | tee "$OUT/electrostatics_results.md"
 fi
