@@ -147,9 +147,10 @@ double gmres(const Apply& apply, const Eigen::VectorXd& b, Eigen::VectorXd& x, d
             H(k + 1, k) = 0.0;
             g[k + 1] = -sn[k] * g[k];
             g[k] = cs[k] * g[k];
+            if (den == 0.0) break;  // breakdown: column k adds nothing, leave it out
             rel = std::abs(g[k + 1]) / bn;
             tick(iterations, rel);
-            if (rel <= tol || H(k, k) == 0.0) {
+            if (rel <= tol) {
                 ++k;
                 break;
             }
@@ -261,54 +262,80 @@ BemSolution::BemSolution(const Mesh& boundary, const std::vector<Vec3>& position
     const float kf = static_cast<float>(kappa_), ef = static_cast<float>(eps);
     const double d1 = 0.5 * (1.0 + eps), d2 = 0.5 * (1.0 + 1.0 / eps);
     std::vector<float> wp(n), wh(n);
-    // y = D^-1 A x with D the diagonal (Jacobi scaling of the two blocks).
+    // Per-thread accumulators of the transposed pair terms (each pair is computed once).
+    std::vector<std::vector<double>> acc1(threads_, std::vector<double>(n)),
+        acc2(threads_, std::vector<double>(n));
+    // y = D^-1 A x with D the diagonal (Jacobi scaling of the two blocks). The pair (i, j),
+    // i < j, gives target i the source j and target j the source i: d changes sign, so
+    // d.n_j and d.n_i swap roles with a minus, and r, exp(-kappa r) and the W kernel are shared.
     auto apply = [&](const Eigen::VectorXd& v) {
         for (std::size_t j = 0; j < n; ++j) {
             wp[j] = static_cast<float>(w_[j] * v[j]);
             wh[j] = static_cast<float>(w_[j] * v[n + j]);
         }
-        Eigen::VectorXd y(2 * n);
 #pragma omp parallel num_threads(threads_)
         {
+            const int t = omp_get_thread_num();
+            double* a1 = acc1[t].data();
+            double* a2 = acc2[t].data();
+            std::fill(a1, a1 + n, 0.0);
+            std::fill(a2, a2 + n, 0.0);
             // Per-thread scratch: no allocation in the loop.
             ArrF dx(kChunk), dy(kChunk), dz(kChunk), ir(kChunk), kr(kChunk), e(kChunk), ekr(kChunk),
-                ir3(kChunk), dny(kChunk), dnx(kChunk);
-#pragma omp for schedule(dynamic, 32)
+                ka(kChunk), kc(kChunk), dny(kChunk), dnx(kChunk), wk(kChunk);
+#pragma omp for schedule(dynamic, 16)
             for (std::size_t i = 0; i < n; ++i) {
                 const float px = s.x[i], py = s.y[i], pz = s.z[i];
                 const float qx = s.nx[i], qy = s.ny[i], qz = s.nz[i];
+                const float pi = wp[i], hi = wh[i];
                 double r1 = 0.0, r2 = 0.0;
-                for (Eigen::Index b = 0; b < ni; b += kChunk) {
+                for (Eigen::Index b = static_cast<Eigen::Index>(i) + 1; b < ni; b += kChunk) {
                     const Eigen::Index len = std::min(kChunk, ni - b);
                     const MapF X(s.x.data() + b, len), Y(s.y.data() + b, len),
                         Z(s.z.data() + b, len), NX(s.nx.data() + b, len), NY(s.ny.data() + b, len),
                         NZ(s.nz.data() + b, len), P(wp.data() + b, len), Hh(wh.data() + b, len);
                     auto Dx = dx.head(len), Dy = dy.head(len), Dz = dz.head(len);
                     auto Ir = ir.head(len), Kr = kr.head(len), E = e.head(len);
-                    auto Ekr = ekr.head(len), Ir3 = ir3.head(len), Dny = dny.head(len),
-                         Dnx = dnx.head(len);
+                    auto Ekr = ekr.head(len), Ka = ka.head(len), Kc = kc.head(len),
+                         Dny = dny.head(len), Dnx = dnx.head(len), Wk = wk.head(len);
                     Dx = px - X;
                     Dy = py - Y;
                     Dz = pz - Z;
                     Ir = Dx.square() + Dy.square() + Dz.square();  // r^2 first
                     Kr = Ir;
-                    Ir = (Kr > 1e-12f).select(Kr.rsqrt(), 0.0f);  // the self term gets 0
+                    Ir = (Kr > 1e-12f).select(Kr.rsqrt(), 0.0f);  // coincident points give 0
                     Kr = kf * Kr * Ir;
                     E = (-Kr).exp();
                     Ekr = E * (1.0f + Kr);
-                    Ir3 = Ir * Ir * Ir;
-                    Dny = Dx * NX + Dy * NY + Dz * NZ;
+                    Ka = Ir * Ir * Ir;  // 1/r^3
+                    Wk = Dx * NX + Dy * NY + Dz * NZ;
+                    Dny = Wk;
                     Dnx = Dx * qx + Dy * qy + Dz * qz;
-                    r1 += (Dny * Ir3 * (1.0f - ef * Ekr) * P - Ir * (1.0f - E) * Hh).sum();
-                    r2 += (Dnx * Ir3 * (1.0f - Ekr / ef) * Hh +
-                           (Dnx * Dny * Ir3 * Ir * Ir * (E * (3.0f + 3.0f * Kr + Kr * Kr) - 3.0f) +
-                            (qx * NX + qy * NY + qz * NZ) * Ir3 * (1.0f - Ekr)) *
-                               P)
-                              .sum();
+                    Wk = Dnx * Dny * Ka * Ir * Ir * (E * (3.0f + 3.0f * Kr + Kr * Kr) - 3.0f) +
+                         (qx * NX + qy * NY + qz * NZ) * Ka * (1.0f - Ekr);
+                    Kc = Ka * (1.0f - Ekr / ef);  // K' difference without d.n_x
+                    Ka = Ka * (1.0f - ef * Ekr);  // K difference without d.n_y
+                    E = Ir * (1.0f - E);          // V difference
+                    r1 += (Dny * Ka * P - E * Hh).sum();
+                    r2 += (Dnx * Kc * Hh + Wk * P).sum();
+                    Eigen::Map<Eigen::ArrayXd>(a1 + b, len) +=
+                        (-(Dnx * Ka) * pi - E * hi).cast<double>();
+                    Eigen::Map<Eigen::ArrayXd>(a2 + b, len) +=
+                        (-(Dny * Kc) * hi + Wk * pi).cast<double>();
                 }
-                y[i] = (d1 * v[i] + r1 - s_v[i] * v[n + i]) / d1;
-                y[n + i] = (d2 * v[n + i] + r2 + s_w[i] * v[i]) / d2;
+                a1[i] += r1;
+                a2[i] += r2;
             }
+        }
+        Eigen::VectorXd y(2 * n);
+        for (std::size_t i = 0; i < n; ++i) {
+            double r1 = 0.0, r2 = 0.0;
+            for (int t = 0; t < threads_; ++t) {
+                r1 += acc1[t][i];
+                r2 += acc2[t][i];
+            }
+            y[i] = (d1 * v[i] + r1 - s_v[i] * v[n + i]) / d1;
+            y[n + i] = (d2 * v[n + i] + r2 + s_w[i] * v[i]) / d2;
         }
         return y;
     };
