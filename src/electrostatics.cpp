@@ -23,8 +23,10 @@
 #include <cstdio>
 #include <limits>
 #include <map>
+#include <memory>
 #include <molmra/electrostatics.hpp>
 #include <molmra/error.hpp>
+#include <molmra/hydrophobicity.hpp>
 #include <set>
 #include <string>
 #include <string_view>
@@ -653,16 +655,13 @@ private:
             Role out;
             if (!x || !p || !q) return out;
             const Vec3 dir = (2.0 * x->position - p->position - q->position).normalized();
-            for (const Atom& o : s_.atoms) {
-                if (o.chain == x->chain && o.residue_number == x->residue_number &&
-                    o.insertion_code == x->insertion_code)
-                    continue;
-                if (o.element != "O" && o.element != "N") continue;
-                const Vec3 d = o.position - x->position;
-                const double len = d.norm();
-                if (len > 3.4 || len < 1e-6 ||
-                    d.dot(dir) < std::cos(40.0 * constants::kPi / 180.0) * len)
-                    continue;
+            if (!grid_) grid_ = std::make_unique<AtomGrid>(s_);
+            const double cos40 = std::cos(40.0 * constants::kPi / 180.0);
+            grid_->for_each_within(x->position, 3.4, [&](Index i, double len) {
+                if (i >= r.begin && i < r.end) return;  // the residue itself
+                const Atom& o = s_.atoms[i];
+                if (o.element != "O" && o.element != "N") return;
+                if (len < 1e-6 || (o.position - x->position).dot(dir) < cos40 * len) return;
                 const bool ring_n = (o.residue_name == "HIS" || o.residue_name == "HID" ||
                                      o.residue_name == "HIE" || o.residue_name == "HIP") &&
                                     (o.atom_name == "ND1" || o.atom_name == "NE2");
@@ -675,7 +674,7 @@ private:
                     if (!(o.atom_name == "N" && o.residue_name == "PRO")) out.acceptor = true;
                     if (ring_n) out.donor = true;
                 }
-            }
+            });
             return out;
         };
         const Role d1 = role("ND1", "CG", "CE1"), e2 = role("NE2", "CD2", "CE1");
@@ -821,6 +820,7 @@ private:
     const ChargeOptions& o_;
     std::vector<double> q_;
     std::vector<char> n_flag_, c_flag_, bonded_;
+    mutable std::unique_ptr<AtomGrid> grid_;  // all atoms, built for the first HIS tautomer
     std::unordered_set<std::string> warned_residues_, warned_atoms_;
 };
 

@@ -34,11 +34,16 @@ using ArrF = Eigen::Array<float, Eigen::Dynamic, 1>;
 using MapF = Eigen::Map<const ArrF>;
 constexpr Eigen::Index kChunk = 256;  // sources per vectorised pass (scratch stays in L1)
 
-// Boundary vertices in structure-of-arrays float form, relative to their centroid.
-struct Sources {
-    std::vector<float> x, y, z, nx, ny, nz;
+}  // namespace
+
+// Boundary vertices in structure-of-arrays float form, relative to their centroid (which
+// keeps the float differences exact enough), with the quadrature weights w_j / (4 pi).
+struct BemSolution::Sources {
+    std::vector<float> x, y, z, nx, ny, nz, w;
     Vec3 origin = Vec3::Zero();
 };
+
+namespace {
 
 int thread_count(int requested) {
     return requested > 0 ? requested : omp_get_max_threads();
@@ -244,8 +249,9 @@ BemSolution::BemSolution(const Mesh& boundary, const std::vector<Vec3>& position
         rhs[n + i] = cq * d;
     }
 
-    // Sources in float, relative to the centroid (keeps the differences exact enough).
-    Sources s;
+    // Sources in float, relative to the centroid.
+    auto src = std::make_shared<Sources>();
+    Sources& s = *src;
     for (const Vec3& p : x_) s.origin += p;
     s.origin /= static_cast<double>(n);
     auto fill = [&](std::vector<float>& v, auto get) {
@@ -258,6 +264,8 @@ BemSolution::BemSolution(const Mesh& boundary, const std::vector<Vec3>& position
     fill(s.nx, [&](std::size_t j) { return n_[j].x(); });
     fill(s.ny, [&](std::size_t j) { return n_[j].y(); });
     fill(s.nz, [&](std::size_t j) { return n_[j].z(); });
+    fill(s.w, [&](std::size_t j) { return w_[j]; });
+    src_ = src;
     const Eigen::Index ni = static_cast<Eigen::Index>(n);
     const float kf = static_cast<float>(kappa_), ef = static_cast<float>(eps);
     const double d1 = 0.5 * (1.0 + eps), d2 = 0.5 * (1.0 + 1.0 / eps);
@@ -376,19 +384,12 @@ std::vector<double> BemSolution::potential(const std::vector<Vec3>& points) cons
         if (!points[p].allFinite()) fail<InvalidArgument>("bem: point ", p, " is not finite");
     const std::size_t n = x_.size();
     const NearestVertex near(x_, std::sqrt(near2_));
-    std::vector<float> x(n), y(n), z(n), nx(n), ny(n), nz(n), wp(n), wh(n);
+    const Sources& s = *src_;
+    std::vector<float> wp(n), wh(n);
     for (std::size_t j = 0; j < n; ++j) {
-        x[j] = static_cast<float>(x_[j].x());
-        y[j] = static_cast<float>(x_[j].y());
-        z[j] = static_cast<float>(x_[j].z());
-        nx[j] = static_cast<float>(n_[j].x());
-        ny[j] = static_cast<float>(n_[j].y());
-        nz[j] = static_cast<float>(n_[j].z());
         wp[j] = static_cast<float>(w_[j] * phi_[j]);
         wh[j] = static_cast<float>(w_[j] * dphi_[j]);
     }
-    std::vector<float> w1(n);
-    for (std::size_t j = 0; j < n; ++j) w1[j] = static_cast<float>(w_[j]);
     const Eigen::Index ni = static_cast<Eigen::Index>(n);
     const float kf = static_cast<float>(kappa_), inv_eps = static_cast<float>(1.0 / eps_ratio_);
     std::vector<double> out(points.size());
@@ -402,15 +403,15 @@ std::vector<double> BemSolution::potential(const std::vector<Vec3>& points) cons
                 out[p] = phi_[v];
                 continue;
             }
-            const float px = static_cast<float>(points[p].x()),
-                        py = static_cast<float>(points[p].y()),
-                        pz = static_cast<float>(points[p].z());
+            const Vec3 rel = points[p] - s.origin;
+            const float px = static_cast<float>(rel.x()), py = static_cast<float>(rel.y()),
+                        pz = static_cast<float>(rel.z());
             double ext = 0.0, in = 0.0, solid = 0.0;
             for (Eigen::Index b = 0; b < ni; b += kChunk) {
                 const Eigen::Index len = std::min(kChunk, ni - b);
-                const MapF X(x.data() + b, len), Y(y.data() + b, len), Z(z.data() + b, len),
-                    NX(nx.data() + b, len), NY(ny.data() + b, len), NZ(nz.data() + b, len),
-                    P(wp.data() + b, len), H(wh.data() + b, len), W(w1.data() + b, len);
+                const MapF X(s.x.data() + b, len), Y(s.y.data() + b, len), Z(s.z.data() + b, len),
+                    NX(s.nx.data() + b, len), NY(s.ny.data() + b, len), NZ(s.nz.data() + b, len),
+                    P(wp.data() + b, len), H(wh.data() + b, len), W(s.w.data() + b, len);
                 auto Dx = dx.head(len), Dy = dy.head(len), Dz = dz.head(len);
                 auto Ir = ir.head(len), Kr = kr.head(len), E = e.head(len), Dl = dl.head(len);
                 Dx = px - X;

@@ -16,6 +16,7 @@
 #pragma once
 
 #include <cstddef>
+#include <memory>
 #include <molmra/callbacks.hpp>
 #include <molmra/electrostatics.hpp>
 #include <molmra/mesh.hpp>
@@ -92,7 +93,10 @@ public:
     const std::vector<double>& boundary_derivative() const { return dphi_; }
     const BemReport& report() const { return report_; }
 
+    struct Sources;  // the boundary in float structure-of-arrays form (src/pb_bem.cpp)
+
 private:
+    std::shared_ptr<const Sources> src_;
     std::vector<Vec3> x_, n_;
     std::vector<double> w_, phi_, dphi_;
     std::vector<Vec3> qpos_;
