@@ -251,6 +251,84 @@ TopologyReport analyze(const Mesh& mesh) {
     return r;
 }
 
+namespace {
+
+// A certificate that a mesh is a closed, consistently oriented 2-manifold without degenerate
+// or duplicate faces or non-finite positions, in O(F) without sorting (the common case of
+// validate(), which then needs no full analyze()). Per vertex, its outgoing half-edges
+// (target, the face's third vertex) in CSR form:
+// - every directed half-edge a->b occurs once and its twin b->a occurs (closed, manifold,
+//   consistent edges);
+// - the link of each vertex (b -> c for each face (a, b, c)) is then a union of cycles; it must
+//   be one cycle (one fan) of length at least 3 (a 2-cycle is a pair of opposite faces on the
+//   same three vertices, a duplicate).
+// Returns false if any of this fails, or for a vertex of valence over 64 (validate() then runs
+// the full analysis, which gives the message).
+bool certify_closed_manifold(const Mesh& mesh, bool require_no_isolated) {
+    const Index nv = mesh.num_vertices();
+    const std::vector<Face>& faces = mesh.faces();
+    if (faces.empty()) return false;
+    std::vector<Index> start(static_cast<std::size_t>(nv) + 1, 0);
+    for (const Face& f : faces)
+        for (int e = 0; e < 3; ++e) {
+            if (f[e] >= nv) return false;
+            ++start[f[e] + 1];
+        }
+    // The checks scan each vertex's half-edges pairwise: high-valence vertices (rare on
+    // meshes that pass) go to the full analysis instead.
+    constexpr Index kMaxValence = 64;
+    for (Index v = 0; v < nv; ++v) {
+        if ((start[v + 1] == 0 && require_no_isolated) || start[v + 1] > kMaxValence) return false;
+        start[v + 1] += start[v];
+    }
+    std::vector<std::array<Index, 2>> out(start[nv]);  // (target, third vertex)
+    {
+        std::vector<Index> fill(start.begin(), start.end() - 1);
+        for (const Face& f : faces) {
+            if (f[0] == f[1] || f[1] == f[2] || f[0] == f[2]) return false;
+            const Vec3 a = mesh.position(f[0]), b = mesh.position(f[1]), c = mesh.position(f[2]);
+            if (!a.allFinite() || !b.allFinite() || !c.allFinite() ||
+                (b - a).cross(c - a).squaredNorm() == 0.0)
+                return false;
+            for (int e = 0; e < 3; ++e) out[fill[f[e]]++] = {f[(e + 1) % 3], f[(e + 2) % 3]};
+        }
+    }
+    for (Index v = 0; v < nv; ++v) {
+        if (!mesh.position(v).allFinite()) return false;
+        const Index s = start[v], n = start[v + 1] - s;
+        if (n == 0) continue;
+        if (n < 3) return false;
+        for (Index k = s; k < s + n; ++k) {
+            const Index b = out[k][0];
+            // a -> b once among v's half-edges, and b -> v once among b's.
+            for (Index m = k + 1; m < s + n; ++m)
+                if (out[m][0] == b) return false;
+            Index twins = 0;
+            for (Index m = start[b]; m < start[b + 1]; ++m) twins += out[m][0] == v;
+            if (twins != 1) return false;
+        }
+        // One cycle: follow b -> c from the first half-edge; n steps must return to it and
+        // each step must find its successor.
+        const Index first = out[s][0];
+        Index cur = first, steps = 0;
+        do {
+            Index next = kInvalid;
+            for (Index k = s; k < s + n; ++k)
+                if (out[k][0] == cur) {
+                    next = out[k][1];
+                    break;
+                }
+            if (next == kInvalid) return false;
+            cur = next;
+            ++steps;
+        } while (cur != first && steps <= n);
+        if (steps != n) return false;
+    }
+    return true;
+}
+
+}  // namespace
+
 void validate(const Mesh& mesh, const ValidateOptions& options) {
     std::ostringstream problems;
     int nproblems = 0;
@@ -281,6 +359,9 @@ void validate(const Mesh& mesh, const ValidateOptions& options) {
         return;
     }
 
+    // Closed meshes, the common case, are certified without the full analysis.
+    if (options.require_closed && certify_closed_manifold(mesh, options.require_no_isolated))
+        return;
     const TopologyReport r = analyze(mesh);
     if (r.nonfinite_vertices)
         problem(r.nonfinite_vertices, " vertices with NaN or infinite positions");

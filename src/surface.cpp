@@ -157,7 +157,9 @@ private:
         edge[1] = edge[0] + h_ * Vec3(static_cast<double>(d & 1), static_cast<double>((d >> 1) & 1),
                                       static_cast<double>((d >> 2) & 1));
     }
-    double ses_value(const Vec3& x, Vec3& y, double& D, bool& inside) const;
+    // @p feature, if given, receives the feature of the nearest SAS boundary point y.
+    double ses_value(const Vec3& x, Vec3& y, double& D, bool& inside,
+                     Feature* feature = nullptr) const;
     void relax(MeshEditor& ed, std::vector<Feature>& feat, int iterations) const;
     void set_tags(MeshEditor& ed, const std::vector<Feature>& feat) const {
         for (std::size_t v = 0; v < feat.size(); ++v) {
@@ -225,6 +227,11 @@ double Surfacer::value(const Vec3& x, const std::vector<std::uint32_t>& near,
             v = std::min(clamp_, p_ + f);
         } else if (-f > p_ + clamp_) {
             v = -clamp_;
+        } else if (dual_ && -f > p_) {
+            // Inside the van der Waals ball of the nearest atom, hence inside the SES by at
+            // least its depth r - |x - c| = -(f + p): a lower bound of |value|, which is all
+            // the dual mesher needs (it takes only signs and sign proofs from the lattice).
+            v = f + p_;
         } else {
             Vec3 y;
             double D;
@@ -783,8 +790,10 @@ void Surfacer::dual_cells(const std::int64_t o[3], const int n[3], const std::ve
 }
 
 // SES: g = p - D (D = distance to the SAS boundary inside the SAS union), > 0 outside.
-double Surfacer::ses_value(const Vec3& x, Vec3& y, double& D, bool& inside) const {
-    Feature ft;
+double Surfacer::ses_value(const Vec3& x, Vec3& y, double& D, bool& inside,
+                           Feature* feature) const {
+    Feature own;
+    Feature& ft = feature ? *feature : own;
     inside = true;
     if (!U_->nearest(x, p_ + 0.6 * h_, y, D, ft, &inside) &&
         !U_->nearest(x, p_ + 3.0 * h_, y, D, ft, &inside)) {
@@ -830,7 +839,8 @@ Vec3 Surfacer::project(const Vec3& x0, Feature& feat, double& err, const Vec3* e
     err = 3.0 * h_;
     for (int it = 0; it < 6; ++it) {
         bool inside;
-        const double g = ses_value(x, y, D, inside);
+        Feature ft;
+        const double g = ses_value(x, y, D, inside, &ft);
         if (D > p_ + 2.9 * h_) break;
         if (inside && g <= 0.0) {
             const Vec3 dir = x - y;
@@ -846,6 +856,13 @@ Vec3 Surfacer::project(const Vec3& x0, Feature& feat, double& err, const Vec3* e
         const double len = dir.norm();
         if (len < 1e-12) break;
         x = inside ? Vec3(y + dir * (p_ / len)) : Vec3(y - dir * (p_ / len));
+        if (ft.kind == Feature::Sphere) {
+            // y is the radial point of an exposed SAS sphere patch, so x is now on the atom's
+            // van der Waals sphere, where the probe at y touches it: on the SES (no valid
+            // probe position is closer than p to a point of a van der Waals sphere).
+            err = 0.0;
+            break;
+        }
     }
     if (err > 1e-6 * h_ && edge) {
         Vec3 a = edge[0], b = edge[1];
@@ -875,6 +892,7 @@ Vec3 Surfacer::project(const Vec3& x0, Feature& feat, double& err, const Vec3* e
 // Tangential Laplacian relaxation with re-projection onto the exact surface; crease vertices
 // (priority 1) stay fixed; a vertex whose move would flip or crush one of its faces stays put.
 void Surfacer::relax(MeshEditor& ed, std::vector<Feature>& feat, int iterations) const {
+    ed.ensure_built();
     const std::size_t nv = ed.P.size();
     std::vector<std::uint32_t> start(nv + 1, 0), nb;
     {
@@ -1419,8 +1437,15 @@ Mesh Surfacer::run(SurfaceReport* report) {
         }
         // Quads split along the diagonal that gives the better triangles, facing outward
         // (the normal along the lattice edge from its inside to its outside end).
-        F.reserve(2 * polys.size() + doubled.size() * 2);
-        for (const Poly& pl : polys) {
+        // Each polygon gives n - 2 faces at its own offset (in parallel, same order).
+        std::vector<std::size_t> foff(polys.size() + 1, 0);
+        for (std::size_t q = 0; q < polys.size(); ++q)
+            foff[q + 1] = foff[q] + static_cast<std::size_t>(polys[q].n - 2);
+        F.resize(foff.back());
+#pragma omp parallel for schedule(static, 4096) num_threads(threads_)
+        for (std::size_t q = 0; q < polys.size(); ++q) {
+            const Poly& pl = polys[q];
+            Face* out = F.data() + foff[q];
             const int axis = (pl.ekey % 8) == 1 ? 0 : ((pl.ekey % 8) == 2 ? 1 : 2);
             auto score = [&](Index x, Index y, Index z) {
                 const Vec3 nrm = (P[y] - P[x]).cross(P[z] - P[x]);
@@ -1432,18 +1457,18 @@ Mesh Surfacer::run(SurfaceReport* report) {
                 const double s1 = std::min(score(w[0], w[1], w[2]), score(w[0], w[2], w[3]));
                 const double s2 = std::min(score(w[0], w[1], w[3]), score(w[1], w[2], w[3]));
                 if (s1 >= s2) {
-                    F.push_back({w[0], w[1], w[2]});
-                    F.push_back({w[0], w[2], w[3]});
+                    out[0] = {w[0], w[1], w[2]};
+                    out[1] = {w[0], w[2], w[3]};
                 } else {
-                    F.push_back({w[0], w[1], w[3]});
-                    F.push_back({w[1], w[2], w[3]});
+                    out[0] = {w[0], w[1], w[3]};
+                    out[1] = {w[1], w[2], w[3]};
                 }
             } else {
                 // A fan from the first inserted vertex.
                 int c = 0;
                 while (pl.v[c] < static_cast<Index>(nv)) ++c;
                 for (int t = 1; t + 1 < pl.n; ++t)
-                    F.push_back({pl.v[c], pl.v[(c + t) % pl.n], pl.v[(c + t + 1) % pl.n]});
+                    out[t - 1] = {pl.v[c], pl.v[(c + t) % pl.n], pl.v[(c + t + 1) % pl.n]};
             }
         }
         stamp("dual faces");
@@ -1762,8 +1787,11 @@ Mesh Surfacer::run(SurfaceReport* report) {
         // than 0.5 % of the triangles under 10 degrees.
         std::size_t poor = 0;
         const double sin10 = std::sin(10.0 * kPi / 180.0);
-        for (const Face& t : ed.F)
+#pragma omp parallel for schedule(static) num_threads(threads_) reduction(+ : poor)
+        for (std::size_t f = 0; f < ed.F.size(); ++f) {
+            const Face& t = ed.F[f];
             poor += detail::triangle_min_sine(ed.P[t[0]], ed.P[t[1]], ed.P[t[2]]) < sin10;
+        }
         if (debug)
             std::fprintf(stderr, "surface: before relaxation %.3f %% under 10 degrees\n",
                          100.0 * static_cast<double>(poor) / static_cast<double>(ed.F.size()));
@@ -1948,13 +1976,28 @@ Mesh Surfacer::run(SurfaceReport* report) {
                              if (a.cavity != b.cavity) return !a.cavity;
                              return a.area > b.area;
                          });
-        for (const Face& t : mesh.faces()) {
-            const double ang = detail::triangle_min_angle(mesh.position(t[0]), mesh.position(t[1]),
-                                                          mesh.position(t[2])) *
-                               180.0 / kPi;
-            const int bin = std::clamp(static_cast<int>(ang / 10.0), 0, 5);
-            r.min_angle_histogram[static_cast<std::size_t>(bin)]++;
+        // Bins of 10 degrees by the sine of the minimum angle (at most 60 degrees, where the
+        // sine is increasing), in parallel.
+        double bound[5];
+        for (int b = 0; b < 5; ++b) bound[b] = std::sin((b + 1) * 10.0 * kPi / 180.0);
+        const auto& faces = mesh.faces();
+        std::vector<std::array<std::size_t, 6>> part(static_cast<std::size_t>(threads_));
+#pragma omp parallel num_threads(threads_)
+        {
+            std::array<std::size_t, 6>& mine = part[static_cast<std::size_t>(omp_get_thread_num())];
+            mine.fill(0);
+#pragma omp for schedule(static)
+            for (std::size_t f = 0; f < faces.size(); ++f) {
+                const Face& t = faces[f];
+                const double sn = detail::triangle_min_sine(
+                    mesh.position(t[0]), mesh.position(t[1]), mesh.position(t[2]));
+                int bin = 0;
+                while (bin < 5 && sn >= bound[bin]) ++bin;
+                mine[static_cast<std::size_t>(bin)]++;
+            }
         }
+        for (const auto& mine : part)
+            for (std::size_t b = 0; b < 6; ++b) r.min_angle_histogram[b] += mine[b];
         r.seconds_field = tf1 - tf0;
         r.seconds_total = now() - t0;
         *report = std::move(r);

@@ -380,10 +380,13 @@ bool UnionOfBalls::nearest(const Vec3& x, double dmax, Vec3& y, double& dist, Fe
         for (std::uint32_t k = circ_start_[i]; k < circ_start_[i + 1]; ++k) {
             const Circle& C = circles_[k];
             const Vec3 w = x - C.c;
-            const double a = w.dot(C.n);
-            const double rp = std::sqrt(std::max(0.0, w.squaredNorm() - a * a));
-            if (a * a + (rp - C.rho) * (rp - C.rho) >= best * best)
-                continue;  // whole circle too far
+            const double a = w.dot(C.n), w2 = w.squaredNorm(), b2 = best * best;
+            // Cheap bounds first (distance to the circle's plane, to its bounding sphere).
+            if (a * a >= b2) continue;
+            const double reach = best + C.rho;
+            if (w2 >= reach * reach) continue;
+            const double rp = std::sqrt(std::max(0.0, w2 - a * a));
+            if (a * a + (rp - C.rho) * (rp - C.rho) >= b2) continue;  // whole circle too far
             Vec3 yk;
             bool corner = false;
             if (!nearest_on_circle(k, x, yk, corner)) continue;

@@ -34,6 +34,7 @@ void MeshEditor::build() {
     for (std::size_t v = 0; v < P.size(); ++v) vf_[v].reserve(degree[v] + 2);
     for (Index f = 0; f < F.size(); ++f)
         for (Index v : F[f]) vf_[v].push_back(f);
+    built_ = true;
 }
 
 double MeshEditor::min_sine(Index f) const {
@@ -67,6 +68,7 @@ void MeshEditor::remove_from(Index v, Index f) {
 }
 
 bool MeshEditor::collapse(Index a, Index b, double min_angle_after) {
+    ensure_built();
     if (vdead_[a] || vdead_[b] || a == b) return false;
     const double min_sine_after = min_angle_after > 0.0 ? std::sin(min_angle_after) : 0.0;
     Index shared[2];
@@ -143,6 +145,7 @@ bool MeshEditor::collapse(Index a, Index b, double min_angle_after) {
 }
 
 bool MeshEditor::flip(Index f, int edge, double min_dot) {
+    ensure_built();
     if (fdead_[f]) return false;
     const Index u = F[f][edge], v = F[f][(edge + 1) % 3], w = F[f][(edge + 2) % 3];
     const Index g = other_face(f, u, v);
@@ -210,7 +213,11 @@ void MeshEditor::compact(std::vector<Index>& keep) {
     F.swap(nf);
     prio.swap(npr);
     tag.swap(ntag);
-    build();
+    fdead_.assign(F.size(), 0);
+    vdead_.assign(P.size(), 0);
+    vf_.clear();
+    vf_.shrink_to_fit();
+    built_ = false;
 }
 
 }  // namespace molmra::detail

@@ -33,7 +33,12 @@ public:
     /// changed. A sweep can then skip faces that failed before and are unchanged since.
     std::vector<unsigned char>* touched = nullptr;
 
+    /// Builds the vertex-face adjacency (all faces and vertices alive).
     void build();
+    /// build() if compact() left the adjacency out of date (collapse() and flip() call it).
+    void ensure_built() {
+        if (!built_) build();
+    }
     bool alive_face(Index f) const { return !fdead_[f]; }
     bool alive_vertex(Index v) const { return !vdead_[v]; }
     /// Collapses edge (a, b) into b (b keeps its position). Checks the link condition and
@@ -46,9 +51,10 @@ public:
     /// Minimum angle of face f in radians.
     double min_sine(Index f) const;  ///< triangle_min_sine() of face f
     /// Compacts: removes dead faces and vertices; @p keep receives old -> new vertex
-    /// (kInvalid for removed).
+    /// (kInvalid for removed). The adjacency is rebuilt when next needed (often never).
     void compact(std::vector<Index>& keep);
     std::size_t num_alive_faces() const;
+    /// Faces around v (after ensure_built()).
     const std::vector<Index>& faces_of(Index v) const { return vf_[v]; }
 
 private:
@@ -62,6 +68,7 @@ private:
     }
     std::vector<std::vector<Index>> vf_;
     std::vector<char> fdead_, vdead_;
+    bool built_ = false;
 };
 
 /// Sine of the minimum angle of the triangle (a, b, c); 0 for a degenerate one. The minimum

@@ -5,6 +5,8 @@
 #include <molmra/mesh.hpp>
 #include <molmra/shapes.hpp>
 #include <string>
+#include <utility>
+#include <vector>
 
 using namespace molmra;
 
@@ -256,4 +258,94 @@ TEST(Validate, LargeMesh) {
     EXPECT_EQ(t.euler(), 2);
     EXPECT_EQ(t.edges, 3u * m.num_faces() / 2u);
     EXPECT_NO_THROW(validate(m, {.require_closed = true}));
+}
+
+// validate() with require_closed certifies closed meshes without the full analysis; on every
+// kind of defect the certificate must fail and the full analysis name the problem. Each case
+// is checked both ways: the closed-mesh verdict against analyze()'s counts.
+TEST(Validate, ClosedCertificateAgreesWithAnalysis) {
+    auto valid_by_analysis = [](const Mesh& m, bool no_isolated) {
+        const TopologyReport r = analyze(m);
+        return r.nonfinite_vertices == 0 && r.bad_indices == 0 && r.degenerate_faces == 0 &&
+               r.duplicate_faces == 0 && r.nonmanifold_edges == 0 && r.inconsistent_edges == 0 &&
+               r.nonmanifold_vertices == 0 && r.border_edges == 0 &&
+               (!no_isolated || r.isolated_vertices == 0);
+    };
+    std::vector<std::pair<std::string, Mesh>> cases;
+    cases.emplace_back("tetrahedron", tetrahedron());
+    cases.emplace_back("icosphere", make_icosphere(3));
+    cases.emplace_back("torus", make_torus(8, 5));
+    cases.emplace_back("patch (border)", make_patch(3));
+    {
+        Mesh m = tetrahedron();  // one face flipped: inconsistent edges
+        std::swap(m.faces()[1][1], m.faces()[1][2]);
+        cases.emplace_back("flipped face", m);
+    }
+    {
+        Mesh m = tetrahedron();  // the same face twice, opposite orientations: a 2-face pillow
+        m.add_vertex({5, 5, 5});
+        m.add_vertex({6, 5, 5});
+        m.add_vertex({5, 6, 5});
+        m.add_face(4, 5, 6);
+        m.add_face(4, 6, 5);
+        cases.emplace_back("opposite duplicate", m);
+    }
+    {
+        Mesh m = tetrahedron();  // a face repeated: non-manifold edges
+        m.add_face(1, 2, 3);
+        cases.emplace_back("duplicate", m);
+    }
+    {
+        Mesh bow = tetrahedron();  // two tetrahedra sharing vertex 0
+        bow.add_vertex({-1, 0, 0});
+        bow.add_vertex({0, -1, 0});
+        bow.add_vertex({0, 0, -1});
+        bow.add_face(0, 4, 5);
+        bow.add_face(0, 6, 4);
+        bow.add_face(0, 5, 6);
+        bow.add_face(4, 6, 5);
+        cases.emplace_back("bow tie", bow);
+    }
+    {
+        Mesh m = tetrahedron();  // zero area
+        m.set_position(3, {0.5, 0.5, 0});
+        cases.emplace_back("flat", m);
+    }
+    {
+        Mesh m = tetrahedron();
+        m.set_position(1, {NAN, 0, 0});
+        cases.emplace_back("nan", m);
+    }
+    {
+        Mesh m = tetrahedron();
+        m.add_vertex({3, 3, 3});
+        cases.emplace_back("isolated", m);
+    }
+    {
+        // A closed bipyramid whose two apexes have valence 100 (the certificate hands
+        // high-valence vertices to the full analysis).
+        Mesh m;
+        const int n = 100;
+        for (int k = 0; k < n; ++k)
+            m.add_vertex(
+                {std::cos(6.283185307179586 * k / n), std::sin(6.283185307179586 * k / n), 0.0});
+        m.add_vertex({0, 0, 1});
+        m.add_vertex({0, 0, -1});
+        for (int k = 0; k < n; ++k) {
+            const Index a = static_cast<Index>(k), b = static_cast<Index>((k + 1) % n);
+            m.add_face(a, b, n);
+            m.add_face(b, a, n + 1);
+        }
+        cases.emplace_back("bipyramid", m);
+    }
+    for (const auto& [name, m] : cases)
+        for (bool no_isolated : {true, false}) {
+            const std::string msg =
+                validate_message(m, {.require_closed = true, .require_no_isolated = no_isolated});
+            EXPECT_EQ(msg.empty(), valid_by_analysis(m, no_isolated)) << name << ": " << msg;
+        }
+    // Sanity of the cases themselves.
+    EXPECT_TRUE(valid_by_analysis(cases[0].second, true));
+    EXPECT_TRUE(valid_by_analysis(cases.back().second, true));
+    EXPECT_FALSE(valid_by_analysis(cases[5].second, true));
 }

@@ -158,6 +158,9 @@ TopologyReport analyze(const Mesh& mesh);
 /// Checks that @p mesh is a valid closed or bordered, consistently oriented 2-manifold
 /// without duplicate or degenerate faces, with consistent attribute arrays and finite
 /// positions. Throws MeshError naming every kind of violation and its count.
+/// With `require_closed`, a valid mesh is certified in O(faces) from per-vertex half-edge
+/// lists, without sorting (vertices of valence over 64 leave it to the full analysis); only a
+/// mesh that fails the certificate gets the full analyze(), which names the problems.
 void validate(const Mesh& mesh, const ValidateOptions& options = {});
 
 }  // namespace molmra
