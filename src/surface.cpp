@@ -1664,6 +1664,7 @@ Mesh Surfacer::run(SurfaceReport* report) {
     ed.tag.assign(ed.P.size(), {kInvalid, kInvalid});
     if (type_ == SurfaceType::SAS || type_ == SurfaceType::VdW) set_tags(ed, feat);
     ed.build();
+    stamp("editor adjacency");
     {
         const double tiny = 1e-4 * h_;
         // Faces with an edge shorter than `tiny`, found in parallel (there are few).
@@ -1772,9 +1773,12 @@ Mesh Surfacer::run(SurfaceReport* report) {
         }
         ed.touched = nullptr;
     };
+    stamp("tiny edges");
     if (o_.cleanup) improve(8);
+    stamp("collapses and flips");
     std::vector<Index> keep;
     ed.compact(keep);
+    stamp("compact");
     {
         std::vector<Feature> nfeat(ed.P.size());
         for (std::size_t v = 0; v < keep.size(); ++v)

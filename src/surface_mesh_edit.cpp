@@ -22,18 +22,11 @@ double triangle_min_sine(const Vec3& a, const Vec3& b, const Vec3& c) {
 }
 
 void MeshEditor::build() {
-    vf_.assign(P.size(), {});
     fdead_.assign(F.size(), 0);
     vdead_.assign(P.size(), 0);
     if (prio.size() != P.size()) prio.assign(P.size(), 0);
     if (tag.size() != P.size()) tag.assign(P.size(), {kInvalid, kInvalid});
-    // One allocation per vertex: its degree, with room for a few edits.
-    std::vector<std::uint32_t> degree(P.size(), 0);
-    for (const Face& t : F)
-        for (Index v : t) ++degree[v];
-    for (std::size_t v = 0; v < P.size(); ++v) vf_[v].reserve(degree[v] + 2);
-    for (Index f = 0; f < F.size(); ++f)
-        for (Index v : F[f]) vf_[v].push_back(f);
+    vf_.build(F, P.size(), 2);  // room for a few edits
     built_ = true;
 }
 
@@ -58,13 +51,47 @@ Index MeshEditor::other_face(Index f, Index u, Index v) const {
     return kInvalid;
 }
 
-void MeshEditor::remove_from(Index v, Index f) {
-    auto& l = vf_[v];
-    auto it = std::find(l.begin(), l.end(), f);
-    if (it != l.end()) {
-        *it = l.back();
-        l.pop_back();
+void FaceLists::build(const std::vector<Face>& faces, std::size_t nv, std::uint32_t spare) {
+    n_.assign(nv, 0);
+    for (const Face& t : faces)
+        for (Index v : t) ++n_[v];
+    off_.resize(nv);
+    cap_.resize(nv);
+    std::size_t total = 0;
+    for (std::size_t v = 0; v < nv; ++v) {
+        off_[v] = total;
+        cap_[v] = n_[v] + spare;
+        total += cap_[v];
+        n_[v] = 0;
     }
+    pool_.assign(total, kInvalid);
+    for (Index f = 0; f < faces.size(); ++f)
+        for (Index v : faces[f]) pool_[off_[v] + n_[v]++] = f;
+}
+
+void FaceLists::reserve(Index v, std::uint32_t n) {
+    if (n <= cap_[v]) return;
+    const std::size_t at = pool_.size();
+    pool_.resize(at + n);
+    std::copy(pool_.begin() + static_cast<std::ptrdiff_t>(off_[v]),
+              pool_.begin() + static_cast<std::ptrdiff_t>(off_[v] + n_[v]),
+              pool_.begin() + static_cast<std::ptrdiff_t>(at));
+    off_[v] = at;
+    cap_[v] = n;
+}
+
+void FaceLists::remove(Index v, Index f) {
+    Index* b = pool_.data() + off_[v];
+    Index* e = b + n_[v];
+    Index* it = std::find(b, e, f);
+    if (it != e) {
+        *it = *(e - 1);
+        --n_[v];
+    }
+}
+
+void MeshEditor::remove_from(Index v, Index f) {
+    vf_.remove(v, f);
 }
 
 bool MeshEditor::collapse(Index a, Index b, double min_angle_after) {
@@ -129,16 +156,18 @@ bool MeshEditor::collapse(Index a, Index b, double min_angle_after) {
         for (Index v : F[shared[s]])
             if (v != a) remove_from(v, shared[s]);
     }
+    // Room first: b's list must not move while a's is read.
+    vf_.reserve(b, vf_.size(b) + vf_.size(a));
     for (Index f : vf_[a]) {
         if (f == shared[0] || f == shared[1]) continue;
         for (Index& v : F[f])
             if (v == a) v = b;
-        vf_[b].push_back(f);
+        vf_.push_back(b, f);
     }
     if (touched)
         for (Index f : vf_[a])
             if (f != shared[0] && f != shared[1]) touch_around(f);
-    vf_[a].clear();
+    vf_.clear(a);
     vdead_[a] = 1;
     prio[b] = std::max(prio[a], prio[b]);
     return true;
@@ -173,8 +202,8 @@ bool MeshEditor::flip(Index f, int edge, double min_dot) {
 
     remove_from(u, g);
     remove_from(v, f);
-    vf_[w].push_back(g);
-    vf_[z].push_back(f);
+    vf_.push_back(w, g);
+    vf_.push_back(z, f);
     if (touched) {
         touch_around(f);
         touch_around(g);
@@ -197,9 +226,14 @@ void MeshEditor::compact(std::vector<Index>& keep) {
             for (Index v : F[f]) used[v] = 1;
         }
     Index n = 0;
+    for (Index v = 0; v < P.size(); ++v) n += used[v];
     std::vector<Vec3> np;
     std::vector<std::uint8_t> npr;
     std::vector<std::array<std::uint32_t, 2>> ntag;
+    np.reserve(n);
+    npr.reserve(n);
+    ntag.reserve(n);
+    n = 0;
     for (Index v = 0; v < P.size(); ++v)
         if (used[v]) {
             keep[v] = n++;
@@ -215,8 +249,7 @@ void MeshEditor::compact(std::vector<Index>& keep) {
     tag.swap(ntag);
     fdead_.assign(F.size(), 0);
     vdead_.assign(P.size(), 0);
-    vf_.clear();
-    vf_.shrink_to_fit();
+    vf_.release();
     built_ = false;
 }
 

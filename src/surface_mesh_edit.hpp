@@ -11,6 +11,41 @@
 
 namespace molmra::detail {
 
+/// Per-vertex face lists in one pool (no allocation per vertex): each list has a slot with
+/// room for a few more faces; a list that outgrows its slot moves to the end of the pool.
+class FaceLists {
+public:
+    struct Range {
+        const Index *b, *e;
+        const Index* begin() const { return b; }
+        const Index* end() const { return e; }
+        std::size_t size() const { return static_cast<std::size_t>(e - b); }
+    };
+    /// Lists of the faces around each of @p nv vertices, each with room for @p spare more.
+    void build(const std::vector<Face>& faces, std::size_t nv, std::uint32_t spare);
+    Range operator[](Index v) const {
+        const Index* b = pool_.data() + off_[v];
+        return {b, b + n_[v]};
+    }
+    std::uint32_t size(Index v) const { return n_[v]; }
+    /// Makes room for @p n faces in v's list (pointers into other lists stay valid only
+    /// until the next reserve() or push_back() that needs room).
+    void reserve(Index v, std::uint32_t n);
+    void push_back(Index v, Index f) {
+        if (n_[v] == cap_[v]) reserve(v, 2 * cap_[v] + 4);
+        pool_[off_[v] + n_[v]++] = f;
+    }
+    /// Removes f from v's list (the last face takes its place).
+    void remove(Index v, Index f);
+    void clear(Index v) { n_[v] = 0; }
+    void release() { *this = FaceLists{}; }
+
+private:
+    std::vector<std::size_t> off_;
+    std::vector<std::uint32_t> n_, cap_;
+    std::vector<Index> pool_;
+};
+
 class MeshEditor {
 public:
     std::vector<Vec3> P;
@@ -55,7 +90,7 @@ public:
     void compact(std::vector<Index>& keep);
     std::size_t num_alive_faces() const;
     /// Faces around v (after ensure_built()).
-    const std::vector<Index>& faces_of(Index v) const { return vf_[v]; }
+    FaceLists::Range faces_of(Index v) const { return vf_[v]; }
 
 private:
     Vec3 normal(Index a, Index b, Index c) const { return (P[b] - P[a]).cross(P[c] - P[a]); }
@@ -66,7 +101,7 @@ private:
         for (Index v : F[f])
             for (Index g : vf_[v]) (*touched)[g] = 0xff;
     }
-    std::vector<std::vector<Index>> vf_;
+    FaceLists vf_;
     std::vector<char> fdead_, vdead_;
     bool built_ = false;
 };
