@@ -26,6 +26,19 @@ Mesh tetrahedron() {
     return m;
 }
 
+// Two tetrahedra sharing vertex 0: one non-manifold vertex.
+Mesh bow_tie() {
+    Mesh bow = tetrahedron();
+    bow.add_vertex({-1, 0, 0});
+    bow.add_vertex({0, -1, 0});
+    bow.add_vertex({0, 0, -1});
+    bow.add_face(0, 4, 5);
+    bow.add_face(0, 6, 4);
+    bow.add_face(0, 5, 6);
+    bow.add_face(4, 6, 5);
+    return bow;
+}
+
 std::string validate_message(const Mesh& m, const ValidateOptions& o = {}) {
     try {
         validate(m, o);
@@ -160,14 +173,7 @@ TEST(Mesh, AnalyzeOrientationAndManifoldness) {
     EXPECT_EQ(analyze(m).inconsistent_edges, 3u);
 
     // Two tetrahedra sharing a vertex: one non-manifold vertex, one component.
-    Mesh bow = tetrahedron();
-    bow.add_vertex({-1, 0, 0});
-    bow.add_vertex({0, -1, 0});
-    bow.add_vertex({0, 0, -1});
-    bow.add_face(0, 4, 5);
-    bow.add_face(0, 6, 4);
-    bow.add_face(0, 5, 6);
-    bow.add_face(4, 6, 5);
+    const Mesh bow = bow_tie();
     TopologyReport t = analyze(bow);
     EXPECT_EQ(t.nonmanifold_vertices, 1u);
     EXPECT_EQ(t.nonmanifold_edges, 0u);
@@ -241,15 +247,7 @@ TEST(Validate, NamesEveryViolation) {
 }
 
 TEST(Validate, NonManifoldVertex) {
-    Mesh bow = tetrahedron();
-    bow.add_vertex({-1, 0, 0});
-    bow.add_vertex({0, -1, 0});
-    bow.add_vertex({0, 0, -1});
-    bow.add_face(0, 4, 5);
-    bow.add_face(0, 6, 4);
-    bow.add_face(0, 5, 6);
-    bow.add_face(4, 6, 5);
-    EXPECT_TRUE(contains(validate_message(bow), "1 non-manifold vertices"));
+    EXPECT_TRUE(contains(validate_message(bow_tie()), "1 non-manifold vertices"));
 }
 
 TEST(Validate, LargeMesh) {
@@ -295,17 +293,7 @@ TEST(Validate, ClosedCertificateAgreesWithAnalysis) {
         m.add_face(1, 2, 3);
         cases.emplace_back("duplicate", m);
     }
-    {
-        Mesh bow = tetrahedron();  // two tetrahedra sharing vertex 0
-        bow.add_vertex({-1, 0, 0});
-        bow.add_vertex({0, -1, 0});
-        bow.add_vertex({0, 0, -1});
-        bow.add_face(0, 4, 5);
-        bow.add_face(0, 6, 4);
-        bow.add_face(0, 5, 6);
-        bow.add_face(4, 6, 5);
-        cases.emplace_back("bow tie", bow);
-    }
+    cases.emplace_back("bow tie", bow_tie());
     {
         Mesh m = tetrahedron();  // zero area
         m.set_position(3, {0.5, 0.5, 0});
