@@ -146,7 +146,17 @@ private:
     // Dual contouring of the cells of one block (local lattice values @p vals).
     void dual_cells(const std::int64_t o[3], const int n[3], const std::vector<double>& vals,
                     BlockOut& out) const;
-    Vec3 project(const Vec3& x, Feature& feat, double& err, const Vec3* edge = nullptr) const;
+    // The ball lists of a block (contour_block), for the SES queries of points near it:
+    // `shell` holds every ball whose sphere passes within hd + p + max(clamp, 1) of the
+    // centre, `near` every ball within hd + clamp of it.
+    struct BlockBalls {
+        Vec3 centre;
+        double hd;
+        const std::vector<std::uint32_t>* shell;
+        const std::vector<std::uint32_t>* near;
+    };
+    Vec3 project(const Vec3& x, Feature& feat, double& err, const Vec3* edge = nullptr,
+                 const BlockBalls* balls = nullptr) const;
     // The end points of the lattice edge with key point index * 8 + direction.
     void edge_ends(std::uint64_t key, Vec3 edge[2]) const {
         const std::uint64_t NX = static_cast<std::uint64_t>(ncell_[0] + 1),
@@ -157,9 +167,11 @@ private:
         edge[1] = edge[0] + h_ * Vec3(static_cast<double>(d & 1), static_cast<double>((d >> 1) & 1),
                                       static_cast<double>((d >> 2) & 1));
     }
-    // @p feature, if given, receives the feature of the nearest SAS boundary point y.
-    double ses_value(const Vec3& x, Vec3& y, double& D, bool& inside,
-                     Feature* feature = nullptr) const;
+    // @p feature, if given, receives the feature of the nearest SAS boundary point y. With
+    // @p balls, points close enough to the block are queried among its lists (the same
+    // result as with the cell list, with fewer balls to look at).
+    double ses_value(const Vec3& x, Vec3& y, double& D, bool& inside, Feature* feature = nullptr,
+                     const BlockBalls* balls = nullptr) const;
     void relax(MeshEditor& ed, std::vector<Feature>& feat, int iterations) const;
     void set_tags(MeshEditor& ed, const std::vector<Feature>& feat) const {
         for (std::size_t v = 0; v < feat.size(); ++v) {
@@ -501,12 +513,13 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
     if (dual_) {
         const std::size_t d0 = out.dpos.size();
         dual_cells(o, n, vals, out);
+        const BlockBalls balls{bc, hd, &shell, &near};
         for (std::size_t v = d0; v < out.dpos.size(); ++v) {
             Vec3 edge[2];
             edge_ends(out.dedge[v], edge);
             Feature f;
             double e;
-            out.dpos[v] = project(out.dpos[v], f, e, edge);
+            out.dpos[v] = project(out.dpos[v], f, e, edge, ses ? &balls : nullptr);
             out.dfeat.push_back(f);
             out.max_err = std::max(out.max_err, e);
         }
@@ -790,11 +803,26 @@ void Surfacer::dual_cells(const std::int64_t o[3], const int n[3], const std::ve
 }
 
 // SES: g = p - D (D = distance to the SAS boundary inside the SAS union), > 0 outside.
-double Surfacer::ses_value(const Vec3& x, Vec3& y, double& D, bool& inside,
-                           Feature* feature) const {
+double Surfacer::ses_value(const Vec3& x, Vec3& y, double& D, bool& inside, Feature* feature,
+                           const BlockBalls* balls) const {
     Feature own;
     Feature& ft = feature ? *feature : own;
     inside = true;
+    // The block's lists serve points within hd + 0.4 h of its centre: a sphere within
+    // p + 0.6 h of such a point is within hd + p + h of the centre (in `shell`), and a ball
+    // containing it is within hd + h (in `near`, which then gives the inside flag).
+    if (balls && (x - balls->centre).norm() <= balls->hd + 0.4 * h_) {
+        bool in = false;
+        for (std::uint32_t i : *balls->near)
+            if ((x - U_->centre(i)).squaredNorm() < U_->radius(i) * U_->radius(i)) {
+                in = true;
+                break;
+            }
+        if (U_->nearest(x, p_ + 0.6 * h_, y, D, ft, nullptr, 0.0, balls->shell)) {
+            inside = in;
+            return inside ? p_ - D : p_ + D;
+        }
+    }
     if (!U_->nearest(x, p_ + 0.6 * h_, y, D, ft, &inside) &&
         !U_->nearest(x, p_ + 3.0 * h_, y, D, ft, &inside)) {
         D = p_ + 3.0 * h_;
@@ -803,7 +831,8 @@ double Surfacer::ses_value(const Vec3& x, Vec3& y, double& D, bool& inside,
     return inside ? p_ - D : p_ + D;
 }
 
-Vec3 Surfacer::project(const Vec3& x0, Feature& feat, double& err, const Vec3* edge) const {
+Vec3 Surfacer::project(const Vec3& x0, Feature& feat, double& err, const Vec3* edge,
+                       const BlockBalls* balls) const {
     feat = {};
     err = 0.0;
     if (type_ == SurfaceType::Gaussian) {
@@ -840,7 +869,7 @@ Vec3 Surfacer::project(const Vec3& x0, Feature& feat, double& err, const Vec3* e
     for (int it = 0; it < 6; ++it) {
         bool inside;
         Feature ft;
-        const double g = ses_value(x, y, D, inside, &ft);
+        const double g = ses_value(x, y, D, inside, &ft, balls);
         if (D > p_ + 2.9 * h_) break;
         if (inside && g <= 0.0) {
             const Vec3 dir = x - y;
