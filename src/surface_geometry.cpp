@@ -10,8 +10,39 @@
 namespace molmra::detail {
 
 namespace {
-constexpr double kTwoPi = 6.28318530717958647692;
+// Arcs of the intersection circles are kept in pseudo-angles: a monotone stand-in for
+// atan2(y, x) in [0, 4), one unit per quarter turn. The bookkeeping of covered and exposed
+// arcs only compares and adds angles, so the set-up needs no trigonometry.
+constexpr double kTurn = 4.0;
+double pseudo_angle(double x, double y) {
+    if (y >= 0.0) return x >= 0.0 ? y / (x + y) : 1.0 - x / (y - x);
+    return x < 0.0 ? 2.0 + y / (x + y) : 3.0 + x / (x - y);
 }
+// The unit direction of a pseudo-angle (any real: taken modulo a turn).
+void pseudo_direction(double p, double& x, double& y) {
+    p = std::fmod(p, kTurn);
+    if (p < 0.0) p += kTurn;
+    const int q = std::min(3, static_cast<int>(p));
+    const double t = p - q;
+    switch (q) {
+        case 0:
+            x = 1.0 - t, y = t;
+            break;
+        case 1:
+            x = -t, y = 1.0 - t;
+            break;
+        case 2:
+            x = t - 1.0, y = -t;
+            break;
+        default:
+            x = t, y = t - 1.0;
+            break;
+    }
+    const double inv = 1.0 / std::sqrt(x * x + y * y);
+    x *= inv;
+    y *= inv;
+}
+}  // namespace
 
 void CellList::build(const std::vector<Vec3>& points, double cell) {
     Vec3 lo = Vec3::Constant(0.0), hi = Vec3::Constant(0.0);
@@ -145,16 +176,22 @@ UnionOfBalls::UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii,
                         buried = true;
                         continue;
                     }
-                    const double half = std::acos(sc);
-                    double st = std::atan2(wv, wu) - half;
-                    st = std::fmod(st, kTwoPi);
-                    if (st < 0) st += kTwoPi;
-                    cover.emplace_back(st, st + 2.0 * half);
+                    // Covered: directions within acos(sc) of (wu, wv) / m; its ends are that
+                    // direction turned by -/+ the half-angle (cosine sc, sine sn).
+                    const double pu = wu / m, pv = wv / m, sn = std::sqrt(1.0 - sc * sc);
+                    const double st = pseudo_angle(pu * sc + pv * sn, pv * sc - pu * sn);
+                    double len = pseudo_angle(pu * sc - pv * sn, pv * sc + pu * sn) - st;
+                    if (len < 0.0) len += kTurn;
+                    // Rounding can wrap a nearly empty or nearly full arc round the circle
+                    // (an arc of at most half a turn has sc >= 0).
+                    if (sc >= 0.0 && len > 0.75 * kTurn) len = 0.0;
+                    if (sc < 0.0 && len < 0.25 * kTurn) len = kTurn;
+                    cover.emplace_back(st, st + len);
                 }
                 if (buried) continue;
                 const std::uint32_t first_arc = static_cast<std::uint32_t>(arcs[i].size());
                 if (cover.empty()) {
-                    arcs[i].emplace_back(0.0, kTwoPi);
+                    arcs[i].emplace_back(0.0, kTurn);
                 } else {
                     std::sort(cover.begin(), cover.end());
                     merged.clear();
@@ -167,19 +204,19 @@ UnionOfBalls::UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii,
                     }
                     std::size_t f = 0;
                     const std::size_t last = merged.size() - 1;
-                    while (f < last && merged[f].first + kTwoPi <= merged.back().second) {
+                    while (f < last && merged[f].first + kTurn <= merged.back().second) {
                         merged.back().second =
-                            std::max(merged.back().second, merged[f].second + kTwoPi);
+                            std::max(merged.back().second, merged[f].second + kTurn);
                         ++f;
                     }
-                    if (merged.back().second - merged.back().first >= kTwoPi) continue;
+                    if (merged.back().second - merged.back().first >= kTurn) continue;
                     for (std::size_t q = f; q < last; ++q) {
                         const double len = merged[q + 1].first - merged[q].second;
-                        if (len > 0) arcs[i].emplace_back(std::fmod(merged[q].second, kTwoPi), len);
+                        if (len > 0) arcs[i].emplace_back(std::fmod(merged[q].second, kTurn), len);
                     }
-                    const double wrap = merged[f].first + kTwoPi - merged.back().second;
+                    const double wrap = merged[f].first + kTurn - merged.back().second;
                     if (wrap > 0)
-                        arcs[i].emplace_back(std::fmod(merged.back().second, kTwoPi), wrap);
+                        arcs[i].emplace_back(std::fmod(merged.back().second, kTurn), wrap);
                     if (arcs[i].size() == first_arc) continue;
                 }
                 C.arc_begin = first_arc;
@@ -213,13 +250,20 @@ UnionOfBalls::UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii,
     for (std::size_t a = 0; a < arcs_.size(); ++a) {
         const auto [st, len] = arcs_[a];
         ArcFrame& f = arc_frames_[a];
-        f.mu = std::cos(st + 0.5 * len);
-        f.mv = std::sin(st + 0.5 * len);
-        f.cos_half = len >= kTwoPi ? -2.0 : std::cos(0.5 * len);
-        f.su = std::cos(st);
-        f.sv = std::sin(st);
-        f.eu = std::cos(st + len);
-        f.ev = std::sin(st + len);
+        pseudo_direction(st, f.su, f.sv);
+        pseudo_direction(st + len, f.eu, f.ev);
+        // The middle direction: the bisector of start and end, turned round for arcs over half
+        // a turn (and the start turned a quarter for exactly half a turn).
+        const double bu = f.su + f.eu, bv = f.sv + f.ev, b2 = bu * bu + bv * bv;
+        if (b2 < 1e-24) {
+            f.mu = -f.sv;
+            f.mv = f.su;
+        } else {
+            const double sgn = (len < 0.5 * kTurn ? 1.0 : -1.0) / std::sqrt(b2);
+            f.mu = bu * sgn;
+            f.mv = bv * sgn;
+        }
+        f.cos_half = len >= kTurn ? -2.0 : f.mu * f.su + f.mv * f.sv;
     }
 }
 
