@@ -1303,37 +1303,55 @@ Mesh Surfacer::run(SurfaceReport* report) {
         std::size_t nq = 0;
         for (const BlockOut& b : outs) nq += b.quad.size();
         polys.reserve(nq + nr / 4);
-        // In-block quads first, in block order.
-        for (std::size_t b = 0; b < blocks.size(); ++b) {
-            const std::size_t t = static_cast<std::size_t>(blk_thread[b]);
-            const std::vector<BlockOut::Quad>& qs = outs[t].quad;
-            for (std::size_t q = blk_qstart[b]; q < blk_qstart[b] + blk_qcount[b]; ++q) {
-                const BlockOut::Quad& qd = qs[q];
-                Poly pl{};
-                pl.n = 4;
-                pl.ekey = qd.ekey;
-                pl.low_inside = qd.low_inside;
-                for (int c = 0; c < 4; ++c)
-                    pl.v[pl.low_inside ? c : 3 - c] = remap[toff[t] + qd.v[c]];
-                polys.push_back(pl);
+        stamp("merge: remap");
+        // In-block quads first, in block order (each block's at its own offset, in
+        // parallel).
+        {
+            std::vector<std::size_t> qoff(blocks.size() + 1, 0);
+            for (std::size_t b = 0; b < blocks.size(); ++b) qoff[b + 1] = qoff[b] + blk_qcount[b];
+            polys.resize(nq);
+#pragma omp parallel for schedule(dynamic, 256) num_threads(threads_)
+            for (std::size_t b = 0; b < blocks.size(); ++b) {
+                const std::size_t t = static_cast<std::size_t>(blk_thread[b]);
+                const std::vector<BlockOut::Quad>& qs = outs[t].quad;
+                for (std::size_t q = 0; q < blk_qcount[b]; ++q) {
+                    const BlockOut::Quad& qd = qs[blk_qstart[b] + q];
+                    Poly& pl = polys[qoff[b] + q];
+                    pl = Poly{};
+                    pl.n = 4;
+                    pl.ekey = qd.ekey;
+                    pl.low_inside = qd.low_inside;
+                    for (int c = 0; c < 4; ++c)
+                        pl.v[pl.low_inside ? c : 3 - c] = remap[toff[t] + qd.v[c]];
+                }
             }
         }
-        std::vector<std::pair<std::uint64_t, std::uint32_t>> recs;
-        recs.reserve(nr);
+        stamp("merge: in-block quads");
+        // Vertices to their places and the records of block-face edges, per thread output
+        // in parallel.
+        std::vector<std::pair<std::uint64_t, std::uint32_t>> recs(nr);
         {
-            std::size_t off = 0;
-            for (BlockOut& b : outs) {
+            std::size_t roff = 0;
+            for (std::size_t t = 0; t < outs.size(); ++t) {
+                const BlockOut& b = outs[t];
+                const std::size_t off = toff[t];
+#pragma omp parallel for schedule(static) num_threads(threads_)
                 for (std::size_t v = 0; v < b.dpos.size(); ++v) {
                     P[remap[off + v]] = b.dpos[v];
                     feat[remap[off + v]] = b.dfeat[v];
                 }
+#pragma omp parallel for schedule(static) num_threads(threads_)
+                for (std::size_t r = 0; r < b.rec.size(); ++r)
+                    recs[roff + r] = {b.rec[r].first, remap[off + b.rec[r].second]};
+                roff += b.rec.size();
+            }
+            for (BlockOut& b : outs) {
                 max_err = std::max(max_err, b.max_err);
-                for (const auto& [key, v] : b.rec) recs.emplace_back(key, remap[off + v]);
                 doubled.insert(doubled.end(), b.dface.begin(), b.dface.end());
-                off += b.dpos.size();
                 b = BlockOut{};
             }
         }
+        stamp("merge: vertices and records");
         parallel_sort(recs, threads_);
         for (std::size_t q = 0; q < recs.size();) {
             const std::uint64_t ekey = recs[q].first >> 3;
@@ -1973,7 +1991,10 @@ Mesh Surfacer::run(SurfaceReport* report) {
             const Vec3 x = mesh.position(v);
             double best = 1e300;
             std::uint32_t bi = 0;
-            for (double rad = base; best == 1e300; rad *= 2.0) {
+            // The nearest atom by |x - c| - r among those within rad is the nearest of all
+            // once that distance is at most rad - ramax (the others are further). Most
+            // vertices lie on a contact patch (distance about 0): a small first query.
+            for (double rad = ramax + 0.5 * p_ + h_;; rad = std::max(2.0 * rad, base)) {
                 atoms.query(x, rad, [&](std::uint32_t i) {
                     const double d = (x - centres[i]).norm() - rl[i];
                     if (d < best || (d == best && i < bi)) {
@@ -1981,7 +2002,8 @@ Mesh Surfacer::run(SurfaceReport* report) {
                         bi = i;
                     }
                 });
-                if (rad > 1e7) break;
+                if (best <= rad - ramax || rad > 1e7) break;
+                best = 1e300;
             }
             const Atom& a = s_.atoms[bi];
             serial.data[v] = a.serial;
