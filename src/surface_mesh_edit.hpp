@@ -83,8 +83,8 @@ public:
     /// of the two faces and does not fold them more than @p max_fold (cosine of the largest
     /// allowed angle between the new normals: flip only if dot >= min(old dot, max_fold)).
     bool flip(Index f, int edge, double min_dot);
-    /// Minimum angle of face f in radians.
-    double min_sine(Index f) const;  ///< triangle_min_sine() of face f
+    /// triangle_min_sine() of face f.
+    double min_sine(Index f) const;
     /// Compacts: removes dead faces and vertices; @p keep receives old -> new vertex
     /// (kInvalid for removed). The adjacency is rebuilt when next needed (often never).
     void compact(std::vector<Index>& keep);
@@ -110,9 +110,5 @@ private:
 /// angle is at most 60 degrees, so the sine orders triangles as the angle does (comparisons
 /// with thresholds take the threshold's sine: no inverse trigonometry per face).
 double triangle_min_sine(const Vec3& a, const Vec3& b, const Vec3& c);
-/// Minimum angle (radians) of the triangle (a, b, c).
-inline double triangle_min_angle(const Vec3& a, const Vec3& b, const Vec3& c) {
-    return std::asin(triangle_min_sine(a, b, c));
-}
 
 }  // namespace molmra::detail
