@@ -15,6 +15,7 @@
 #include <string>
 
 #include "edge_map.hpp"
+#include "threads.hpp"
 #include "weights.hpp"
 
 namespace molmra {
@@ -279,7 +280,7 @@ public:
           n_(mesh.num_vertices()),
           ncomp_(mesh.num_components()),
           C_(mesh.num_vertices(), mesh.faces()) {
-        threads_ = opt.threads > 0 ? opt.threads : omp_get_max_threads();
+        threads_ = detail::thread_count(opt.threads);
         const double s = std::sin(opt.min_angle_degrees * kPi / 180.0);
         min_sin2_ = s * s;
         P_.resize(n_);

@@ -37,6 +37,7 @@
 
 #include "charges_detail.hpp"
 #include "structure_detail.hpp"
+#include "threads.hpp"
 
 namespace molmra {
 
@@ -1191,10 +1192,9 @@ private:
         const std::size_t nblocks = (n + kPointBlock - 1) / kPointBlock;
         // Small sums run on one thread: waking a team costs more than they take.
         const double work = static_cast<double>(n) * static_cast<double>(c_.size());
-        const int threads =
-            work < 1e6 ? 1
-                       : static_cast<int>(std::min<std::size_t>(
-                             o_.threads > 0 ? o_.threads : omp_get_max_threads(), nblocks));
+        const int threads = work < 1e6 ? 1
+                                       : static_cast<int>(std::min<std::size_t>(
+                                             detail::thread_count(o_.threads), nblocks));
         const float rmin2 = static_cast<float>(o_.min_distance * o_.min_distance);
         const float kappa = static_cast<float>(kappa_);
         const float cut2 = static_cast<float>(o_.cutoff * o_.cutoff);

@@ -13,6 +13,8 @@
 #include <string>
 #include <unordered_map>
 
+#include "threads.hpp"
+
 namespace molmra {
 
 namespace {
@@ -217,10 +219,6 @@ void check_options(const HydrophobicityOptions& o) {
     check_scale(o.scale);
 }
 
-int thread_count(int requested) {
-    return requested > 0 ? requested : omp_get_max_threads();
-}
-
 std::string fmt_box(const Vec3& lo, const Vec3& hi) {
     return detail::concat("[", lo.x(), ", ", hi.x(), "] x [", lo.y(), ", ", hi.y(), "] x [", lo.z(),
                           ", ", hi.z(), "]");
@@ -309,7 +307,7 @@ void compute(const Mesh& mesh, const Structure& s, const HydrophobicityOptions& 
                                hydrophobicity_scale_name(o.scale), " scale; its atoms get 0"));
     }
 
-    const int threads = thread_count(o.threads);
+    const int threads = detail::thread_count(o.threads);
     std::vector<Index> near(n);
     std::vector<double> dist(n);
     std::vector<double> field;

@@ -25,6 +25,7 @@
 #include <vector>
 
 #include "charges_detail.hpp"
+#include "threads.hpp"
 
 namespace molmra {
 
@@ -44,10 +45,6 @@ struct BemSolution::Sources {
 };
 
 namespace {
-
-int thread_count(int requested) {
-    return requested > 0 ? requested : omp_get_max_threads();
-}
 
 void check_options(const BemOptions& o) {
     auto positive = [](double v) { return std::isfinite(v) && v > 0.0; };
@@ -198,7 +195,7 @@ BemSolution::BemSolution(const Mesh& boundary, const std::vector<Vec3>& position
         q_.push_back(charges[k]);
     }
     const std::size_t n = boundary.num_vertices();
-    threads_ = thread_count(options.threads);
+    threads_ = detail::thread_count(options.threads);
     eps_in_ = options.solute_dielectric;
     const double eps = options.solvent_dielectric / options.solute_dielectric;
     eps_ratio_ = eps;

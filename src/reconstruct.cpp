@@ -8,6 +8,7 @@
 #include <type_traits>
 
 #include "synthesis.hpp"
+#include "threads.hpp"
 
 namespace molmra {
 
@@ -110,7 +111,7 @@ void synthesize(const Hierarchy& h, const SynthesisOptions& opt, Buffer<double>&
     const int K = h.num_levels();
     if (opt.level < 0 || opt.level > K)
         fail<InvalidArgument>("level ", opt.level, " is outside 0..", K);
-    const int threads = opt.threads > 0 ? opt.threads : omp_get_max_threads();
+    const int threads = detail::thread_count(opt.threads);
     values.resize(static_cast<std::size_t>(h.num_vertices) * nc);
     std::fill(values.begin(), values.end(), 0.0);
     for (std::size_t i = 0; i < h.base_vertices.size(); ++i)

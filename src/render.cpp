@@ -13,6 +13,7 @@
 
 #include "io_detail.hpp"
 #include "render_detail.hpp"
+#include "threads.hpp"
 
 namespace molmra {
 
@@ -230,7 +231,7 @@ void draw_mesh(Image& img, const Rect& target, const Mesh& mesh, const SurfaceCo
     if (SW <= 0 || SH <= 0) return;
     const Index nv = mesh.num_vertices(), nf = mesh.num_faces();
     const auto& faces = mesh.faces();
-    const int threads = o.threads > 0 ? o.threads : omp_get_max_threads();
+    const int threads = detail::thread_count(o.threads);
     const bool par = nf >= kParallelMin && threads > 1;
     const bool par_px = static_cast<std::size_t>(SW) * SH >= kParallelPixels && threads > 1;
     auto report = [&](double f) {

@@ -31,6 +31,7 @@
 
 #include "surface_geometry.hpp"
 #include "surface_mesh_edit.hpp"
+#include "threads.hpp"
 
 namespace molmra {
 
@@ -1050,7 +1051,7 @@ Mesh Surfacer::run(SurfaceReport* report) {
     h_ = o_.spacing > 0
              ? o_.spacing
              : (type_ == SurfaceType::SAS ? 0.25 : (type_ == SurfaceType::VdW ? 0.3 : 0.5));
-    threads_ = o_.threads > 0 ? o_.threads : omp_get_max_threads();
+    threads_ = detail::thread_count(o_.threads);
     // SAS and vdW keep marching tetrahedra: their creases lose first-order area with the
     // coarser dual mesh (docs/surfaces.md, measured against FreeSASA).
     if (o_.mesher == SurfaceMesher::Dual &&

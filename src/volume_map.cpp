@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "io_detail.hpp"
+#include "threads.hpp"
 
 namespace molmra {
 
@@ -760,7 +761,7 @@ std::vector<double> sample_map(const VolumeMap& map, const Mesh& mesh,
     if (options.threads < 0) fail<InvalidArgument>("sample_map: threads must be >= 0");
     if (!(options.tolerance >= 0.0 && options.tolerance < 1e6))
         fail<InvalidArgument>("sample_map: tolerance must be >= 0");
-    const int threads = options.threads > 0 ? options.threads : omp_get_max_threads();
+    const int threads = detail::thread_count(options.threads);
     const Locator loc(map);
     const Index n = mesh.num_vertices();
     std::vector<double> out(n);
