@@ -19,6 +19,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
+#include <limits>
 #include <memory>
 #include <molmra/error.hpp>
 #include <molmra/surface.hpp>
@@ -137,11 +138,15 @@ private:
     // Field value of a lattice point, given the atoms (indices into the union / Gaussian
     // arrays) that can matter for the block.
     // SES: @p among, if given, holds every ball whose sphere passes within p + clamp of x.
+    // SES: @p witness, if given, receives a SAS boundary point closer than p to x when the
+    // (positive) value comes from one, and is left alone otherwise.
     double value(const Vec3& x, const std::vector<std::uint32_t>& near,
-                 const std::vector<std::uint32_t>* among = nullptr) const;
+                 const std::vector<std::uint32_t>* among = nullptr, Vec3* witness = nullptr) const;
     // @p among, if given, holds every ball within hd + p + 1 of x (see contour_block).
-    double centre_value(const Vec3& x, double hd,
-                        const std::vector<std::uint32_t>* among = nullptr) const;
+    // SES: @p witness, if given, receives the SAS boundary point found when it is closer
+    // than p to x, and is left alone otherwise.
+    double centre_value(const Vec3& x, double hd, const std::vector<std::uint32_t>* among = nullptr,
+                        Vec3* witness = nullptr) const;
     void contour_block(std::uint64_t block, BlockOut& out, std::vector<double>& vals,
                        std::vector<std::int32_t>& lmap, std::vector<std::uint32_t>& near) const;
     // Dual contouring of the cells of one block (local lattice values @p vals).
@@ -221,7 +226,7 @@ double Surfacer::gaussian(const Vec3& x, Vec3* grad) const {
 }
 
 double Surfacer::value(const Vec3& x, const std::vector<std::uint32_t>& near,
-                       const std::vector<std::uint32_t>* among) const {
+                       const std::vector<std::uint32_t>* among, Vec3* witness) const {
     double v;
     if (type_ == SurfaceType::Gaussian) {
         const double k = o_.gaussian_decay;
@@ -254,9 +259,9 @@ double Surfacer::value(const Vec3& x, const std::vector<std::uint32_t>& near,
             // (the dual mesher proves the signs of neighbours with it), exact inside up to
             // `reach`.
             const double reach = dual_ ? 0.75 * clamp_ : clamp_;
-            v = U_->nearest(x, p_ + reach, y, D, ft, nullptr, p_, among)
-                    ? std::clamp(p_ - D, -clamp_, clamp_)
-                    : -reach;
+            const bool found = U_->nearest(x, p_ + reach, y, D, ft, nullptr, p_, among);
+            v = found ? std::clamp(p_ - D, -clamp_, clamp_) : -reach;
+            if (found && D < p_ && witness) *witness = y;
         }
     }
     if (v == 0.0) v = 1e-12 * h_;  // zero counts as outside, consistently
@@ -264,8 +269,8 @@ double Surfacer::value(const Vec3& x, const std::vector<std::uint32_t>& near,
 }
 
 // A value at the block centre with |v| exact up to hd (1-Lipschitz fields only).
-double Surfacer::centre_value(const Vec3& x, double hd,
-                              const std::vector<std::uint32_t>* among) const {
+double Surfacer::centre_value(const Vec3& x, double hd, const std::vector<std::uint32_t>* among,
+                              Vec3* witness) const {
     if (type_ == SurfaceType::SES && among) {
         // One query: `among` holds every ball containing x (see contour_block), so the
         // inside flag is exact; outside the union the distance to it gives p + D. Inside, a
@@ -276,6 +281,7 @@ double Surfacer::centre_value(const Vec3& x, double hd,
         bool in = false;
         const double dmax = p_ + hd + 1e-9;
         const bool found = U_->nearest(x, dmax, y, D, ft, &in, std::max(0.0, p_ - hd), among);
+        if (found && D < p_ && witness) *witness = y;
         if (!in) return p_ + (found ? D : dmax);
         if (!found) return -(hd + 1.0);
         return p_ - D;
@@ -288,6 +294,7 @@ double Surfacer::centre_value(const Vec3& x, double hd,
     double D;
     Feature ft;
     if (!U_->nearest(x, p_ + hd + 1e-9, y, D, ft, nullptr, 0.0, among)) return -(hd + 1.0);
+    if (D < p_ && witness) *witness = y;
     return p_ - D;
 }
 
@@ -316,13 +323,19 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
     const Vec3 bc = corner + 0.5 * h_ * Vec3(n[0], n[1], n[2]);
     const double hd = 0.5 * h_ * std::sqrt(double(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]));
     near.clear();
+    // SES: SAS boundary points found closer than p to some point of the block (witnesses:
+    // every point closer than p to one is outside).
+    thread_local std::vector<Vec3> bwit;
+    bwit.clear();
     if (type_ == SurfaceType::Gaussian) {
         gcells_.query(bc, hd + gcutmax_, [&](std::uint32_t i) {
             if ((bc - gc_[i]).norm() < hd + gcut_[i]) near.push_back(i);
         });
     } else {
-        const double cv = centre_value(bc, hd);
+        Vec3 w;
+        const double cv = centre_value(bc, hd, nullptr, &w);
         if (std::abs(cv) > hd * 1.0001 + 1e-9) return;
+        if (type_ == SurfaceType::SES && cv > 0.0 && cv < p_) bwit.push_back(w);
         U_->cells().query(bc, hd + clamp_ + U_->max_radius(), [&](std::uint32_t i) {
             if ((bc - U_->centre(i)).norm() - U_->radius(i) < hd + clamp_) near.push_back(i);
         });
@@ -360,6 +373,7 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
     struct Box {
         int lo[3], hi[3];  // cells lo .. hi (points lo .. hi inclusive)
         double centre_value;
+        std::int32_t witness;  // SES: index into bwit of the centre's witness, or -1
     };
     thread_local std::vector<Box> mixed;  // boxes whose points are all evaluated
     mixed.clear();
@@ -384,14 +398,29 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
                 for (int a = 0; a < halves[0]; ++a) {
                     Box s{{cuts[0][a], cuts[1][b], cuts[2][c]},
                           {cuts[0][a + 1], cuts[1][b + 1], cuts[2][c + 1]},
-                          0.0};
+                          0.0,
+                          -1};
                     const int d0 = s.hi[0] - s.lo[0], d1 = s.hi[1] - s.lo[1],
                               d2 = s.hi[2] - s.lo[2];
                     const Vec3 sc =
                         corner +
                         0.5 * h_ * Vec3(s.lo[0] + s.hi[0], s.lo[1] + s.hi[1], s.lo[2] + s.hi[2]);
                     const double shd = 0.5 * h_ * std::sqrt(double(d0 * d0 + d1 * d1 + d2 * d2));
-                    const double v = centre_value(sc, shd, among);
+                    // A witness closer than p - shd to the centre proves the box outside
+                    // (the latest found first: nearest in the recursion).
+                    bool proven = false;
+                    for (std::size_t q = bwit.size(); q-- > 0 && !proven;)
+                        proven = (sc - bwit[q]).norm() + shd * 1.0001 < p_;
+                    if (proven) {
+                        set_sign(s, 1);
+                        continue;
+                    }
+                    Vec3 w;
+                    const double v = centre_value(sc, shd, among, ses ? &w : nullptr);
+                    if (ses && v > 0.0 && v < p_) {
+                        s.witness = static_cast<std::int32_t>(bwit.size());
+                        bwit.push_back(w);
+                    }
                     if (std::abs(v) > shd * 1.0001 + 1e-9)
                         set_sign(s, v < 0 ? -1 : 1);
                     else if (std::max({d0, d1, d2}) <= kLeaf) {
@@ -402,7 +431,7 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
                 }
     };
     // Without a Lipschitz bound every point is evaluated (all signs stay 0).
-    if (lipschitz) split(split, Box{{0, 0, 0}, {n[0], n[1], n[2]}, 0.0});
+    if (lipschitz) split(split, Box{{0, 0, 0}, {n[0], n[1], n[2]}, 0.0, -1});
     // Points of boxes with a possible sign change are evaluated, also where a neighbouring
     // proven box set their sign.
     // Dual contouring needs only the signs of the lattice points (its vertices come from the
@@ -419,6 +448,13 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
     known.assign(static_cast<std::size_t>(kBP) * kBP * kBP, 0);
     thread_local std::vector<float> proof;  // radius of the sign proof of an evaluated point
     if (lazy) proof.assign(static_cast<std::size_t>(kBP) * kBP * kBP, 0.0f);
+    // SES: per point, a SAS boundary point closer than p (a probe position that reaches it:
+    // the point is outside), when one is known; NaN otherwise.
+    thread_local std::vector<Vec3> wit;
+    const bool witnesses = lazy && ses;
+    if (witnesses)
+        wit.assign(static_cast<std::size_t>(kBP) * kBP * kBP,
+                   Vec3::Constant(std::numeric_limits<double>::quiet_NaN()));
     const std::vector<std::uint32_t>* bnear = &near;  // value()'s balls for the current box
     const double step[4] = {0.0, h_, h_ * std::sqrt(2.0), h_ * std::sqrt(3.0)};
     // An evaluated point: its value, sign and the radius of the sign proof it gives.
@@ -449,7 +485,30 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
                         return;
                     }
                 }
-        evaluated(l, value(lattice(i, j, k), *bnear, list));
+        const Vec3 x = lattice(i, j, k);
+        if (witnesses) {
+            // A neighbour's boundary point closer than p to x: the probe there reaches x, so
+            // x is outside, by at least p - |x - y| (a lower bound of p - D).
+            for (int dk = -1; dk <= 1; ++dk)
+                for (int dj = -1; dj <= 1; ++dj)
+                    for (int di = -1; di <= 1; ++di) {
+                        const int a = i + di, b = j + dj, c = k + dk;
+                        if ((di | dj | dk) == 0 || a < 0 || b < 0 || c < 0 || a > n[0] ||
+                            b > n[1] || c > n[2])
+                            continue;
+                        const Vec3& y = wit[static_cast<std::size_t>(lidx(a, b, c))];
+                        if (std::isnan(y[0])) continue;
+                        const double d = (x - y).norm();
+                        if (d < p_ * (1.0 - 1e-9)) {
+                            wit[static_cast<std::size_t>(l)] = y;
+                            evaluated(l, std::max(p_ - d, 1e-3 * h_));
+                            return;
+                        }
+                    }
+            evaluated(l, value(x, *bnear, list, &wit[static_cast<std::size_t>(l)]));
+            return;
+        }
+        evaluated(l, value(x, *bnear, list));
     };
     for (const Box& b : mixed) {
         const std::vector<std::uint32_t>* list = nullptr;
@@ -479,7 +538,12 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
             if (ci % 2 == 0 && cj % 2 == 0 && ck % 2 == 0 && b.centre_value != 0.0) {
                 // The centre is a lattice point whose exact value the proof attempt found.
                 const int l = lidx(ci / 2, cj / 2, ck / 2);
-                if (!known[l] && sign[l] == 0) evaluated(l, b.centre_value);
+                if (!known[l] && sign[l] == 0) {
+                    evaluated(l, b.centre_value);
+                    if (witnesses && b.witness >= 0)
+                        wit[static_cast<std::size_t>(l)] =
+                            bwit[static_cast<std::size_t>(b.witness)];
+                }
             }
             // Nearer the centre first: face centres, edge midpoints, corners.
             for (int ring = 1; ring <= 3; ++ring)
@@ -886,10 +950,13 @@ Vec3 Surfacer::project(const Vec3& x0, Feature& feat, double& err, const Vec3* e
         const double len = dir.norm();
         if (len < 1e-12) break;
         x = inside ? Vec3(y + dir * (p_ / len)) : Vec3(y - dir * (p_ / len));
-        if (ft.kind == Feature::Sphere) {
-            // y is the radial point of an exposed SAS sphere patch, so x is now on the atom's
-            // van der Waals sphere, where the probe at y touches it: on the SES (no valid
-            // probe position is closer than p to a point of a van der Waals sphere).
+        // y is the radial point of an exposed SAS sphere patch: x is now on the atom's van
+        // der Waals sphere, where the probe at y touches it, hence on the SES (no valid probe
+        // position is closer than p to a point of a van der Waals sphere). On an arc or at an
+        // arc end, the ball of radius p around x lies in the union when the ray from y
+        // through x meets the hull of the touching balls' centres beyond x: then x is at
+        // distance p from the SAS, on the SES, with no second query.
+        if (ft.kind == Feature::Sphere || (inside && U_->inner_ball_fits(y, ft, dir / len, p_))) {
             err = 0.0;
             break;
         }

@@ -14,6 +14,7 @@ namespace {
 // atan2(y, x) in [0, 4), one unit per quarter turn. The bookkeeping of covered and exposed
 // arcs only compares and adds angles, so the set-up needs no trigonometry.
 constexpr double kTurn = 4.0;
+constexpr std::uint32_t kNone = ~std::uint32_t{0};
 double pseudo_angle(double x, double y) {
     if (y >= 0.0) return x >= 0.0 ? y / (x + y) : 1.0 - x / (y - x);
     return x < 0.0 ? 2.0 + y / (x + y) : 3.0 + x / (x - y);
@@ -314,6 +315,53 @@ bool UnionOfBalls::buried(const Vec3& y, std::uint32_t self) const {
     for (; cap != end; ++cap)
         if (ux * cap->wx + uy * cap->wy + uz * cap->wz > cap->t + half_u2) return true;
     return false;
+}
+
+bool UnionOfBalls::inner_ball_fits(const Vec3& y, const Feature& f, const Vec3& u, double t) const {
+    // For balls m whose spheres pass through y and convex weights l_m, the function
+    // g(z) = sum_m l_m (|z - c_m|^2 - R_m^2) is |z - c|^2 - |y - c|^2 with c = sum_m l_m c_m
+    // (g(y) = 0). Where g < 0 some term is negative: z lies inside one of the balls. If the
+    // ray y + s u meets such a c at s >= t, the ball B(y + t u, t) lies in B(c, s), where
+    // g < 0, hence inside the union.
+    if (f.kind != Feature::Circle && f.kind != Feature::Corner) return false;
+    const Circle& C = circles_[f.id];
+    const double rel = 1e-12;
+    if (f.kind == Feature::Circle) {
+        // c on the segment [c_i, c_j], i.e. on the circle's axis: in the meridian plane of y
+        // (u has no component along the circle's tangent, up to rounding).
+        Vec3 e = y - C.c;
+        const double rho = e.norm();
+        if (!(rho > 0.0)) return false;
+        e /= rho;
+        const double ua = u.dot(C.n), ur = u.dot(e);
+        if (!(ur < 0.0) || 1.0 - ua * ua - ur * ur > 1e-18) return false;
+        const double s = rho / -ur, a = s * ua;  // where the ray meets the axis
+        const double ai = (c_[C.i] - C.c).dot(C.n), aj = (c_[C.j] - C.c).dot(C.n);
+        return s >= t * (1.0 + rel) && a >= ai && a <= aj;
+    }
+    // Arc end: the third ball is the neighbour of ball i whose sphere passes through y.
+    std::uint32_t m = kNone;
+    double best = 1e-10;
+    for (std::uint32_t q = nbr_start_[C.i]; q < nbr_start_[C.i + 1]; ++q) {
+        const std::uint32_t k = nbr_[q];
+        if (k == C.j) continue;
+        const double pw = std::abs((y - c_[k]).squaredNorm() - r_[k] * r_[k]) / (r_[k] * r_[k]);
+        if (pw < best) {
+            best = pw;
+            m = k;
+        }
+    }
+    if (m == kNone) return false;
+    // The ray against the triangle (c_i, c_j, c_m) (Moller-Trumbore).
+    const Vec3 e1 = c_[C.j] - c_[C.i], e2 = c_[m] - c_[C.i];
+    const Vec3 P = u.cross(e2);
+    const double det = e1.dot(P);
+    if (!(std::abs(det) > 1e-9 * e1.norm() * e2.norm())) return false;
+    const Vec3 T = y - c_[C.i];
+    const double b = T.dot(P) / det;
+    const Vec3 Q = T.cross(e1);
+    const double g = u.dot(Q) / det, s = e2.dot(Q) / det;
+    return b >= 0.0 && g >= 0.0 && b + g <= 1.0 && s >= t * (1.0 + rel);
 }
 
 bool UnionOfBalls::nearest_on_circle(std::uint32_t k, const Vec3& x, Vec3& y, bool& corner) const {

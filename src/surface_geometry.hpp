@@ -94,6 +94,14 @@ public:
     bool nearest_on_circle(std::uint32_t k, const Vec3& x, Vec3& y, bool& corner) const;
     /// True if y is strictly inside a ball other than @p self.
     bool buried(const Vec3& y, std::uint32_t self) const;
+    /// For a boundary point @p y on an exposed arc or at an arc end (@p f as nearest() gives
+    /// it) and a unit vector @p u pointing into the union: true if the open ball of radius
+    /// @p t centred at y + t u lies inside the union, so that its centre is at distance
+    /// exactly t from the boundary (y being its nearest boundary point). Proven when the ray
+    /// y + s u meets the segment (arc) or triangle (arc end) of the centres of the balls whose
+    /// spheres pass through y at some s >= t (docs/surfaces.md, "Projection"); false when it
+    /// cannot be shown this way (spindle tori, degenerate corners).
+    bool inner_ball_fits(const Vec3& y, const Feature& f, const Vec3& u, double t) const;
 
     std::size_t size() const { return c_.size(); }
     const Vec3& centre(std::size_t i) const { return c_[i]; }

@@ -367,17 +367,20 @@ TEST_F(Hydro1ubq, FieldIsBoundedAndContinuous) {
         ASSERT_LE(field[v], hi) << v;
     }
     // Neighbouring vertices differ less in the field than in the nearest-atom values (which
-    // jump by up to 9 between residues).
-    double max_near = 0.0, max_field = 0.0, mean_near = 0.0, mean_field = 0.0;
+    // jump by up to 9 between residues, however short the edge): the field changes by at
+    // most 6 per Angstrom along any edge (the bound of the sampled steps below), so its
+    // largest difference depends on the longest edge.
+    double max_near = 0.0, max_field_slope = 0.0, mean_near = 0.0, mean_field = 0.0;
     const auto e = edges(m);
     for (const auto& [a, b] : e) {
         max_near = std::max(max_near, std::abs(near[a] - near[b]));
-        max_field = std::max(max_field, std::abs(field[a] - field[b]));
+        const double len = (m.position(a) - m.position(b)).norm();
+        max_field_slope = std::max(max_field_slope, std::abs(field[a] - field[b]) / len);
         mean_near += std::abs(near[a] - near[b]);
         mean_field += std::abs(field[a] - field[b]);
     }
     EXPECT_GT(max_near, 7.0);
-    EXPECT_LT(max_field, 0.5 * max_near);
+    EXPECT_LT(max_field_slope, 6.0);
     EXPECT_LT(mean_field, mean_near);
     // Continuity: sampled finely along every 16th edge (steps of at most 0.05 A), the field
     // changes by little from sample to sample while the nearest-atom values still jump.

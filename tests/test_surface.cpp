@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "../src/surface_geometry.hpp"
 #include "../src/surface_mesh_edit.hpp"
 
 using namespace molmra;
@@ -95,6 +96,30 @@ double sampled_area(const std::vector<std::pair<Vec3, double>>& balls, int n = 4
 
 double rel(double a, double b) {
     return std::abs(a - b) / std::abs(b);
+}
+
+// Largest | D(x) - p | over the vertices of an SES mesh, with D the exact distance to the
+// boundary of the union of the balls of radius r + p, from a fresh nearest-point query (not
+// the projection's own bookkeeping or its shortcuts); vertices outside that union count as
+// off by their distance plus p.
+double ses_vertex_error(const Structure& s, const Mesh& m, double p) {
+    std::vector<Vec3> c;
+    std::vector<double> r;
+    for (const Atom& a : s.atoms) {
+        c.push_back(a.position);
+        r.push_back(a.radius + p);
+    }
+    const detail::UnionOfBalls U(c, r, 1);
+    double worst = 0.0;
+    for (Index v = 0; v < m.num_vertices(); ++v) {
+        Vec3 y;
+        double D = 0.0;
+        detail::Feature f;
+        bool inside = false;
+        if (!U.nearest(m.position(v), p + 5.0, y, D, f, &inside)) return 1e9;
+        worst = std::max(worst, inside ? std::abs(D - p) : D + p);
+    }
+    return worst;
 }
 
 }  // namespace
@@ -312,6 +337,9 @@ TEST(Surface, DualMesherIsManifoldOnRandomClusters) {
             EXPECT_NO_THROW(validate(m, vo))
                 << "cluster " << cluster << " type " << static_cast<int>(type) << " spacing " << h;
             EXPECT_LE(rep.max_surface_error, 0.01 * h);
+            if (type == SurfaceType::SES) {
+                EXPECT_LT(ses_vertex_error(s, m, o.probe), 1e-9) << h;
+            }
             mended += rep.doubled_edges_split;
         }
         for (SurfaceType t : {SurfaceType::SAS, SurfaceType::VdW}) {
@@ -478,6 +506,7 @@ TEST_P(SurfaceFreeSasa, SesManifoldAndQuality) {
     EXPECT_LT(static_cast<double>(rep.min_angle_histogram[0]),
               0.01 * static_cast<double>(m.num_faces()));
     EXPECT_LE(rep.max_surface_error, 0.01 * rep.spacing);
+    EXPECT_LT(ses_vertex_error(s, m, 1.4), 1e-9);
     // The SES lies between the vdW and the SAS surfaces.
     SurfaceReport sas;
     run(s, SurfaceType::SAS, 1.4, sas);
