@@ -178,7 +178,8 @@ private:
     // result as with the cell list, with fewer balls to look at).
     double ses_value(const Vec3& x, Vec3& y, double& D, bool& inside, Feature* feature = nullptr,
                      const BlockBalls* balls = nullptr) const;
-    void relax(MeshEditor& ed, std::vector<Feature>& feat, int iterations) const;
+    // Returns the largest distance from the exact surface of a position it moved a vertex to.
+    double relax(MeshEditor& ed, std::vector<Feature>& feat, int iterations) const;
     void set_tags(MeshEditor& ed, const std::vector<Feature>& feat) const {
         for (std::size_t v = 0; v < feat.size(); ++v) {
             if (feat[v].kind == Feature::Sphere)
@@ -988,7 +989,7 @@ Vec3 Surfacer::project(const Vec3& x0, Feature& feat, double& err, const Vec3* e
 
 // Tangential Laplacian relaxation with re-projection onto the exact surface; crease vertices
 // (priority 1) stay fixed; a vertex whose move would flip or crush one of its faces stays put.
-void Surfacer::relax(MeshEditor& ed, std::vector<Feature>& feat, int iterations) const {
+double Surfacer::relax(MeshEditor& ed, std::vector<Feature>& feat, int iterations) const {
     ed.ensure_built();
     const std::size_t nv = ed.P.size();
     std::vector<std::uint32_t> start(nv + 1, 0), nb;
@@ -1019,8 +1020,9 @@ void Surfacer::relax(MeshEditor& ed, std::vector<Feature>& feat, int iterations)
     if (std::getenv("MOLMRA_SURFACE_DEBUG"))
         std::fprintf(stderr, "surface: relax %zu of %zu vertices active\n",
                      static_cast<std::size_t>(std::count(active.begin(), active.end(), 1)), nv);
+    double worst = 0.0;
     for (int it = 0; it < iterations; ++it) {
-#pragma omp parallel for schedule(dynamic, 1024) num_threads(threads_)
+#pragma omp parallel for schedule(dynamic, 1024) num_threads(threads_) reduction(max : worst)
         for (std::size_t v = 0; v < nv; ++v) {
             np[v] = ed.P[v];
             moved[v] = 0;
@@ -1057,6 +1059,7 @@ void Surfacer::relax(MeshEditor& ed, std::vector<Feature>& feat, int iterations)
                 continue;
             np[v] = q;
             moved[v] = 1;
+            worst = std::max(worst, err);
         }
         // Revert vertices around faces that would flip or become much worse.
         for (int round = 0; round < 3; ++round) {
@@ -1081,6 +1084,7 @@ void Surfacer::relax(MeshEditor& ed, std::vector<Feature>& feat, int iterations)
         }
         ed.P.swap(np);
     }
+    return worst;
 }
 
 Mesh Surfacer::run(SurfaceReport* report) {
@@ -1915,7 +1919,7 @@ Mesh Surfacer::run(SurfaceReport* report) {
             std::fprintf(stderr, "surface: before relaxation %.3f %% under 10 degrees\n",
                          100.0 * static_cast<double>(poor) / static_cast<double>(ed.F.size()));
         if (static_cast<double>(poor) > 0.007 * static_cast<double>(ed.F.size())) {
-            relax(ed, feat, 2);
+            max_err = std::max(max_err, relax(ed, feat, 2));
             stamp("relax");
             improve(6);
         }

@@ -333,8 +333,8 @@ bool UnionOfBalls::inner_ball_fits(const Vec3& y, const Feature& f, const Vec3& 
         const double rho = e.norm();
         if (!(rho > 0.0)) return false;
         e /= rho;
-        const double ua = u.dot(C.n), ur = u.dot(e);
-        if (!(ur < 0.0) || 1.0 - ua * ua - ur * ur > 1e-18) return false;
+        const double ua = u.dot(C.n), ur = u.dot(e), ut = u.dot(C.n.cross(e));
+        if (!(ur < 0.0) || std::abs(ut) > 1e-9) return false;
         const double s = rho / -ur, a = s * ua;  // where the ray meets the axis
         const double ai = (c_[C.i] - C.c).dot(C.n), aj = (c_[C.j] - C.c).dot(C.n);
         return s >= t * (1.0 + rel) && a >= ai && a <= aj;
