@@ -139,19 +139,22 @@ private:
     // arrays) that can matter for the block.
     // SES: @p among, if given, holds every ball whose sphere passes within p + clamp of x.
     // SES: @p witness, if given, receives a SAS boundary point closer than p to x when the
-    // (positive) value comes from one, and is left alone otherwise.
+    // (positive) value comes from one, and is left alone otherwise; @p feature, if given, the
+    // feature of the boundary point an exact query found.
     double value(const Vec3& x, const std::vector<std::uint32_t>& near,
-                 const std::vector<std::uint32_t>* among = nullptr, Vec3* witness = nullptr) const;
+                 const std::vector<std::uint32_t>* among = nullptr, Vec3* witness = nullptr,
+                 Feature* feature = nullptr) const;
     // @p among, if given, holds every ball within hd + p + 1 of x (see contour_block).
     // SES: @p witness, if given, receives the SAS boundary point found when it is closer
     // than p to x, and is left alone otherwise.
     double centre_value(const Vec3& x, double hd, const std::vector<std::uint32_t>* among = nullptr,
-                        Vec3* witness = nullptr) const;
+                        Vec3* witness = nullptr, Feature* feature = nullptr) const;
     void contour_block(std::uint64_t block, BlockOut& out, std::vector<double>& vals,
                        std::vector<std::int32_t>& lmap, std::vector<std::uint32_t>& near) const;
-    // Dual contouring of the cells of one block (local lattice values @p vals).
+    // Dual contouring of the cells of one block (local lattice values @p vals); @p cells
+    // receives the local index of each new dual vertex's cell (its lower corner's point).
     void dual_cells(const std::int64_t o[3], const int n[3], const std::vector<double>& vals,
-                    BlockOut& out) const;
+                    BlockOut& out, std::vector<std::int32_t>& cells) const;
     // The ball lists of a block (contour_block), for the SES queries of points near it:
     // `shell` holds every ball whose sphere passes within hd + p + max(clamp, 1) of the
     // centre, `near` every ball within hd + clamp of it.
@@ -227,7 +230,8 @@ double Surfacer::gaussian(const Vec3& x, Vec3* grad) const {
 }
 
 double Surfacer::value(const Vec3& x, const std::vector<std::uint32_t>& near,
-                       const std::vector<std::uint32_t>* among, Vec3* witness) const {
+                       const std::vector<std::uint32_t>* among, Vec3* witness,
+                       Feature* feature) const {
     double v;
     if (type_ == SurfaceType::Gaussian) {
         const double k = o_.gaussian_decay;
@@ -263,6 +267,7 @@ double Surfacer::value(const Vec3& x, const std::vector<std::uint32_t>& near,
             const bool found = U_->nearest(x, p_ + reach, y, D, ft, nullptr, p_, among);
             v = found ? std::clamp(p_ - D, -clamp_, clamp_) : -reach;
             if (found && D < p_ && witness) *witness = y;
+            if (found && feature) *feature = ft;
         }
     }
     if (v == 0.0) v = 1e-12 * h_;  // zero counts as outside, consistently
@@ -271,7 +276,7 @@ double Surfacer::value(const Vec3& x, const std::vector<std::uint32_t>& near,
 
 // A value at the block centre with |v| exact up to hd (1-Lipschitz fields only).
 double Surfacer::centre_value(const Vec3& x, double hd, const std::vector<std::uint32_t>* among,
-                              Vec3* witness) const {
+                              Vec3* witness, Feature* feature) const {
     if (type_ == SurfaceType::SES && among) {
         // One query: `among` holds every ball containing x (see contour_block), so the
         // inside flag is exact; outside the union the distance to it gives p + D. Inside, a
@@ -283,6 +288,7 @@ double Surfacer::centre_value(const Vec3& x, double hd, const std::vector<std::u
         const double dmax = p_ + hd + 1e-9;
         const bool found = U_->nearest(x, dmax, y, D, ft, &in, std::max(0.0, p_ - hd), among);
         if (found && D < p_ && witness) *witness = y;
+        if (found && feature) *feature = ft;
         if (!in) return p_ + (found ? D : dmax);
         if (!found) return -(hd + 1.0);
         return p_ - D;
@@ -296,6 +302,7 @@ double Surfacer::centre_value(const Vec3& x, double hd, const std::vector<std::u
     Feature ft;
     if (!U_->nearest(x, p_ + hd + 1e-9, y, D, ft, nullptr, 0.0, among)) return -(hd + 1.0);
     if (D < p_ && witness) *witness = y;
+    if (feature) *feature = ft;
     return p_ - D;
 }
 
@@ -375,6 +382,7 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
         int lo[3], hi[3];  // cells lo .. hi (points lo .. hi inclusive)
         double centre_value;
         std::int32_t witness;  // SES: index into bwit of the centre's witness, or -1
+        Feature feature;       // SES: feature of the boundary point the centre's query found
     };
     thread_local std::vector<Box> mixed;  // boxes whose points are all evaluated
     mixed.clear();
@@ -400,7 +408,8 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
                     Box s{{cuts[0][a], cuts[1][b], cuts[2][c]},
                           {cuts[0][a + 1], cuts[1][b + 1], cuts[2][c + 1]},
                           0.0,
-                          -1};
+                          -1,
+                          {}};
                     const int d0 = s.hi[0] - s.lo[0], d1 = s.hi[1] - s.lo[1],
                               d2 = s.hi[2] - s.lo[2];
                     const Vec3 sc =
@@ -417,7 +426,8 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
                         continue;
                     }
                     Vec3 w;
-                    const double v = centre_value(sc, shd, among, ses ? &w : nullptr);
+                    const double v = centre_value(sc, shd, among, ses ? &w : nullptr,
+                                                  ses ? &s.feature : nullptr);
                     if (ses && v > 0.0 && v < p_) {
                         s.witness = static_cast<std::int32_t>(bwit.size());
                         bwit.push_back(w);
@@ -432,7 +442,7 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
                 }
     };
     // Without a Lipschitz bound every point is evaluated (all signs stay 0).
-    if (lipschitz) split(split, Box{{0, 0, 0}, {n[0], n[1], n[2]}, 0.0, -1});
+    if (lipschitz) split(split, Box{{0, 0, 0}, {n[0], n[1], n[2]}, 0.0, -1, {}});
     // Points of boxes with a possible sign change are evaluated, also where a neighbouring
     // proven box set their sign.
     // Dual contouring needs only the signs of the lattice points (its vertices come from the
@@ -441,6 +451,9 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
     // box centre, known from the proof attempt, comes first. Marching tetrahedra
     // interpolate: every point of a box with a possible sign change is evaluated.
     const bool lazy = dual_ && lipschitz;
+    // Dual vertices are placed through the corners' features when that moves them at most
+    // kReach h (else by the exact projection).
+    constexpr double kReach = 0.87;
     if (!lazy)
         for (const Box& b : mixed) set_sign(b, 0);
     // Points of a box with a possible sign change, with the box's own short list of balls
@@ -453,9 +466,14 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
     // the point is outside), when one is known; NaN otherwise.
     thread_local std::vector<Vec3> wit;
     const bool witnesses = lazy && ses;
-    if (witnesses)
+    // SES: per point, the feature of a boundary point near it (from its own query, or from
+    // the neighbour that proved its sign): candidates for projecting the dual vertices.
+    thread_local std::vector<Feature> pfeat;
+    if (witnesses) {
         wit.assign(static_cast<std::size_t>(kBP) * kBP * kBP,
                    Vec3::Constant(std::numeric_limits<double>::quiet_NaN()));
+        pfeat.assign(static_cast<std::size_t>(kBP) * kBP * kBP, Feature{});
+    }
     const std::vector<std::uint32_t>* bnear = &near;  // value()'s balls for the current box
     const double step[4] = {0.0, h_, h_ * std::sqrt(2.0), h_ * std::sqrt(3.0)};
     // An evaluated point: its value, sign and the radius of the sign proof it gives.
@@ -483,6 +501,8 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
                     if (proof[m] > dist * (1.0 + 1e-9)) {
                         sign[l] = sign[m];
                         vals[l] = sign[m] * std::max(double(proof[m]) - dist, 1e-3 * h_);
+                        if (witnesses)
+                            pfeat[static_cast<std::size_t>(l)] = pfeat[static_cast<std::size_t>(m)];
                         return;
                     }
                 }
@@ -502,11 +522,14 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
                         const double d = (x - y).norm();
                         if (d < p_ * (1.0 - 1e-9)) {
                             wit[static_cast<std::size_t>(l)] = y;
+                            pfeat[static_cast<std::size_t>(l)] =
+                                pfeat[static_cast<std::size_t>(lidx(a, b, c))];
                             evaluated(l, std::max(p_ - d, 1e-3 * h_));
                             return;
                         }
                     }
-            evaluated(l, value(x, *bnear, list, &wit[static_cast<std::size_t>(l)]));
+            evaluated(l, value(x, *bnear, list, &wit[static_cast<std::size_t>(l)],
+                               &pfeat[static_cast<std::size_t>(l)]));
             return;
         }
         evaluated(l, value(x, *bnear, list));
@@ -544,6 +567,7 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
                     if (witnesses && b.witness >= 0)
                         wit[static_cast<std::size_t>(l)] =
                             bwit[static_cast<std::size_t>(b.witness)];
+                    if (witnesses) pfeat[static_cast<std::size_t>(l)] = b.feature;
                 }
             }
             // Nearer the centre first: face centres, edge midpoints, corners.
@@ -578,9 +602,48 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
     if (nneg == 0 || npos == 0) return;
     if (dual_) {
         const std::size_t d0 = out.dpos.size();
-        dual_cells(o, n, vals, out);
+        thread_local std::vector<std::int32_t> dcell;
+        dcell.clear();
+        dual_cells(o, n, vals, out, dcell);
         const BlockBalls balls{bc, hd, &shell, &near};
         for (std::size_t v = d0; v < out.dpos.size(); ++v) {
+            if (witnesses) {
+                // The features found near the cell's corners each give a point of the SES
+                // near the start point without a query (UnionOfBalls::offset_point_via); the
+                // nearest one within kReach h is taken. For a start point with D >= p whose
+                // nearest feature is among them this is its exact projection.
+                Feature cand[8];
+                int nc = 0;
+                const int c0 = dcell[v - d0];
+                for (int q = 0; q < 8; ++q) {
+                    const Feature& f = pfeat[static_cast<std::size_t>(
+                        c0 + (q & 1) + kBP * (((q >> 1) & 1) + kBP * ((q >> 2) & 1)))];
+                    if (f.kind == Feature::None) continue;
+                    bool seen = false;
+                    for (int r = 0; r < nc && !seen; ++r)
+                        seen = cand[r].kind == f.kind && cand[r].id == f.id;
+                    if (!seen) cand[nc++] = f;
+                }
+                const Vec3 x0 = out.dpos[v];
+                double best = kReach * h_;
+                bool got = false;
+                Vec3 zb;
+                for (int r = 0; r < nc; ++r) {
+                    Vec3 z;
+                    if (!U_->offset_point_via(cand[r], x0, p_, z)) continue;
+                    const double d = (z - x0).norm();
+                    if (d <= best) {
+                        best = d;
+                        zb = z;
+                        got = true;
+                    }
+                }
+                if (got) {
+                    out.dpos[v] = zb;
+                    out.dfeat.push_back(Feature{});
+                    continue;
+                }
+            }
             Vec3 edge[2];
             edge_ends(out.dedge[v], edge);
             Feature f;
@@ -677,7 +740,7 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
 // polygon gives one dual vertex, and each crossing lattice edge later gives one quad of the
 // dual vertices of the four cells around it.
 void Surfacer::dual_cells(const std::int64_t o[3], const int n[3], const std::vector<double>& vals,
-                          BlockOut& out) const {
+                          BlockOut& out, std::vector<std::int32_t>& cells) const {
     auto lidx = [](int i, int j, int k) { return i + kBP * (j + kBP * k); };
     const std::uint64_t NX = static_cast<std::uint64_t>(ncell_[0] + 1);
     const std::uint64_t NY = static_cast<std::uint64_t>(ncell_[1] + 1);
@@ -816,8 +879,10 @@ void Surfacer::dual_cells(const std::int64_t o[3], const int n[3], const std::ve
                         static_cast<std::uint32_t>(local[e]));
                 }
                 for (int e = 0; e < 12; ++e)
-                    if (cross[e] && find(e) == e)
+                    if (cross[e] && find(e) == e) {
                         out.dpos.push_back(sum[e] / static_cast<double>(cnt[e]));
+                        cells.push_back(i + kBP * (j + kBP * k));
+                    }
                 // A face whose two segments belong to one polygon: if the cell across it says
                 // the same, the two dual vertices would be joined by two edges (mended later).
                 for (int fi = 0; fi < 6; ++fi) {

@@ -364,6 +364,28 @@ bool UnionOfBalls::inner_ball_fits(const Vec3& y, const Feature& f, const Vec3& 
     return b >= 0.0 && g >= 0.0 && b + g <= 1.0 && s >= t * (1.0 + rel);
 }
 
+bool UnionOfBalls::offset_point_via(const Feature& f, const Vec3& x, double t, Vec3& z) const {
+    if (f.kind == Feature::Sphere) {
+        const std::uint32_t i = f.id;
+        const Vec3 d = x - c_[i];
+        const double dc = d.norm();
+        if (!(dc > 1e-12) || !(r_[i] > t) || buried(c_[i] + d * (r_[i] / dc), i)) return false;
+        z = c_[i] + d * ((r_[i] - t) / dc);
+        return true;
+    }
+    if (f.kind != Feature::Circle && f.kind != Feature::Corner) return false;
+    Vec3 y;
+    bool corner = false;
+    if (!nearest_on_circle(f.id, x, y, corner)) return false;
+    const Vec3 d = x - y;
+    const double len = d.norm();
+    if (!(len > 1e-12)) return false;
+    const Vec3 u = d / len;
+    if (!inner_ball_fits(y, {corner ? Feature::Corner : Feature::Circle, f.id}, u, t)) return false;
+    z = y + t * u;
+    return true;
+}
+
 bool UnionOfBalls::nearest_on_circle(std::uint32_t k, const Vec3& x, Vec3& y, bool& corner) const {
     const Circle& C = circles_[k];
     if (C.arc_begin == C.arc_end) return false;

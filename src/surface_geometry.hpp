@@ -102,6 +102,13 @@ public:
     /// spheres pass through y at some s >= t (docs/surfaces.md, "Projection"); false when it
     /// cannot be shown this way (spindle tori, degenerate corners).
     bool inner_ball_fits(const Vec3& y, const Feature& f, const Vec3& u, double t) const;
+    /// A point @p z at distance exactly @p t from the boundary, reached from x through one
+    /// boundary feature @p f without a nearest-point query: Sphere i: z on the sphere of radius
+    /// R_i - t, radially from x, if the radial point of sphere i is exposed (then the ball of
+    /// radius t around z lies in ball i and touches the boundary there); Circle or Corner k:
+    /// z = y + t (x - y) / |x - y| with y the nearest point of circle k's exposed arcs, if
+    /// inner_ball_fits() proves it. Returns false when no proof is found.
+    bool offset_point_via(const Feature& f, const Vec3& x, double t, Vec3& z) const;
 
     std::size_t size() const { return c_.size(); }
     const Vec3& centre(std::size_t i) const { return c_[i]; }
