@@ -151,6 +151,8 @@ UnionOfBalls::UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii,
                 if (rho2 <= 1e-18) continue;
                 C.rho = std::sqrt(rho2);
                 C.c = c_[i] + a * C.n;
+                C.ac = C.c;  // the exposed arcs' ball, narrowed below
+                C.ar = C.rho;
                 C.u = C.n.unitOrthogonal();
                 C.v = C.n.cross(C.u);
                 C.i = static_cast<std::uint32_t>(i);
@@ -265,6 +267,45 @@ UnionOfBalls::UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii,
             f.mv = bv * sgn;
         }
         f.cos_half = len >= kTurn ? -2.0 : f.mu * f.su + f.mv * f.sv;
+    }
+    // A ball holding a circle's exposed arcs, for the distance bounds of nearest(): an arc of
+    // at most half a turn lies in the ball on its chord (it sees the chord at an angle of at
+    // least 90 degrees); the ball enclosing those of all arcs, if smaller than the circle's
+    // own bounding ball.
+#pragma omp parallel for schedule(static) num_threads(threads)
+    for (std::size_t k = 0; k < circles_.size(); ++k) {
+        Circle& C = circles_[k];
+        Vec3 bc = Vec3::Zero();
+        double br = -1.0;
+        for (std::uint32_t q = C.arc_begin; q < C.arc_end && br < C.rho; ++q) {
+            if (arcs_[q].second > 0.5 * kTurn) {
+                br = C.rho;
+                break;
+            }
+            const ArcFrame& f = arc_frames_[q];
+            const Vec3 s = C.c + C.rho * (f.su * C.u + f.sv * C.v);
+            const Vec3 e = C.c + C.rho * (f.eu * C.u + f.ev * C.v);
+            const Vec3 c2 = 0.5 * (s + e);
+            const double r2 = 0.5 * (s - e).norm();
+            if (br < 0.0) {
+                bc = c2;
+                br = r2;
+                continue;
+            }
+            const double d = (c2 - bc).norm();
+            if (d + r2 <= br) continue;
+            if (d + br <= r2) {
+                bc = c2;
+                br = r2;
+                continue;
+            }
+            const double r = 0.5 * (d + br + r2);
+            bc += (c2 - bc) * ((r - br) / d);
+            br = r;
+        }
+        if (br < 0.0 || br >= C.rho) continue;  // keep the circle's ball
+        C.ac = bc;
+        C.ar = br * (1.0 + 1e-12) + 1e-12 * C.rho;
     }
 }
 
@@ -495,7 +536,10 @@ bool UnionOfBalls::nearest(const Vec3& x, double dmax, Vec3& y, double& dist, Fe
             const Circle& C = circles_[k];
             const Vec3 w = x - C.c;
             const double a = w.dot(C.n), w2 = w.squaredNorm(), b2 = best * best;
-            // Cheap bounds first (distance to the circle's plane, to its bounding sphere).
+            // Cheap bounds first (distance to the ball holding the exposed arcs, to the
+            // circle's plane, to its bounding sphere).
+            const double arc_reach = best + C.ar;
+            if ((x - C.ac).squaredNorm() >= arc_reach * arc_reach) continue;
             if (a * a >= b2) continue;
             const double reach = best + C.rho;
             if (w2 >= reach * reach) continue;

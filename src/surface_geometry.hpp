@@ -141,8 +141,10 @@ private:
     // Removes the balls that lie inside another one (docs/surfaces.md), before anything else.
     void drop_contained_balls(int threads);
     struct Circle {
-        Vec3 c, n;   // centre and unit normal (c_j - c_i), then the radius: the distance
-        double rho;  // bound of nearest() reads these first 56 bytes only
+        Vec3 c, n;   // centre and unit normal (c_j - c_i), then the radius and a ball
+        double rho;  // (ac, ar) holding the exposed arcs: the distance bounds of nearest()
+        Vec3 ac;     // read these first 88 bytes only
+        double ar;
         std::uint32_t i, j;
         std::uint32_t arc_begin, arc_end;  // into arcs_: (start angle, length)
         Vec3 u, v;                         // in-plane frame
