@@ -485,7 +485,37 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
         proof[l] = static_cast<float>(std::abs(v) * (1.0 - 1e-6));
     };
     // A point of a box: proven by an evaluated neighbour, or evaluated.
-    auto lazy_point = [&](int i, int j, int k, const std::vector<std::uint32_t>* list) {
+    // The box's own short lists of balls, gathered when its first query needs them.
+    const std::vector<std::uint32_t>* list = nullptr;
+    const Box* pending = nullptr;
+    auto box_lists = [&]() {
+        if (!pending) return;
+        const Box& b = *pending;
+        pending = nullptr;
+        const Vec3 sc =
+            corner + 0.5 * h_ * Vec3(b.lo[0] + b.hi[0], b.lo[1] + b.hi[1], b.lo[2] + b.hi[2]);
+        const int d0 = b.hi[0] - b.lo[0], d1 = b.hi[1] - b.lo[1], d2 = b.hi[2] - b.lo[2];
+        const double shd = 0.5 * h_ * std::sqrt(double(d0 * d0 + d1 * d1 + d2 * d2));
+        // The balls within reach of the box's points for value(): |x - c| - R < clamp.
+        bnear = &near;
+        list = nullptr;
+        if (type_ != SurfaceType::Gaussian) {
+            boxnear.clear();
+            for (std::uint32_t i : near)
+                if ((sc - U_->centre(i)).norm() - U_->radius(i) < shd + clamp_ + 1e-9 * h_)
+                    boxnear.push_back(i);
+            bnear = &boxnear;
+        }
+        if (ses) {
+            const double lim = shd + p_ + clamp_ + 1e-9 * h_;
+            boxlist.clear();
+            for (std::uint32_t i : shell)
+                if (std::abs((sc - U_->centre(i)).norm() - U_->radius(i)) < lim)
+                    boxlist.push_back(i);
+            list = &boxlist;
+        }
+    };
+    auto lazy_point = [&](int i, int j, int k) {
         const int l = lidx(i, j, k);
         if (known[l] || sign[l] != 0) return;
         known[l] = 1;
@@ -528,35 +558,16 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
                             return;
                         }
                     }
+            box_lists();
             evaluated(l, value(x, *bnear, list, &wit[static_cast<std::size_t>(l)],
                                &pfeat[static_cast<std::size_t>(l)]));
             return;
         }
+        box_lists();
         evaluated(l, value(x, *bnear, list));
     };
     for (const Box& b : mixed) {
-        const std::vector<std::uint32_t>* list = nullptr;
-        const Vec3 sc =
-            corner + 0.5 * h_ * Vec3(b.lo[0] + b.hi[0], b.lo[1] + b.hi[1], b.lo[2] + b.hi[2]);
-        const int d0 = b.hi[0] - b.lo[0], d1 = b.hi[1] - b.lo[1], d2 = b.hi[2] - b.lo[2];
-        const double shd = 0.5 * h_ * std::sqrt(double(d0 * d0 + d1 * d1 + d2 * d2));
-        // The balls within reach of the box's points for value(): |x - c| - R < clamp.
-        bnear = &near;
-        if (type_ != SurfaceType::Gaussian) {
-            boxnear.clear();
-            for (std::uint32_t i : near)
-                if ((sc - U_->centre(i)).norm() - U_->radius(i) < shd + clamp_ + 1e-9 * h_)
-                    boxnear.push_back(i);
-            bnear = &boxnear;
-        }
-        if (ses) {
-            const double lim = shd + p_ + clamp_ + 1e-9 * h_;
-            boxlist.clear();
-            for (std::uint32_t i : shell)
-                if (std::abs((sc - U_->centre(i)).norm() - U_->radius(i)) < lim)
-                    boxlist.push_back(i);
-            list = &boxlist;
-        }
+        pending = &b;
         if (lazy) {
             const int ci = b.lo[0] + b.hi[0], cj = b.lo[1] + b.hi[1], ck = b.lo[2] + b.hi[2];
             if (ci % 2 == 0 && cj % 2 == 0 && ck % 2 == 0 && b.centre_value != 0.0) {
@@ -576,7 +587,7 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
                     for (int j = b.lo[1]; j <= b.hi[1]; ++j)
                         for (int i = b.lo[0]; i <= b.hi[0]; ++i) {
                             const int r = (2 * i != ci) + (2 * j != cj) + (2 * k != ck);
-                            if (r == ring || (ring == 3 && r == 0)) lazy_point(i, j, k, list);
+                            if (r == ring || (ring == 3 && r == 0)) lazy_point(i, j, k);
                         }
             continue;
         }
@@ -586,6 +597,7 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
                     const int l = lidx(i, j, k);
                     if (known[l]) continue;
                     known[l] = 1;
+                    box_lists();
                     vals[l] = value(lattice(i, j, k), *bnear, list);
                 }
     }
