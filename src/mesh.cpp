@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "edge_map.hpp"
+#include "threads.hpp"
 #include "union_find.hpp"
 
 namespace molmra {
@@ -253,6 +254,42 @@ TopologyReport analyze(const Mesh& mesh) {
 
 namespace {
 
+// Vertex v of certify_closed_manifold(): finite, its out-going half-edges distinct with one
+// twin each, and its link one cycle of length at least 3.
+bool vertex_link_ok(const Mesh& mesh, const std::vector<Index>& start,
+                    const std::vector<std::array<Index, 2>>& out, Index v) {
+    if (!mesh.position(v).allFinite()) return false;
+    const Index s = start[v], n = start[v + 1] - s;
+    if (n == 0) return true;
+    if (n < 3) return false;
+    for (Index k = s; k < s + n; ++k) {
+        const Index b = out[k][0];
+        // a -> b once among v's half-edges, and b -> v once among b's.
+        for (Index m = k + 1; m < s + n; ++m)
+            if (out[m][0] == b) return false;
+        Index twins = 0;
+        for (Index m = start[b]; m < start[b + 1]; ++m) twins += out[m][0] == v;
+        if (twins != 1) return false;
+    }
+    // One cycle: follow b -> c from the first half-edge; n steps must return to it and
+    // each step must find its successor.
+    const Index first = out[s][0];
+    Index cur = first, steps = 0;
+    do {
+        Index next = kInvalid;
+        for (Index k = s; k < s + n; ++k)
+            if (out[k][0] == cur) {
+                next = out[k][1];
+                break;
+            }
+        if (next == kInvalid) return false;
+        cur = next;
+        ++steps;
+    } while (cur != first && steps <= n);
+    if (steps != n) return false;
+    return true;
+}
+
 // A certificate that a mesh is a closed, consistently oriented 2-manifold without degenerate
 // or duplicate faces or non-finite positions, in O(F) without sorting (the common case of
 // validate(), which then needs no full analyze()). Per vertex, its outgoing half-edges
@@ -264,7 +301,7 @@ namespace {
 //   same three vertices, a duplicate).
 // Returns false if any of this fails, or for a vertex of valence over 64 (validate() then runs
 // the full analysis, which gives the message).
-bool certify_closed_manifold(const Mesh& mesh, bool require_no_isolated) {
+bool certify_closed_manifold(const Mesh& mesh, bool require_no_isolated, int threads) {
     const Index nv = mesh.num_vertices();
     const std::vector<Face>& faces = mesh.faces();
     if (faces.empty()) return false;
@@ -281,50 +318,33 @@ bool certify_closed_manifold(const Mesh& mesh, bool require_no_isolated) {
         if ((start[v + 1] == 0 && require_no_isolated) || start[v + 1] > kMaxValence) return false;
         start[v + 1] += start[v];
     }
+    const int nt = detail::thread_count(threads);
+    bool ok = true;
+    // Faces with repeated corners, non-finite corners or zero area.
+#pragma omp parallel for schedule(static) num_threads(nt) reduction(&& : ok)
+    for (std::size_t k = 0; k < faces.size(); ++k) {
+        const Face& f = faces[k];
+        if (f[0] == f[1] || f[1] == f[2] || f[0] == f[2]) {
+            ok = false;
+            continue;
+        }
+        const Vec3 a = mesh.position(f[0]), b = mesh.position(f[1]), c = mesh.position(f[2]);
+        if (!a.allFinite() || !b.allFinite() || !c.allFinite() ||
+            (b - a).cross(c - a).squaredNorm() == 0.0)
+            ok = false;
+    }
+    if (!ok) return false;
     std::vector<std::array<Index, 2>> out(start[nv]);  // (target, third vertex)
     {
         std::vector<Index> fill(start.begin(), start.end() - 1);
-        for (const Face& f : faces) {
-            if (f[0] == f[1] || f[1] == f[2] || f[0] == f[2]) return false;
-            const Vec3 a = mesh.position(f[0]), b = mesh.position(f[1]), c = mesh.position(f[2]);
-            if (!a.allFinite() || !b.allFinite() || !c.allFinite() ||
-                (b - a).cross(c - a).squaredNorm() == 0.0)
-                return false;
+        for (const Face& f : faces)
             for (int e = 0; e < 3; ++e) out[fill[f[e]]++] = {f[(e + 1) % 3], f[(e + 2) % 3]};
-        }
     }
-    for (Index v = 0; v < nv; ++v) {
-        if (!mesh.position(v).allFinite()) return false;
-        const Index s = start[v], n = start[v + 1] - s;
-        if (n == 0) continue;
-        if (n < 3) return false;
-        for (Index k = s; k < s + n; ++k) {
-            const Index b = out[k][0];
-            // a -> b once among v's half-edges, and b -> v once among b's.
-            for (Index m = k + 1; m < s + n; ++m)
-                if (out[m][0] == b) return false;
-            Index twins = 0;
-            for (Index m = start[b]; m < start[b + 1]; ++m) twins += out[m][0] == v;
-            if (twins != 1) return false;
-        }
-        // One cycle: follow b -> c from the first half-edge; n steps must return to it and
-        // each step must find its successor.
-        const Index first = out[s][0];
-        Index cur = first, steps = 0;
-        do {
-            Index next = kInvalid;
-            for (Index k = s; k < s + n; ++k)
-                if (out[k][0] == cur) {
-                    next = out[k][1];
-                    break;
-                }
-            if (next == kInvalid) return false;
-            cur = next;
-            ++steps;
-        } while (cur != first && steps <= n);
-        if (steps != n) return false;
-    }
-    return true;
+    // Each vertex's half-edges and link, independently of the others.
+#pragma omp parallel for schedule(static, 4096) num_threads(nt) reduction(&& : ok)
+    for (Index v = 0; v < nv; ++v)
+        if (ok && !vertex_link_ok(mesh, start, out, v)) ok = false;
+    return ok;
 }
 
 }  // namespace
@@ -360,7 +380,8 @@ void validate(const Mesh& mesh, const ValidateOptions& options) {
     }
 
     // Closed meshes, the common case, are certified without the full analysis.
-    if (options.require_closed && certify_closed_manifold(mesh, options.require_no_isolated))
+    if (options.require_closed &&
+        certify_closed_manifold(mesh, options.require_no_isolated, options.threads))
         return;
     const TopologyReport r = analyze(mesh);
     if (r.nonfinite_vertices)

@@ -2218,6 +2218,7 @@ Mesh surface(const Structure& structure, const SurfaceOptions& options, SurfaceR
     // The promise of the pipeline: a closed 2-manifold, or an error (never a broken mesh).
     ValidateOptions vo;
     vo.require_closed = true;
+    vo.threads = options.threads;
     const double tv = now();
     try {
         validate(mesh, vo);

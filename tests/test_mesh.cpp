@@ -270,6 +270,7 @@ TEST(Validate, ClosedCertificateAgreesWithAnalysis) {
                (!no_isolated || r.isolated_vertices == 0);
     };
     std::vector<std::pair<std::string, Mesh>> cases;
+    cases.reserve(16);  // also keeps GCC 12's -Warray-bounds false positive on emplace_back away
     cases.emplace_back("tetrahedron", tetrahedron());
     cases.emplace_back("icosphere", make_icosphere(3));
     cases.emplace_back("torus", make_torus(8, 5));
@@ -327,11 +328,14 @@ TEST(Validate, ClosedCertificateAgreesWithAnalysis) {
         cases.emplace_back("bipyramid", m);
     }
     for (const auto& [name, m] : cases)
-        for (bool no_isolated : {true, false}) {
-            const std::string msg =
-                validate_message(m, {.require_closed = true, .require_no_isolated = no_isolated});
-            EXPECT_EQ(msg.empty(), valid_by_analysis(m, no_isolated)) << name << ": " << msg;
-        }
+        for (bool no_isolated : {true, false})
+            for (int threads : {1, 2, 3}) {  // the certificate's verdict is the same for any count
+                const std::string msg = validate_message(m, {.require_closed = true,
+                                                             .require_no_isolated = no_isolated,
+                                                             .threads = threads});
+                EXPECT_EQ(msg.empty(), valid_by_analysis(m, no_isolated))
+                    << name << " threads " << threads << ": " << msg;
+            }
     // Sanity of the cases themselves.
     EXPECT_TRUE(valid_by_analysis(cases[0].second, true));
     EXPECT_TRUE(valid_by_analysis(cases.back().second, true));

@@ -131,6 +131,9 @@ struct ValidateOptions {
     /// Check connectivity (2-manifold, orientation, duplicates); false checks only the
     /// array invariants and finite positions.
     bool check_topology = true;
+    /// Threads for the closed-mesh certificate (0: all cores); the verdict does not depend
+    /// on it.
+    int threads = 0;
 };
 
 /// Counts of topological features, as computed by analyze().
