@@ -15,6 +15,14 @@ namespace {
 // arcs only compares and adds angles, so the set-up needs no trigonometry.
 constexpr double kTurn = 4.0;
 constexpr std::uint32_t kNone = ~std::uint32_t{0};
+// Whether sorted, merged covering intervals of a circle (pseudo-angles, ends up to two turns)
+// cover the whole turn: the last one, extended by the first ones wrapped round, spans it.
+bool circle_covered(const std::vector<std::pair<double, double>>& merged) {
+    double end = merged.back().second;
+    for (std::size_t f = 0; f + 1 < merged.size() && merged[f].first + kTurn <= end; ++f)
+        end = std::max(end, merged[f].second + kTurn);
+    return end - merged.back().first >= kTurn;
+}
 double pseudo_angle(double x, double y) {
     if (y >= 0.0) return x >= 0.0 ? y / (x + y) : 1.0 - x / (y - x);
     return x < 0.0 ? 2.0 + y / (x + y) : 3.0 + x / (x - y);
@@ -134,9 +142,32 @@ UnionOfBalls::UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii,
 #pragma omp parallel num_threads(threads)
     {
         std::vector<std::pair<double, double>> cover, merged;
+        std::vector<std::pair<double, std::uint32_t>> order;
+        // Sorts and merges `cover` into `merged` (overlapping intervals joined).
+        auto merge_cover = [&]() -> const std::vector<std::pair<double, double>>& {
+            std::sort(cover.begin(), cover.end());
+            merged.clear();
+            merged.push_back(cover[0]);
+            for (std::size_t q = 1; q < cover.size(); ++q) {
+                if (cover[q].first <= merged.back().second)
+                    merged.back().second = std::max(merged.back().second, cover[q].second);
+                else
+                    merged.push_back(cover[q]);
+            }
+            return merged;
+        };
 #pragma omp for schedule(dynamic, 64)
         for (std::size_t i = 0; i < n; ++i) {
             const double ri = r_[i];
+            // Third balls with the largest caps on sphere i first: they cover most of its
+            // circles, whose covering is checked as it grows (most circles are covered whole).
+            order.clear();
+            for (std::uint32_t t = nbr_start_[i]; t < nbr_start_[i + 1]; ++t) {
+                const std::uint32_t k = nbr_[t];
+                const double w2 = (c_[k] - c_[i]).squaredNorm();
+                order.emplace_back((w2 + ri * ri - r_[k] * r_[k]) / std::sqrt(w2), k);
+            }
+            std::sort(order.begin(), order.end());
             for (std::uint32_t s = nbr_start_[i]; s < nbr_start_[i + 1]; ++s) {
                 const std::uint32_t j = nbr_[s];
                 if (j < i) continue;
@@ -159,8 +190,9 @@ UnionOfBalls::UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii,
                 C.j = j;
                 cover.clear();
                 bool buried = false;
-                for (std::uint32_t t = nbr_start_[i]; t < nbr_start_[i + 1] && !buried; ++t) {
-                    const std::uint32_t k = nbr_[t];
+                std::size_t check_at = 4;
+                for (std::size_t t = 0; t < order.size() && !buried; ++t) {
+                    const std::uint32_t k = order[t].second;
                     if (k == j) continue;
                     const Vec3 w = c_[k] - C.c;
                     const double wu = w.dot(C.u), wv = w.dot(C.v);
@@ -190,21 +222,17 @@ UnionOfBalls::UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii,
                     if (sc >= 0.0 && len > 0.75 * kTurn) len = 0.0;
                     if (sc < 0.0 && len < 0.25 * kTurn) len = kTurn;
                     cover.emplace_back(st, st + len);
+                    if (cover.size() == check_at) {  // covered whole already?
+                        check_at *= 2;
+                        if (circle_covered(merge_cover())) buried = true;
+                    }
                 }
                 if (buried) continue;
                 const std::uint32_t first_arc = static_cast<std::uint32_t>(arcs[i].size());
                 if (cover.empty()) {
                     arcs[i].emplace_back(0.0, kTurn);
                 } else {
-                    std::sort(cover.begin(), cover.end());
-                    merged.clear();
-                    merged.push_back(cover[0]);
-                    for (std::size_t q = 1; q < cover.size(); ++q) {
-                        if (cover[q].first <= merged.back().second)
-                            merged.back().second = std::max(merged.back().second, cover[q].second);
-                        else
-                            merged.push_back(cover[q]);
-                    }
+                    merge_cover();
                     std::size_t f = 0;
                     const std::size_t last = merged.size() - 1;
                     while (f < last && merged[f].first + kTurn <= merged.back().second) {
