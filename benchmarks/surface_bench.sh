@@ -104,14 +104,21 @@ for f in "${structures[@]}" "${big[@]}"; do
   for q in "$q0" "$q1"; do
     [ "${q% *}" = "-" ] && continue
     h=$(awk -v f="$(field "$j2" faces)" -v p="${q#* }" 'BEGIN {printf "%.3f", 0.5 * sqrt(f / p)}')
-    jq=$(run_molmra "$r" ses "$h" 2)
-    ratio=$(awk -v a="${q% *}" -v b="$(field "$jq" surface_seconds)" 'BEGIN {printf "%.1f", a / b}')
-    same+=("| $(basename "$f") | $([ "$q" = "$q0" ] && echo 0 || echo 1) | ${q% *} s | ${q#* } | $h | $(field "$jq" faces) | $(field "$jq" surface_seconds) s | ${ratio}x |")
+    # molmra's time: the median of three runs (a tenth of a second is at the mercy of the
+    # machine's noise; PyMOL's runs take seconds).
+    secs=()
+    for rep in 1 2 3; do
+      jq=$(run_molmra "$r" ses "$h" 2)
+      secs+=("$(field "$jq" surface_seconds)")
+    done
+    med=$(printf '%s\n' "${secs[@]}" | sort -g | sed -n 2p)
+    ratio=$(awk -v a="${q% *}" -v b="$med" 'BEGIN {printf "%.1f", a / b}')
+    same+=("| $(basename "$f") | $([ "$q" = "$q0" ] && echo 0 || echo 1) | ${q% *} s | ${q#* } | $h | $(field "$jq" faces) | $med s | ${ratio}x |")
   done
 done
 {
   echo
-  echo "## SES against PyMOL at the same triangle count (molmra 2 threads, spacing chosen to match)"
+  echo "## SES against PyMOL at the same triangle count (molmra 2 threads, median of 3 library calls; spacing chosen to match)"
   echo
   echo "| structure | PyMOL quality | PyMOL time | PyMOL faces | molmra spacing | molmra faces | molmra time | PyMOL / molmra |"
   echo "|---|---|---|---|---|---|---|---|"

@@ -114,9 +114,17 @@ UnionOfBalls::UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii,
         nbr_start_[i + 1] = nbr_start_[i] + static_cast<std::uint32_t>(nb[i].size());
     nbr_.resize(nbr_start_[n]);
     caps_.resize(nbr_start_[n]);
+    // Per ball, its neighbours in the order of caps_ (largest cap first), for the set-up of
+    // the circles below.
+    std::vector<std::uint32_t> by_cap(nbr_start_[n]);
 #pragma omp parallel num_threads(threads)
     {
-        std::vector<std::pair<double, Cap>> order;
+        struct Ordered {
+            double plane;
+            Cap cap;
+            std::uint32_t k;
+        };
+        std::vector<Ordered> order;
 #pragma omp for schedule(dynamic, 256)
         for (std::size_t i = 0; i < n; ++i) {
             std::copy(nb[i].begin(), nb[i].end(), nbr_.begin() + nbr_start_[i]);
@@ -127,12 +135,14 @@ UnionOfBalls::UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii,
                 const double t = 0.5 * (w2 - r_[k] * r_[k] * (1.0 - 1e-12));
                 // Distance of the cap's plane from c_i (smaller: larger cap, tested first).
                 const double plane = (0.5 * (w2 + r_[i] * r_[i] - r_[k] * r_[k])) / std::sqrt(w2);
-                order.emplace_back(plane, Cap{w.x(), w.y(), w.z(), t});
+                order.push_back({plane, Cap{w.x(), w.y(), w.z(), t}, k});
             }
             std::stable_sort(order.begin(), order.end(),
-                             [](const auto& a, const auto& b) { return a.first < b.first; });
-            for (std::size_t q = 0; q < order.size(); ++q)
-                caps_[nbr_start_[i] + q] = order[q].second;
+                             [](const auto& a, const auto& b) { return a.plane < b.plane; });
+            for (std::size_t q = 0; q < order.size(); ++q) {
+                caps_[nbr_start_[i] + q] = order[q].cap;
+                by_cap[nbr_start_[i] + q] = order[q].k;
+            }
         }
     }
 
@@ -142,7 +152,6 @@ UnionOfBalls::UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii,
 #pragma omp parallel num_threads(threads)
     {
         std::vector<std::pair<double, double>> cover, merged;
-        std::vector<std::pair<double, std::uint32_t>> order;
         // Sorts and merges `cover` into `merged` (overlapping intervals joined).
         auto merge_cover = [&]() -> const std::vector<std::pair<double, double>>& {
             std::sort(cover.begin(), cover.end());
@@ -159,15 +168,9 @@ UnionOfBalls::UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii,
 #pragma omp for schedule(dynamic, 64)
         for (std::size_t i = 0; i < n; ++i) {
             const double ri = r_[i];
-            // Third balls with the largest caps on sphere i first: they cover most of its
-            // circles, whose covering is checked as it grows (most circles are covered whole).
-            order.clear();
-            for (std::uint32_t t = nbr_start_[i]; t < nbr_start_[i + 1]; ++t) {
-                const std::uint32_t k = nbr_[t];
-                const double w2 = (c_[k] - c_[i]).squaredNorm();
-                order.emplace_back((w2 + ri * ri - r_[k] * r_[k]) / std::sqrt(w2), k);
-            }
-            std::sort(order.begin(), order.end());
+            // Third balls with the largest caps on sphere i first (by_cap): they cover most
+            // of its circles, whose covering is checked as it grows (most circles are covered
+            // whole).
             for (std::uint32_t s = nbr_start_[i]; s < nbr_start_[i + 1]; ++s) {
                 const std::uint32_t j = nbr_[s];
                 if (j < i) continue;
@@ -191,8 +194,8 @@ UnionOfBalls::UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii,
                 cover.clear();
                 bool buried = false;
                 std::size_t check_at = 4;
-                for (std::size_t t = 0; t < order.size() && !buried; ++t) {
-                    const std::uint32_t k = order[t].second;
+                for (std::uint32_t t = nbr_start_[i]; t < nbr_start_[i + 1] && !buried; ++t) {
+                    const std::uint32_t k = by_cap[t];
                     if (k == j) continue;
                     const Vec3 w = c_[k] - C.c;
                     const double wu = w.dot(C.u), wv = w.dot(C.v);
