@@ -137,7 +137,8 @@ private:
     }
     // Field value of a lattice point, given the atoms (indices into the union / Gaussian
     // arrays) that can matter for the block.
-    // SES: @p among, if given, holds every ball whose sphere passes within p + clamp of x.
+    // SES: @p among, if given, holds every exposed ball whose sphere passes within p + clamp
+    // of x (UnionOfBalls::exposed(); the others carry no boundary point).
     // SES: @p witness, if given, receives a SAS boundary point closer than p to x when the
     // (positive) value comes from one, and is left alone otherwise; @p feature, if given, the
     // feature of the boundary point an exact query found.
@@ -264,7 +265,8 @@ double Surfacer::value(const Vec3& x, const std::vector<std::uint32_t>& near,
             // (the dual mesher proves the signs of neighbours with it), exact inside up to
             // `reach`.
             const double reach = dual_ ? 0.75 * clamp_ : clamp_;
-            const bool found = U_->nearest(x, p_ + reach, y, D, ft, nullptr, p_, among);
+            // x is inside the SAS ball of its nearest atom (f < 0): only exposed balls matter.
+            const bool found = U_->nearest_inside(x, p_ + reach, y, D, ft, p_, among);
             v = found ? std::clamp(p_ - D, -clamp_, clamp_) : -reach;
             if (found && D < p_ && witness) *witness = y;
             if (found && feature) *feature = ft;
@@ -457,7 +459,7 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
     if (!lazy)
         for (const Box& b : mixed) set_sign(b, 0);
     // Points of a box with a possible sign change, with the box's own short list of balls
-    // (SES: those whose sphere passes within p + clamp of some point of the box).
+    // (SES: the exposed ones whose sphere passes within p + clamp of some point of the box).
     thread_local std::vector<unsigned char> known;
     known.assign(static_cast<std::size_t>(kBP) * kBP * kBP, 0);
     thread_local std::vector<float> proof;  // radius of the sign proof of an evaluated point
@@ -509,8 +511,9 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
         if (ses) {
             const double lim = shd + p_ + clamp_ + 1e-9 * h_;
             boxlist.clear();
+            // For value()'s queries, inside the union: the exposed balls only.
             for (std::uint32_t i : shell)
-                if (std::abs((sc - U_->centre(i)).norm() - U_->radius(i)) < lim)
+                if (U_->exposed(i) && std::abs((sc - U_->centre(i)).norm() - U_->radius(i)) < lim)
                     boxlist.push_back(i);
             list = &boxlist;
         }
@@ -961,7 +964,7 @@ double Surfacer::ses_value(const Vec3& x, Vec3& y, double& D, bool& inside, Feat
                 in = true;
                 break;
             }
-        if (U_->nearest(x, p_ + 0.6 * h_, y, D, ft, nullptr, 0.0, balls->shell)) {
+        if (U_->nearest_inside(x, p_ + 0.6 * h_, y, D, ft, 0.0, balls->shell)) {
             inside = in;
             return inside ? p_ - D : p_ + D;
         }

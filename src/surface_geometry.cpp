@@ -503,9 +503,9 @@ bool UnionOfBalls::nearest_on_circle(std::uint32_t k, const Vec3& x, Vec3& y, bo
     return true;
 }
 
-bool UnionOfBalls::nearest(const Vec3& x, double dmax, Vec3& y, double& dist, Feature& feature,
-                           bool* inside, double stop_below,
-                           const std::vector<std::uint32_t>* among) const {
+bool UnionOfBalls::nearest_impl(const Vec3& x, double dmax, Vec3& y, double& dist, Feature& feature,
+                                bool* inside, double stop_below,
+                                const std::vector<std::uint32_t>* among, bool known_inside) const {
     // Candidate balls sorted by the distance of x to their sphere, a lower bound of the
     // distance to any boundary point on that sphere: the scan stops at the first ball whose
     // bound exceeds the best distance found.
@@ -513,8 +513,9 @@ bool UnionOfBalls::nearest(const Vec3& x, double dmax, Vec3& y, double& dist, Fe
     // usually ends after one or two), switching to a sort if many are visited.
     thread_local std::vector<std::pair<double, std::uint32_t>> cand;
     cand.clear();
-    bool in = false;
+    bool in = known_inside;
     visit(x, dmax, among, [&](std::uint32_t i) {
+        if (known_inside && !exposed_[i]) return;  // only the candidates matter
         const double d2 = (x - c_[i]).squaredNorm();
         const double R = r_[i];
         in |= d2 < R * R;

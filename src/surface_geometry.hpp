@@ -89,7 +89,19 @@ public:
     /// ball whose sphere passes within dmax of x, and then @p inside is not reliable).
     bool nearest(const Vec3& x, double dmax, Vec3& y, double& dist, Feature& feature,
                  bool* inside = nullptr, double stop_below = 0.0,
-                 const std::vector<std::uint32_t>* among = nullptr) const;
+                 const std::vector<std::uint32_t>* among = nullptr) const {
+        return nearest_impl(x, dmax, y, dist, feature, inside, stop_below, among, false);
+    }
+    /// nearest() for a point the caller knows to be inside the union (with @p stop_below 0,
+    /// any point: the result does not depend on it). @p among then need only hold the
+    /// exposed balls (see exposed()) whose sphere passes within dmax of x.
+    bool nearest_inside(const Vec3& x, double dmax, Vec3& y, double& dist, Feature& feature,
+                        double stop_below, const std::vector<std::uint32_t>* among) const {
+        return nearest_impl(x, dmax, y, dist, feature, nullptr, stop_below, among, true);
+    }
+    /// Whether some of ball i's sphere is on the boundary (only such balls carry nearest
+    /// points).
+    bool exposed(std::size_t i) const { return exposed_[i] != 0; }
     /// Nearest point on exposed circle @p k to x; returns false if the circle is buried.
     bool nearest_on_circle(std::uint32_t k, const Vec3& x, Vec3& y, bool& corner) const;
     /// True if y is strictly inside a ball other than @p self.
@@ -128,6 +140,9 @@ public:
     }
 
 private:
+    bool nearest_impl(const Vec3& x, double dmax, Vec3& y, double& dist, Feature& feature,
+                      bool* inside, double stop_below, const std::vector<std::uint32_t>* among,
+                      bool known_inside) const;
     // Visits the balls that may pass within @p radius of x: those of the cell list, or the
     // given list.
     template <class F>
