@@ -518,10 +518,9 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
             list = &boxlist;
         }
     };
-    auto lazy_point = [&](int i, int j, int k) {
-        const int l = lidx(i, j, k);
-        if (known[l] || sign[l] != 0) return;
-        known[l] = 1;
+    // The first of the 26 neighbours (a, b, c) of point (i, j, k) in the block for which
+    // pred(m, d2) holds (m its index, d2 its squared distance in cells), or -1.
+    auto first_neighbour = [&](int i, int j, int k, auto&& pred) {
         for (int dk = -1; dk <= 1; ++dk)
             for (int dj = -1; dj <= 1; ++dj)
                 for (int di = -1; di <= 1; ++di) {
@@ -530,44 +529,47 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
                         c > n[2])
                         continue;
                     const int m = lidx(a, b, c);
-                    const double dist = step[di * di + dj * dj + dk * dk];
-                    if (proof[m] > dist * (1.0 + 1e-9)) {
-                        sign[l] = sign[m];
-                        vals[l] = sign[m] * std::max(double(proof[m]) - dist, 1e-3 * h_);
-                        if (witnesses)
-                            pfeat[static_cast<std::size_t>(l)] = pfeat[static_cast<std::size_t>(m)];
-                        return;
-                    }
+                    if (pred(m, di * di + dj * dj + dk * dk)) return m;
                 }
+        return -1;
+    };
+    auto lazy_point = [&](int i, int j, int k) {
+        const int l = lidx(i, j, k);
+        if (known[l] || sign[l] != 0) return;
+        known[l] = 1;
+        const std::size_t ls = static_cast<std::size_t>(l);
+        double dist = 0.0;
+        const int m = first_neighbour(i, j, k, [&](int q, int d2) {
+            dist = step[d2];
+            return proof[q] > dist * (1.0 + 1e-9);
+        });
+        if (m >= 0) {
+            sign[l] = sign[m];
+            vals[l] = sign[m] * std::max(double(proof[m]) - dist, 1e-3 * h_);
+            if (witnesses) pfeat[ls] = pfeat[static_cast<std::size_t>(m)];
+            return;
+        }
         const Vec3 x = lattice(i, j, k);
         if (witnesses) {
             // A neighbour's boundary point closer than p to x: the probe there reaches x, so
             // x is outside, by at least p - |x - y| (a lower bound of p - D).
-            for (int dk = -1; dk <= 1; ++dk)
-                for (int dj = -1; dj <= 1; ++dj)
-                    for (int di = -1; di <= 1; ++di) {
-                        const int a = i + di, b = j + dj, c = k + dk;
-                        if ((di | dj | dk) == 0 || a < 0 || b < 0 || c < 0 || a > n[0] ||
-                            b > n[1] || c > n[2])
-                            continue;
-                        const Vec3& y = wit[static_cast<std::size_t>(lidx(a, b, c))];
-                        if (std::isnan(y[0])) continue;
-                        const double d = (x - y).norm();
-                        if (d < p_ * (1.0 - 1e-9)) {
-                            wit[static_cast<std::size_t>(l)] = y;
-                            pfeat[static_cast<std::size_t>(l)] =
-                                pfeat[static_cast<std::size_t>(lidx(a, b, c))];
-                            evaluated(l, std::max(p_ - d, 1e-3 * h_));
-                            return;
-                        }
-                    }
-            box_lists();
-            evaluated(l, value(x, *bnear, list, &wit[static_cast<std::size_t>(l)],
-                               &pfeat[static_cast<std::size_t>(l)]));
-            return;
+            double d = 0.0;
+            const int w = first_neighbour(i, j, k, [&](int q, int) {
+                const Vec3& y = wit[static_cast<std::size_t>(q)];
+                if (std::isnan(y[0])) return false;
+                d = (x - y).norm();
+                return d < p_ * (1.0 - 1e-9);
+            });
+            if (w >= 0) {
+                wit[ls] = wit[static_cast<std::size_t>(w)];
+                pfeat[ls] = pfeat[static_cast<std::size_t>(w)];
+                evaluated(l, std::max(p_ - d, 1e-3 * h_));
+                return;
+            }
         }
         box_lists();
-        evaluated(l, value(x, *bnear, list));
+        evaluated(l, value(x, *bnear, list, witnesses ? &wit[ls] : nullptr,
+                           witnesses ? &pfeat[ls] : nullptr));
     };
     for (const Box& b : mixed) {
         pending = &b;

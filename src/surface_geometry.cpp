@@ -14,14 +14,20 @@ namespace {
 // atan2(y, x) in [0, 4), one unit per quarter turn. The bookkeeping of covered and exposed
 // arcs only compares and adds angles, so the set-up needs no trigonometry.
 constexpr double kTurn = 4.0;
-constexpr std::uint32_t kNone = ~std::uint32_t{0};
-// Whether sorted, merged covering intervals of a circle (pseudo-angles, ends up to two turns)
-// cover the whole turn: the last one, extended by the first ones wrapped round, spans it.
-bool circle_covered(const std::vector<std::pair<double, double>>& merged) {
-    double end = merged.back().second;
-    for (std::size_t f = 0; f + 1 < merged.size() && merged[f].first + kTurn <= end; ++f)
-        end = std::max(end, merged[f].second + kTurn);
-    return end - merged.back().first >= kTurn;
+// Sorted, merged covering intervals of a circle (pseudo-angles, ends up to two turns): the
+// last one is extended by the first ones that wrap round into it. Returns the index of the
+// first interval not absorbed; the circle is covered whole if the last one then spans a turn.
+std::size_t wrap_cover(std::vector<std::pair<double, double>>& merged) {
+    std::size_t f = 0;
+    const std::size_t last = merged.size() - 1;
+    while (f < last && merged[f].first + kTurn <= merged.back().second) {
+        merged.back().second = std::max(merged.back().second, merged[f].second + kTurn);
+        ++f;
+    }
+    return f;
+}
+bool covers_turn(const std::pair<double, double>& interval) {
+    return interval.second - interval.first >= kTurn;
 }
 double pseudo_angle(double x, double y) {
     if (y >= 0.0) return x >= 0.0 ? y / (x + y) : 1.0 - x / (y - x);
@@ -153,7 +159,7 @@ UnionOfBalls::UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii,
     {
         std::vector<std::pair<double, double>> cover, merged;
         // Sorts and merges `cover` into `merged` (overlapping intervals joined).
-        auto merge_cover = [&]() -> const std::vector<std::pair<double, double>>& {
+        auto merge_cover = [&]() -> std::vector<std::pair<double, double>>& {
             std::sort(cover.begin(), cover.end());
             merged.clear();
             merged.push_back(cover[0]);
@@ -227,7 +233,9 @@ UnionOfBalls::UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii,
                     cover.emplace_back(st, st + len);
                     if (cover.size() == check_at) {  // covered whole already?
                         check_at *= 2;
-                        if (circle_covered(merge_cover())) buried = true;
+                        std::vector<std::pair<double, double>>& mc = merge_cover();
+                        wrap_cover(mc);
+                        if (covers_turn(mc.back())) buried = true;
                     }
                 }
                 if (buried) continue;
@@ -236,14 +244,9 @@ UnionOfBalls::UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii,
                     arcs[i].emplace_back(0.0, kTurn);
                 } else {
                     merge_cover();
-                    std::size_t f = 0;
+                    const std::size_t f = wrap_cover(merged);
                     const std::size_t last = merged.size() - 1;
-                    while (f < last && merged[f].first + kTurn <= merged.back().second) {
-                        merged.back().second =
-                            std::max(merged.back().second, merged[f].second + kTurn);
-                        ++f;
-                    }
-                    if (merged.back().second - merged.back().first >= kTurn) continue;
+                    if (covers_turn(merged.back())) continue;
                     for (std::size_t q = f; q < last; ++q) {
                         const double len = merged[q + 1].first - merged[q].second;
                         if (len > 0) arcs[i].emplace_back(std::fmod(merged[q].second, kTurn), len);
@@ -412,7 +415,7 @@ bool UnionOfBalls::inner_ball_fits(const Vec3& y, const Feature& f, const Vec3& 
         return s >= t * (1.0 + rel) && a >= ai && a <= aj;
     }
     // Arc end: the third ball is the neighbour of ball i whose sphere passes through y.
-    std::uint32_t m = kNone;
+    std::uint32_t m = kInvalid;
     double best = 1e-10;
     for (std::uint32_t q = nbr_start_[C.i]; q < nbr_start_[C.i + 1]; ++q) {
         const std::uint32_t k = nbr_[q];
@@ -423,7 +426,7 @@ bool UnionOfBalls::inner_ball_fits(const Vec3& y, const Feature& f, const Vec3& 
             m = k;
         }
     }
-    if (m == kNone) return false;
+    if (m == kInvalid) return false;
     // The ray against the triangle (c_i, c_j, c_m) (Moller-Trumbore).
     const Vec3 e1 = c_[C.j] - c_[C.i], e2 = c_[m] - c_[C.i];
     const Vec3 P = u.cross(e2);
