@@ -131,6 +131,11 @@ if(MOLMRA_BUILD_VIEWER)
   set_source_files_properties(src/view.cpp PROPERTIES COMPILE_DEFINITIONS MOLMRA_HAVE_VIEWER)
 endif()
 
+# The programs' allocation policy (large blocks on transparent huge pages); linked into the
+# CLI and the surface benchmark, not into the library.
+add_library(molmra_huge_pages OBJECT apps/huge_pages.cpp)
+target_link_libraries(molmra_huge_pages PRIVATE molmra_build_flags)
+
 if(MOLMRA_BUILD_APPS)
   find_package(CLI11 REQUIRED)
   add_executable(molmra_cli
@@ -148,7 +153,8 @@ if(MOLMRA_BUILD_APPS)
     apps/cmd_view.cpp
   )
   set_target_properties(molmra_cli PROPERTIES OUTPUT_NAME molmra)
-  target_link_libraries(molmra_cli PRIVATE molmra::molmra CLI11::CLI11 molmra_build_flags)
+  target_link_libraries(molmra_cli PRIVATE molmra::molmra CLI11::CLI11 molmra_build_flags
+    molmra_huge_pages)
   install(TARGETS molmra_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endif()
 

@@ -25,7 +25,7 @@ target_link_libraries(molmra_cost_quality PRIVATE molmra::molmra OpenMP::OpenMP_
 
 # Molecular surface timing (benchmarks/surface_bench.sh).
 add_executable(molmra_bench_surface bench_surface.cpp)
-target_link_libraries(molmra_bench_surface PRIVATE molmra::molmra molmra_build_flags)
+target_link_libraries(molmra_bench_surface PRIVATE molmra::molmra molmra_build_flags molmra_huge_pages)
 
 # Built-in electrostatics, atom-point pairs per second (docs/properties_electrostatics.md).
 add_executable(molmra_bench_electrostatics bench_electrostatics.cpp)

@@ -2140,29 +2140,48 @@ Mesh Surfacer::run(SurfaceReport* report) {
         atoms.build(centres, std::max(2.0 * ramax, 1.0));
         const double base =
             ramax + p_ + 2.0 * h_ + (type_ == SurfaceType::Gaussian ? gcutmax_ : 0.0);
-#pragma omp parallel for schedule(static) num_threads(threads_)
-        for (Index v = 0; v < nout; ++v) {
-            const Vec3 x = mesh.position(v);
-            double best = 1e300;
-            std::uint32_t bi = 0;
-            // The nearest atom by |x - c| - r among those within rad is the nearest of all
-            // once that distance is at most rad - ramax (the others are further). Most
-            // vertices lie on a contact patch (distance about 0): a small first query.
-            for (double rad = ramax + 0.5 * p_ + h_;; rad = std::max(2.0 * rad, base)) {
-                atoms.query(x, rad, [&](std::uint32_t i) {
-                    const double d = (x - centres[i]).norm() - rl[i];
+        // Each thread takes one run of vertices (static schedule), neighbours in space: the
+        // previous vertex's atom is a hint.
+#pragma omp parallel num_threads(threads_)
+        {
+            std::uint32_t hint = kInvalid;
+#pragma omp for schedule(static)
+            for (Index v = 0; v < nout; ++v) {
+                const Vec3 x = mesh.position(v);
+                double best = 1e300;
+                std::uint32_t bi = 0;
+                auto visit = [&](std::uint32_t i) {
+                    const double d2 = (x - centres[i]).squaredNorm(), reach = best + rl[i];
+                    // Farther than the best by more than rounding (ties are kept as before).
+                    if (reach > 0.0 && d2 > reach * reach * (1.0 + 1e-9)) return;
+                    const double d = std::sqrt(d2) - rl[i];
                     if (d < best || (d == best && i < bi)) {
                         best = d;
                         bi = i;
                     }
-                });
-                if (best <= rad - ramax || rad > 1e7) break;
-                best = 1e300;
+                };
+                // An atom nearer than the hint's distance d0 by |x - c| - r has its centre within
+                // d0 + ramax of x: one query finds the nearest of all. The small margin covers
+                // the rounding of the cell test.
+                const double d0 = hint == kInvalid ? 1e300 : (x - centres[hint]).norm() - rl[hint];
+                if (d0 <= p_ + 2.0 * h_) {
+                    atoms.query(x, std::max(d0, 0.0) + ramax + 1e-6, visit);
+                } else {
+                    // The nearest atom among those within rad is the nearest of all once that
+                    // distance is at most rad - ramax (the others are further). Most vertices lie
+                    // on a contact patch (distance about 0): a small first query.
+                    for (double rad = ramax + 0.5 * p_ + h_;; rad = std::max(2.0 * rad, base)) {
+                        atoms.query(x, rad, visit);
+                        if (best <= rad - ramax || rad > 1e7) break;
+                        best = 1e300;
+                    }
+                }
+                hint = bi;
+                const Atom& a = s_.atoms[bi];
+                serial.data[v] = a.serial;
+                resnum.data[v] = a.residue_number;
+                chain.data[v] = static_cast<double>(a.chain);
             }
-            const Atom& a = s_.atoms[bi];
-            serial.data[v] = a.serial;
-            resnum.data[v] = a.residue_number;
-            chain.data[v] = static_cast<double>(a.chain);
         }
     }
 
