@@ -1977,15 +1977,17 @@ Mesh Surfacer::run(SurfaceReport* report) {
     stamp("tiny edges");
     if (o_.cleanup) improve(8);
     stamp("collapses and flips");
-    std::vector<Index> keep;
-    ed.compact(keep);
-    stamp("compact");
-    {
+    // Drops dead faces and unused vertices, and keeps the features with their vertices.
+    auto compact = [&]() {
+        std::vector<Index> keep;
+        ed.compact(keep);
         std::vector<Feature> nfeat(ed.P.size());
         for (std::size_t v = 0; v < keep.size(); ++v)
             if (keep[v] != kInvalid) nfeat[keep[v]] = feat[v];
         feat.swap(nfeat);
-    }
+    };
+    compact();
+    stamp("compact");
     if (o_.cleanup) {
         stamp("before relax");
         // Relaxation (the costliest clean-up step) only where collapses and flips left more
@@ -2004,37 +2006,41 @@ Mesh Surfacer::run(SurfaceReport* report) {
             max_err = std::max(max_err, relax(ed, feat, 2));
             stamp("relax");
             improve(6);
+            compact();
         }
-        ed.compact(keep);
-        std::vector<Feature> nfeat(ed.P.size());
-        for (std::size_t v = 0; v < keep.size(); ++v)
-            if (keep[v] != kInvalid) nfeat[keep[v]] = feat[v];
-        feat.swap(nfeat);
     }
-    // Safety net: faces of (numerically) zero area are collapsed or flipped away.
+    // Safety net: faces of (numerically) zero area are collapsed or flipped away. They are
+    // found in parallel (there are usually none), then mended in order.
+    const double tiny_area2 = 1e-24 * h_ * h_ * h_ * h_;
+    auto zero_area = [&](Index f) {
+        const Face& t = ed.F[f];
+        return (ed.P[t[1]] - ed.P[t[0]]).cross(ed.P[t[2]] - ed.P[t[0]]).squaredNorm() <= tiny_area2;
+    };
     for (int round = 0; round < 4; ++round) {
         std::size_t bad = 0;
-        for (Index f = 0; f < ed.F.size(); ++f) {
-            if (!ed.alive_face(f)) continue;
-            const Face t = ed.F[f];
-            const double a2 =
-                (ed.P[t[1]] - ed.P[t[0]]).cross(ed.P[t[2]] - ed.P[t[0]]).squaredNorm();
-            if (a2 > 1e-24 * h_ * h_ * h_ * h_) continue;
-            ++bad;
-            double l[3];
-            for (int e = 0; e < 3; ++e) l[e] = (ed.P[t[e]] - ed.P[t[(e + 1) % 3]]).norm();
-            const int es = static_cast<int>(std::min_element(l, l + 3) - l);
-            const int el = static_cast<int>(std::max_element(l, l + 3) - l);
-            const Index a = t[es], b = t[(es + 1) % 3];
-            if (ed.collapse(a, b, 0.0) || ed.collapse(b, a, 0.0)) continue;
-            ed.flip(f, el, -1.0);
+        std::vector<std::vector<Index>> found(static_cast<std::size_t>(threads_));
+#pragma omp parallel num_threads(threads_)
+        {
+            std::vector<Index>& mine = found[static_cast<std::size_t>(omp_get_thread_num())];
+#pragma omp for schedule(static)
+            for (Index f = 0; f < ed.F.size(); ++f)
+                if (ed.alive_face(f) && zero_area(f)) mine.push_back(f);
         }
+        for (const std::vector<Index>& part : found)  // thread order: increasing faces
+            for (Index f : part) {
+                if (!ed.alive_face(f) || !zero_area(f)) continue;  // mended by an earlier edit
+                const Face t = ed.F[f];
+                ++bad;
+                double l[3];
+                for (int e = 0; e < 3; ++e) l[e] = (ed.P[t[e]] - ed.P[t[(e + 1) % 3]]).norm();
+                const int es = static_cast<int>(std::min_element(l, l + 3) - l);
+                const int el = static_cast<int>(std::max_element(l, l + 3) - l);
+                const Index a = t[es], b = t[(es + 1) % 3];
+                if (ed.collapse(a, b, 0.0) || ed.collapse(b, a, 0.0)) continue;
+                ed.flip(f, el, -1.0);
+            }
         if (bad == 0) break;
-        ed.compact(keep);
-        std::vector<Feature> nfeat(ed.P.size());
-        for (std::size_t v = 0; v < keep.size(); ++v)
-            if (keep[v] != kInvalid) nfeat[keep[v]] = feat[v];
-        feat.swap(nfeat);
+        compact();
     }
     if (debug) {
         std::size_t bad = 0, all = 0, nsph = 0, ncirc = 0, ncorner = 0, nnone = 0;
@@ -2107,18 +2113,39 @@ Mesh Surfacer::run(SurfaceReport* report) {
         }
     }
 
-    // Output mesh.
+    // Output mesh: the kept vertices and faces in their order, copied in parallel.
     Mesh mesh;
     std::vector<Index> out_index(nv2, kInvalid);
     Index nout = 0;
     for (std::size_t v = 0; v < nv2; ++v)
         if (keep_comp[comp_of[v]]) out_index[v] = nout++;
     mesh.resize_vertices(nout);
+#pragma omp parallel for schedule(static) num_threads(threads_)
     for (std::size_t v = 0; v < nv2; ++v)
         if (out_index[v] != kInvalid) mesh.set_position(out_index[v], ed.P[v]);
-    for (const Face& t : ed.F)
-        if (keep_comp[comp_of[t[0]]])
-            mesh.add_face(out_index[t[0]], out_index[t[1]], out_index[t[2]]);
+    {
+        // Faces: one pass counts the kept ones per run of 64k, a second copies each run to
+        // its offset.
+        constexpr std::size_t kRun = std::size_t{1} << 16;
+        const std::size_t nf = ed.F.size(), nrun = (nf + kRun - 1) / kRun;
+        std::vector<std::size_t> roff(nrun + 1, 0);
+#pragma omp parallel for schedule(static) num_threads(threads_)
+        for (std::size_t r = 0; r < nrun; ++r)
+            for (std::size_t f = r * kRun; f < std::min(nf, (r + 1) * kRun); ++f)
+                roff[r + 1] += keep_comp[comp_of[ed.F[f][0]]];
+        for (std::size_t r = 0; r < nrun; ++r) roff[r + 1] += roff[r];
+        std::vector<Face>& out_faces = mesh.faces();
+        out_faces.resize(roff[nrun]);
+#pragma omp parallel for schedule(static) num_threads(threads_)
+        for (std::size_t r = 0; r < nrun; ++r) {
+            std::size_t q = roff[r];
+            for (std::size_t f = r * kRun; f < std::min(nf, (r + 1) * kRun); ++f) {
+                const Face& t = ed.F[f];
+                if (keep_comp[comp_of[t[0]]])
+                    out_faces[q++] = {out_index[t[0]], out_index[t[1]], out_index[t[2]]};
+            }
+        }
+    }
 
     stamp("output");
     // Labels of the nearest atom.
