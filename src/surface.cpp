@@ -41,6 +41,7 @@ namespace {
 using detail::CellList;
 using detail::Feature;
 using detail::MeshEditor;
+using detail::NearestPoint;
 using detail::UnionOfBalls;
 
 constexpr int kB = 8;  // cells per block edge
@@ -257,19 +258,16 @@ double Surfacer::value(const Vec3& x, const std::vector<std::uint32_t>& near,
             // the dual mesher needs (it takes only signs and sign proofs from the lattice).
             v = f + p_;
         } else {
-            Vec3 y;
-            double D;
-            Feature ft;
             // Only the sign must be exact (vertices are projected afterwards): stop at the
             // first boundary point closer than p. |v| is a lower bound of the true |value|
             // (the dual mesher proves the signs of neighbours with it), exact inside up to
             // `reach`.
             const double reach = dual_ ? 0.75 * clamp_ : clamp_;
             // x is inside the SAS ball of its nearest atom (f < 0): only exposed balls matter.
-            const bool found = U_->nearest_inside(x, p_ + reach, y, D, ft, p_, among);
-            v = found ? std::clamp(p_ - D, -clamp_, clamp_) : -reach;
-            if (found && D < p_ && witness) *witness = y;
-            if (found && feature) *feature = ft;
+            const NearestPoint q = U_->nearest(x, {p_ + reach, p_, among, true});
+            v = q.found ? std::clamp(p_ - q.dist, -clamp_, clamp_) : -reach;
+            if (q.found && q.dist < p_ && witness) *witness = q.y;
+            if (q.found && feature) *feature = q.feature;
         }
     }
     if (v == 0.0) v = 1e-12 * h_;  // zero counts as outside, consistently
@@ -283,29 +281,23 @@ double Surfacer::centre_value(const Vec3& x, double hd, const std::vector<std::u
         // One query: `among` holds every ball containing x (see contour_block), so the
         // inside flag is exact; outside the union the distance to it gives p + D. Inside, a
         // boundary point closer than p - hd proves the box positive at once.
-        Vec3 y;
-        double D;
-        Feature ft;
-        bool in = false;
         const double dmax = p_ + hd + 1e-9;
-        const bool found = U_->nearest(x, dmax, y, D, ft, &in, std::max(0.0, p_ - hd), among);
-        if (found && D < p_ && witness) *witness = y;
-        if (found && feature) *feature = ft;
-        if (!in) return p_ + (found ? D : dmax);
-        if (!found) return -(hd + 1.0);
-        return p_ - D;
+        const NearestPoint q = U_->nearest(x, {dmax, std::max(0.0, p_ - hd), among});
+        if (q.found && q.dist < p_ && witness) *witness = q.y;
+        if (q.found && feature) *feature = q.feature;
+        if (!q.inside) return p_ + (q.found ? q.dist : dmax);
+        if (!q.found) return -(hd + 1.0);
+        return p_ - q.dist;
     }
     const double f = U_->field(x, hd + p_ + 1.0, among);
     if (type_ != SurfaceType::SES) return f;
     if (f >= 0.0) return p_ + f;
     if (-f - p_ > hd) return -(hd + 1.0);
-    Vec3 y;
-    double D;
-    Feature ft;
-    if (!U_->nearest(x, p_ + hd + 1e-9, y, D, ft, nullptr, 0.0, among)) return -(hd + 1.0);
-    if (D < p_ && witness) *witness = y;
-    if (feature) *feature = ft;
-    return p_ - D;
+    const NearestPoint q = U_->nearest(x, {p_ + hd + 1e-9, 0.0, among});
+    if (!q.found) return -(hd + 1.0);
+    if (q.dist < p_ && witness) *witness = q.y;
+    if (feature) *feature = q.feature;
+    return p_ - q.dist;
 }
 
 void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<double>& vals,
@@ -956,6 +948,14 @@ double Surfacer::ses_value(const Vec3& x, Vec3& y, double& D, bool& inside, Feat
     Feature own;
     Feature& ft = feature ? *feature : own;
     inside = true;
+    auto take = [&](const NearestPoint& q) {
+        D = q.dist;
+        if (q.found) {
+            y = q.y;
+            ft = q.feature;
+        }
+        return q.found;
+    };
     // The block's lists serve points within hd + 0.4 h of its centre: a sphere within
     // p + 0.6 h of such a point is within hd + p + h of the centre (in `shell`), and a ball
     // containing it is within hd + h (in `near`, which then gives the inside flag).
@@ -966,13 +966,15 @@ double Surfacer::ses_value(const Vec3& x, Vec3& y, double& D, bool& inside, Feat
                 in = true;
                 break;
             }
-        if (U_->nearest_inside(x, p_ + 0.6 * h_, y, D, ft, 0.0, balls->shell)) {
+        if (take(U_->nearest(x, {p_ + 0.6 * h_, 0.0, balls->shell, true}))) {
             inside = in;
             return inside ? p_ - D : p_ + D;
         }
     }
-    if (!U_->nearest(x, p_ + 0.6 * h_, y, D, ft, &inside) &&
-        !U_->nearest(x, p_ + 3.0 * h_, y, D, ft, &inside)) {
+    NearestPoint q = U_->nearest(x, {p_ + 0.6 * h_});
+    if (!q.found) q = U_->nearest(x, {p_ + 3.0 * h_});  // a wider search
+    inside = q.inside;
+    if (!take(q)) {
         D = p_ + 3.0 * h_;
         return inside ? -3.0 * h_ : 3.0 * h_;
     }
@@ -1004,7 +1006,11 @@ Vec3 Surfacer::project(const Vec3& x0, Feature& feat, double& err, const Vec3* e
     Vec3 y;
     double D;
     if (type_ != SurfaceType::SES) {
-        if (U_->nearest(x0, 3.0 * h_, y, D, feat)) return y;
+        const NearestPoint q = U_->nearest(x0, {3.0 * h_});
+        if (q.found) {
+            feat = q.feature;
+            return q.y;
+        }
         err = std::abs(U_->field(x0, 3.0 * h_));
         return x0;
     }

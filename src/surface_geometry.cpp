@@ -506,9 +506,12 @@ bool UnionOfBalls::nearest_on_circle(std::uint32_t k, const Vec3& x, Vec3& y, bo
     return true;
 }
 
-bool UnionOfBalls::nearest_impl(const Vec3& x, double dmax, Vec3& y, double& dist, Feature& feature,
-                                bool* inside, double stop_below,
-                                const std::vector<std::uint32_t>* among, bool known_inside) const {
+NearestPoint UnionOfBalls::nearest(const Vec3& x, const NearestQuery& query) const {
+    const double dmax = query.dmax;
+    const std::vector<std::uint32_t>* among = query.among;
+    const bool known_inside = query.known_inside;
+    double stop_below = query.stop_below;
+    NearestPoint r;
     // Candidate balls sorted by the distance of x to their sphere, a lower bound of the
     // distance to any boundary point on that sphere: the scan stops at the first ball whose
     // bound exceeds the best distance found.
@@ -528,10 +531,9 @@ bool UnionOfBalls::nearest_impl(const Vec3& x, double dmax, Vec3& y, double& dis
         const double gap = std::abs(std::sqrt(d2) - R);
         if (gap < dmax) cand.emplace_back(gap, i);
     });
-    if (inside) *inside = in;
+    r.inside = in;
     if (!in) stop_below = 0.0;  // outside the union the exact distance is wanted
     double best = dmax;
-    bool found = false;
     std::size_t remaining = cand.size(), next = 0;
     bool sorted = false;
     while (remaining > 0) {
@@ -560,9 +562,9 @@ bool UnionOfBalls::nearest_impl(const Vec3& x, double dmax, Vec3& y, double& dis
             const Vec3 yc = c_[i] + d * (r_[i] / dc);
             if (!buried(yc, i)) {
                 best = gap;
-                y = yc;
-                feature = {Feature::Sphere, i};
-                found = true;
+                r.y = yc;
+                r.feature = {Feature::Sphere, i};
+                r.found = true;
                 if (best < stop_below) break;
                 continue;  // no point of this sphere is closer than its radial point
             }
@@ -586,15 +588,15 @@ bool UnionOfBalls::nearest_impl(const Vec3& x, double dmax, Vec3& y, double& dis
             const double dk = (x - yk).norm();
             if (dk < best) {
                 best = dk;
-                y = yk;
-                feature = {corner ? Feature::Corner : Feature::Circle, k};
-                found = true;
+                r.y = yk;
+                r.feature = {corner ? Feature::Corner : Feature::Circle, k};
+                r.found = true;
             }
         }
         if (best < stop_below) break;
     }
-    dist = best;
-    return found;
+    r.dist = best;
+    return r;
 }
 
 }  // namespace molmra::detail

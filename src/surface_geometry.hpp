@@ -67,6 +67,32 @@ struct Feature {
     std::uint32_t id = 0;  ///< ball index (Sphere) or circle index (Circle, Corner)
 };
 
+/// What UnionOfBalls::nearest() looks for. Lengths in Angstrom.
+struct NearestQuery {
+    double dmax = 0.0;  ///< search radius: no boundary point farther than this is found
+    /// > 0: inside the union, return the first boundary point closer than this (enough to
+    /// decide whether the distance is below it). Outside the union it is ignored: the exact
+    /// distance to the union is returned.
+    double stop_below = 0.0;
+    /// Only these balls are candidates (in their order). They must include every ball whose
+    /// sphere passes within dmax of x; NearestPoint::inside is then reliable only if they also
+    /// include every ball containing x.
+    const std::vector<std::uint32_t>* among = nullptr;
+    /// The caller knows that x is inside the union (with stop_below 0, any point: the result
+    /// does not depend on it): only exposed balls are looked at (`among` need hold only the
+    /// exposed ones, see UnionOfBalls::exposed()), and NearestPoint::inside is true.
+    bool known_inside = false;
+};
+
+/// The answer of UnionOfBalls::nearest().
+struct NearestPoint {
+    bool found = false;     ///< a boundary point closer than dmax was found
+    Vec3 y = Vec3::Zero();  ///< that point (when found)
+    double dist = 0.0;      ///< its distance from x; dmax when none was found
+    Feature feature;        ///< the part of the boundary it lies on (when found)
+    bool inside = false;    ///< x is inside the union (see NearestQuery::among)
+};
+
 /// The boundary of a union of balls with its exposed intersection arcs. Balls that lie inside
 /// another ball (identical copies included) are dropped when it is built.
 class UnionOfBalls {
@@ -78,27 +104,10 @@ public:
     /// that they include every ball within cutoff of x (a list gathered for a whole box).
     double field(const Vec3& x, double cutoff,
                  const std::vector<std::uint32_t>* among = nullptr) const;
-    /// The nearest point of the boundary within distance @p dmax of x (exact: spherical
-    /// patches, exposed arcs of intersection circles and their end points). Returns false if
-    /// there is none closer than dmax.
-    /// If @p inside is given it receives whether x is inside the union (x within dmax of the
-    /// boundary or inside). With @p stop_below > 0 the search returns the first boundary point
-    /// closer than stop_below (enough to decide whether the distance is below it); outside
-    /// the union stop_below is ignored (the exact distance to the union is returned).
-    /// With @p among, only those balls are candidates (in their order; they must include every
-    /// ball whose sphere passes within dmax of x, and then @p inside is not reliable).
-    bool nearest(const Vec3& x, double dmax, Vec3& y, double& dist, Feature& feature,
-                 bool* inside = nullptr, double stop_below = 0.0,
-                 const std::vector<std::uint32_t>* among = nullptr) const {
-        return nearest_impl(x, dmax, y, dist, feature, inside, stop_below, among, false);
-    }
-    /// nearest() for a point the caller knows to be inside the union (with @p stop_below 0,
-    /// any point: the result does not depend on it). @p among then need only hold the
-    /// exposed balls (see exposed()) whose sphere passes within dmax of x.
-    bool nearest_inside(const Vec3& x, double dmax, Vec3& y, double& dist, Feature& feature,
-                        double stop_below, const std::vector<std::uint32_t>* among) const {
-        return nearest_impl(x, dmax, y, dist, feature, nullptr, stop_below, among, true);
-    }
+    /// The nearest point of the boundary within distance NearestQuery::dmax of x (exact:
+    /// spherical patches, exposed arcs of intersection circles and their end points);
+    /// NearestPoint::found is false if there is none closer than dmax.
+    NearestPoint nearest(const Vec3& x, const NearestQuery& query) const;
     /// Whether some of ball i's sphere is on the boundary (only such balls carry nearest
     /// points).
     bool exposed(std::size_t i) const { return exposed_[i] != 0; }
@@ -140,9 +149,6 @@ public:
     }
 
 private:
-    bool nearest_impl(const Vec3& x, double dmax, Vec3& y, double& dist, Feature& feature,
-                      bool* inside, double stop_below, const std::vector<std::uint32_t>* among,
-                      bool known_inside) const;
     // Visits the balls that may pass within @p radius of x: those of the cell list, or the
     // given list.
     template <class F>

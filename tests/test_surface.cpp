@@ -112,12 +112,9 @@ double ses_vertex_error(const Structure& s, const Mesh& m, double p) {
     const detail::UnionOfBalls U(c, r, 1);
     double worst = 0.0;
     for (Index v = 0; v < m.num_vertices(); ++v) {
-        Vec3 y;
-        double D = 0.0;
-        detail::Feature f;
-        bool inside = false;
-        if (!U.nearest(m.position(v), p + 5.0, y, D, f, &inside)) return 1e9;
-        worst = std::max(worst, inside ? std::abs(D - p) : D + p);
+        const detail::NearestPoint q = U.nearest(m.position(v), {p + 5.0});
+        if (!q.found) return 1e9;
+        worst = std::max(worst, q.inside ? std::abs(q.dist - p) : q.dist + p);
     }
     return worst;
 }
