@@ -350,6 +350,8 @@ bool certify_closed_manifold(const Mesh& mesh, bool require_no_isolated, int thr
 }  // namespace
 
 void validate(const Mesh& mesh, const ValidateOptions& options) {
+    if (options.threads < 0)
+        fail<InvalidArgument>("validate: threads must be >= 0 (got ", options.threads, ")");
     std::ostringstream problems;
     int nproblems = 0;
     auto problem = [&](auto&&... parts) {

@@ -336,6 +336,9 @@ TEST(Validate, ClosedCertificateAgreesWithAnalysis) {
                 EXPECT_EQ(msg.empty(), valid_by_analysis(m, no_isolated))
                     << name << " threads " << threads << ": " << msg;
             }
+    // A negative thread count is refused, not taken as "all cores".
+    EXPECT_THROW(validate(cases[0].second, {.require_closed = true, .threads = -1}),
+                 InvalidArgument);
     // Sanity of the cases themselves.
     EXPECT_TRUE(valid_by_analysis(cases[0].second, true));
     EXPECT_TRUE(valid_by_analysis(cases.back().second, true));

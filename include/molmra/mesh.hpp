@@ -131,8 +131,8 @@ struct ValidateOptions {
     /// Check connectivity (2-manifold, orientation, duplicates); false checks only the
     /// array invariants and finite positions.
     bool check_topology = true;
-    /// Threads for the closed-mesh certificate (0: all cores); the verdict does not depend
-    /// on it.
+    /// Threads for the closed-mesh certificate (0: all cores, negative: InvalidArgument);
+    /// the verdict does not depend on it.
     int threads = 0;
 };
 
@@ -160,7 +160,8 @@ TopologyReport analyze(const Mesh& mesh);
 
 /// Checks that @p mesh is a valid closed or bordered, consistently oriented 2-manifold
 /// without duplicate or degenerate faces, with consistent attribute arrays and finite
-/// positions. Throws MeshError naming every kind of violation and its count.
+/// positions. Throws MeshError naming every kind of violation and its count, and
+/// InvalidArgument for a negative `threads`.
 /// With `require_closed`, a valid mesh is certified in O(faces) from per-vertex half-edge
 /// lists, without sorting (vertices of valence over 64 leave it to the full analysis); only a
 /// mesh that fails the certificate gets the full analyze(), which names the problems.
