@@ -136,6 +136,8 @@ private:
         if (o_.progress && !o_.progress(f, stage))
             fail<Cancelled>("surface: cancelled during ", stage);
     }
+    // Writes a query's witness and feature for value() and centre_value().
+    void pass_on(const NearestPoint& q, Vec3* witness, Feature* feature) const;
     // Field value of a lattice point, given the atoms (indices into the union / Gaussian
     // arrays) that can matter for the block.
     // SES: @p among, if given, holds every exposed ball whose sphere passes within p + clamp
@@ -231,6 +233,15 @@ double Surfacer::gaussian(const Vec3& x, Vec3* grad) const {
     return o_.gaussian_level - sum;
 }
 
+// SES: what a query found, for the caller of value() and centre_value(): a boundary point
+// closer than p is a witness (the probe there reaches x: x is outside), and its feature is a
+// candidate for placing dual vertices.
+void Surfacer::pass_on(const NearestPoint& q, Vec3* witness, Feature* feature) const {
+    if (!q.found) return;
+    if (witness && q.dist < p_) *witness = q.y;
+    if (feature) *feature = q.feature;
+}
+
 double Surfacer::value(const Vec3& x, const std::vector<std::uint32_t>& near,
                        const std::vector<std::uint32_t>* among, Vec3* witness,
                        Feature* feature) const {
@@ -266,8 +277,7 @@ double Surfacer::value(const Vec3& x, const std::vector<std::uint32_t>& near,
             // x is inside the SAS ball of its nearest atom (f < 0): only exposed balls matter.
             const NearestPoint q = U_->nearest(x, {p_ + reach, p_, among, true});
             v = q.found ? std::clamp(p_ - q.dist, -clamp_, clamp_) : -reach;
-            if (q.found && q.dist < p_ && witness) *witness = q.y;
-            if (q.found && feature) *feature = q.feature;
+            pass_on(q, witness, feature);
         }
     }
     if (v == 0.0) v = 1e-12 * h_;  // zero counts as outside, consistently
@@ -283,8 +293,7 @@ double Surfacer::centre_value(const Vec3& x, double hd, const std::vector<std::u
         // boundary point closer than p - hd proves the box positive at once.
         const double dmax = p_ + hd + 1e-9;
         const NearestPoint q = U_->nearest(x, {dmax, std::max(0.0, p_ - hd), among});
-        if (q.found && q.dist < p_ && witness) *witness = q.y;
-        if (q.found && feature) *feature = q.feature;
+        pass_on(q, witness, feature);
         if (!q.inside) return p_ + (q.found ? q.dist : dmax);
         if (!q.found) return -(hd + 1.0);
         return p_ - q.dist;
@@ -294,9 +303,8 @@ double Surfacer::centre_value(const Vec3& x, double hd, const std::vector<std::u
     if (f >= 0.0) return p_ + f;
     if (-f - p_ > hd) return -(hd + 1.0);
     const NearestPoint q = U_->nearest(x, {p_ + hd + 1e-9, 0.0, among});
+    pass_on(q, witness, feature);
     if (!q.found) return -(hd + 1.0);
-    if (q.dist < p_ && witness) *witness = q.y;
-    if (feature) *feature = q.feature;
     return p_ - q.dist;
 }
 
