@@ -148,18 +148,18 @@ private:
     double value(const Vec3& x, const std::vector<std::uint32_t>& near,
                  const std::vector<std::uint32_t>* among = nullptr, Vec3* witness = nullptr,
                  Feature* feature = nullptr) const;
-    // @p among, if given, holds every ball within hd + p + 1 of x (see contour_block).
+    // @p among, if given, holds every ball within hd + p + 1 of x (see BlockContour::start).
     // SES: @p witness, if given, receives the SAS boundary point found when it is closer
     // than p to x, and is left alone otherwise.
     double centre_value(const Vec3& x, double hd, const std::vector<std::uint32_t>* among = nullptr,
                         Vec3* witness = nullptr, Feature* feature = nullptr) const;
-    void contour_block(std::uint64_t block, BlockOut& out, std::vector<double>& vals,
-                       std::vector<std::int32_t>& lmap, std::vector<std::uint32_t>& near) const;
+    // Contours one block of the lattice (defined below).
+    class BlockContour;
     // Dual contouring of the cells of one block (local lattice values @p vals); @p cells
     // receives the local index of each new dual vertex's cell (its lower corner's point).
     void dual_cells(const std::int64_t o[3], const int n[3], const std::vector<double>& vals,
                     BlockOut& out, std::vector<std::int32_t>& cells) const;
-    // The ball lists of a block (contour_block), for the SES queries of points near it:
+    // The ball lists of a block (BlockContour::start), for the SES queries of points near it:
     // `shell` holds every ball whose sphere passes within hd + p + max(clamp, 1) of the
     // centre, `near` every ball within hd + clamp of it.
     struct BlockBalls {
@@ -288,7 +288,7 @@ double Surfacer::value(const Vec3& x, const std::vector<std::uint32_t>& near,
 double Surfacer::centre_value(const Vec3& x, double hd, const std::vector<std::uint32_t>* among,
                               Vec3* witness, Feature* feature) const {
     if (type_ == SurfaceType::SES && among) {
-        // One query: `among` holds every ball containing x (see contour_block), so the
+        // One query: `among` holds every ball containing x (see BlockContour::start), so the
         // inside flag is exact; outside the union the distance to it gives p + D. Inside, a
         // boundary point closer than p - hd proves the box positive at once.
         const double dmax = p_ + hd + 1e-9;
@@ -308,46 +308,124 @@ double Surfacer::centre_value(const Vec3& x, double hd, const std::vector<std::u
     return p_ - q.dist;
 }
 
-void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<double>& vals,
-                             std::vector<std::int32_t>& lmap,
-                             std::vector<std::uint32_t>& near) const {
-    const std::int64_t bx =
-        static_cast<std::int64_t>(block % static_cast<std::uint64_t>(nblock_[0]));
-    const std::int64_t byz =
-        static_cast<std::int64_t>(block / static_cast<std::uint64_t>(nblock_[0]));
-    const std::int64_t by = byz % nblock_[1], bz = byz / nblock_[1];
-    const std::int64_t o[3] = {bx * kB, by * kB, bz * kB};
-    int n[3];
-    for (int a = 0; a < 3; ++a)
-        n[a] = static_cast<int>(std::min<std::int64_t>(kB, ncell_[a] - o[a]));
-    if (n[0] <= 0 || n[1] <= 0 || n[2] <= 0) return;
-    const Vec3 corner = lo_ + h_ * Vec3(static_cast<double>(o[0]), static_cast<double>(o[1]),
-                                        static_cast<double>(o[2]));
+// The contouring of one block of the lattice: the block's ball lists, the signs and
+// values of its lattice points with the proofs behind them, and its part of the mesh. One per
+// thread, reused from block to block (its arrays keep their room).
+class Surfacer::BlockContour {
+public:
+    explicit BlockContour(const Surfacer& s)
+        : S(s), vals(kBP * kBP * kBP), lmap(kBP * kBP * kBP * 8) {}
+    void run(std::uint64_t block, BlockOut& out);
+
+private:
+    // A box of cells lo .. hi (points lo .. hi inclusive) of the sign proofs.
+    struct Box {
+        int lo[3], hi[3];
+        double centre_value;
+        std::int32_t witness;  // SES: index into bwit of the centre's witness, or -1
+        Feature feature;       // SES: feature of the boundary point the centre's query found
+    };
+    static int lidx(int i, int j, int k) { return i + kBP * (j + kBP * k); }
     // A lattice point from its global index, so that blocks sharing it compute the same
     // bits (corner + h (i, j, k) would differ in the last bit between neighbouring blocks,
     // and which block's copy of a shared vertex survives the merge depends on the threads).
-    auto lattice = [&](int i, int j, int k) {
-        return Vec3(lo_ + h_ * Vec3(static_cast<double>(o[0] + i), static_cast<double>(o[1] + j),
-                                    static_cast<double>(o[2] + k)));
-    };
-    const Vec3 bc = corner + 0.5 * h_ * Vec3(n[0], n[1], n[2]);
-    const double hd = 0.5 * h_ * std::sqrt(double(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]));
-    near.clear();
+    Vec3 lattice(int i, int j, int k) const {
+        return Vec3(S.lo_ + S.h_ * Vec3(static_cast<double>(o[0] + i),
+                                        static_cast<double>(o[1] + j),
+                                        static_cast<double>(o[2] + k)));
+    }
+    // The centre and half diagonal of a box.
+    Vec3 box_centre(const Box& b) const {
+        return corner + 0.5 * S.h_ * Vec3(b.lo[0] + b.hi[0], b.lo[1] + b.hi[1], b.lo[2] + b.hi[2]);
+    }
+    double box_half_diagonal(const Box& b) const {
+        const int d0 = b.hi[0] - b.lo[0], d1 = b.hi[1] - b.lo[1], d2 = b.hi[2] - b.lo[2];
+        return 0.5 * S.h_ * std::sqrt(double(d0 * d0 + d1 * d1 + d2 * d2));
+    }
+    bool start(std::uint64_t block);
+    void split(const Box& box);
+    void box_lists();
+    template <class Pred>
+    int first_neighbour(int i, int j, int k, Pred&& pred) const;
+    void evaluated(int l, double v);
+    void lazy_point(int i, int j, int k);
+    void evaluate_boxes();
+    bool finish_values();
+    void place_dual_vertices(BlockOut& out, std::size_t first);
+    void marching_tetrahedra(BlockOut& out);
+
+    const Surfacer& S;
+    // The block: its first lattice point, cells per axis, lower corner, centre and half
+    // diagonal; the kind of contouring.
+    std::int64_t o[3] = {0, 0, 0};
+    int n[3] = {0, 0, 0};
+    Vec3 corner = Vec3::Zero(), bc = Vec3::Zero();
+    double hd = 0.0;
+    bool ses = false, lazy = false, witnesses = false;
+    // Ball lists (see start()), and those of the box whose points are being evaluated.
+    std::vector<std::uint32_t> near, shell, boxlist, boxnear;
+    const std::vector<std::uint32_t>* bnear = nullptr;  // value()'s balls for the box
+    const std::vector<std::uint32_t>* list = nullptr;   // SES: its exposed balls
+    const Box* pending = nullptr;                       // the box whose lists are not made yet
     // SES: SAS boundary points found closer than p to some point of the block (witnesses:
     // every point closer than p to one is outside).
-    thread_local std::vector<Vec3> bwit;
+    std::vector<Vec3> bwit;
+    // Per lattice point of the block (lidx()).
+    std::vector<double> vals;
+    std::vector<std::int32_t> lmap;  // marching tetrahedra: vertex per lattice edge
+    std::vector<signed char> sign;   // 0 to evaluate, else its sign
+    std::vector<unsigned char> known;
+    std::vector<float> proof;  // radius of the sign proof of an evaluated point
+    // SES: a SAS boundary point closer than p (a probe position that reaches the point: it
+    // is outside), when one is known; NaN otherwise.
+    std::vector<Vec3> wit;
+    // SES: the feature of a boundary point near the point (from its own query, or from the
+    // neighbour that proved its sign): candidates for projecting the dual vertices.
+    std::vector<Feature> pfeat;
+    std::vector<Box> mixed;  // boxes whose points are all evaluated
+    std::vector<std::int32_t> dcell;
+};
+
+// Block geometry and ball lists; false if the block holds no surface.
+bool Surfacer::BlockContour::start(std::uint64_t block) {
+    const std::int64_t bx =
+        static_cast<std::int64_t>(block % static_cast<std::uint64_t>(S.nblock_[0]));
+    const std::int64_t byz =
+        static_cast<std::int64_t>(block / static_cast<std::uint64_t>(S.nblock_[0]));
+    const std::int64_t by = byz % S.nblock_[1], bz = byz / S.nblock_[1];
+    o[0] = bx * kB;
+    o[1] = by * kB;
+    o[2] = bz * kB;
+    for (int a = 0; a < 3; ++a)
+        n[a] = static_cast<int>(std::min<std::int64_t>(kB, S.ncell_[a] - o[a]));
+    if (n[0] <= 0 || n[1] <= 0 || n[2] <= 0) return false;
+    corner = S.lo_ + S.h_ * Vec3(static_cast<double>(o[0]), static_cast<double>(o[1]),
+                                 static_cast<double>(o[2]));
+    bc = corner + 0.5 * S.h_ * Vec3(n[0], n[1], n[2]);
+    hd = 0.5 * S.h_ * std::sqrt(double(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]));
+    ses = S.type_ == SurfaceType::SES;
+    const bool lipschitz = S.type_ != SurfaceType::Gaussian;
+    // Dual contouring needs only the signs of the lattice points (its vertices come from the
+    // projection), so a sign proven by a box stays, and each evaluated point proves the sign
+    // of its neighbours closer than |value| (a lower bound of the 1-Lipschitz field); the
+    // box centre, known from the proof attempt, comes first. Marching tetrahedra
+    // interpolate: every point of a box with a possible sign change is evaluated.
+    lazy = S.dual_ && lipschitz;
+    witnesses = lazy && ses;
+    near.clear();
     bwit.clear();
-    if (type_ == SurfaceType::Gaussian) {
-        gcells_.query(bc, hd + gcutmax_, [&](std::uint32_t i) {
-            if ((bc - gc_[i]).norm() < hd + gcut_[i]) near.push_back(i);
+    const UnionOfBalls* U = S.U_.get();
+    if (S.type_ == SurfaceType::Gaussian) {
+        S.gcells_.query(bc, hd + S.gcutmax_, [&](std::uint32_t i) {
+            if ((bc - S.gc_[i]).norm() < hd + S.gcut_[i]) near.push_back(i);
         });
     } else {
         Vec3 w;
-        const double cv = centre_value(bc, hd, nullptr, &w);
-        if (std::abs(cv) > hd * 1.0001 + 1e-9) return;
-        if (type_ == SurfaceType::SES && cv > 0.0 && cv < p_) bwit.push_back(w);
-        U_->cells().query(bc, hd + clamp_ + U_->max_radius(), [&](std::uint32_t i) {
-            if ((bc - U_->centre(i)).norm() - U_->radius(i) < hd + clamp_) near.push_back(i);
+        const double cv = S.centre_value(bc, hd, nullptr, &w);
+        if (std::abs(cv) > hd * 1.0001 + 1e-9) return false;
+        if (ses && cv > 0.0 && cv < S.p_) bwit.push_back(w);
+        U->cells().query(bc, hd + S.clamp_ + U->max_radius(), [&](std::uint32_t i) {
+            if ((bc - U->centre(i)).norm() - U->radius(i) < hd + S.clamp_) near.push_back(i);
         });
     }
     // The exact queries of the block look only at the balls whose sphere passes within
@@ -356,19 +434,20 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
     // centre_value() and value() for any point of the block. Balls containing the centre
     // deeper than that cannot exist here: the block's centre value would have proven it
     // inside.
-    if (near.empty()) return;
-    thread_local std::vector<std::uint32_t> shell, boxlist, boxnear;
-    const bool ses = type_ == SurfaceType::SES;
-    const double reach = p_ + std::max(clamp_, 1.0) + 1e-9 * h_;
+    if (near.empty()) return false;
     if (ses) {
+        const double reach = S.p_ + std::max(S.clamp_, 1.0) + 1e-9 * S.h_;
         shell.clear();
-        U_->cells().query(bc, hd + reach + U_->max_radius(), [&](std::uint32_t i) {
-            if (std::abs((bc - U_->centre(i)).norm() - U_->radius(i)) < hd + reach)
+        U->cells().query(bc, hd + reach + U->max_radius(), [&](std::uint32_t i) {
+            if (std::abs((bc - U->centre(i)).norm() - U->radius(i)) < hd + reach)
                 shell.push_back(i);
         });
     }
-    const std::vector<std::uint32_t>* among = ses ? &shell : nullptr;
-    auto lidx = [](int i, int j, int k) { return i + kBP * (j + kBP * k); };
+    return true;
+}
+
+void Surfacer::BlockContour::run(std::uint64_t block, BlockOut& out) {
+    if (!start(block)) return;
     // The lattice values matter only on grid edges that cross the surface; elsewhere only
     // their signs do. The 1-Lipschitz fields (all but Gaussian) prove the sign of a whole
     // box of cells from its centre value (as for the block above); such a box contains no
@@ -377,200 +456,190 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
     // boxes of 2^3 cells, which are evaluated point by point. Every edge of the Kuhn
     // tetrahedra lies in one cell, hence in one box: the contour is the same as with every
     // point evaluated (compared bit for bit on proteins).
-    thread_local std::vector<signed char> sign;  // per point: 0 to evaluate, else its sign
     sign.assign(static_cast<std::size_t>(kBP) * kBP * kBP, 0);
-    const bool lipschitz = type_ != SurfaceType::Gaussian;
-    struct Box {
-        int lo[3], hi[3];  // cells lo .. hi (points lo .. hi inclusive)
-        double centre_value;
-        std::int32_t witness;  // SES: index into bwit of the centre's witness, or -1
-        Feature feature;       // SES: feature of the boundary point the centre's query found
-    };
-    thread_local std::vector<Box> mixed;  // boxes whose points are all evaluated
     mixed.clear();
+    // Without a Lipschitz bound every point is evaluated (all signs stay 0).
+    if (S.type_ != SurfaceType::Gaussian) split(Box{{0, 0, 0}, {n[0], n[1], n[2]}, 0.0, -1, {}});
+    evaluate_boxes();
+    if (!finish_values()) return;
+    if (S.dual_) {
+        const std::size_t first = out.dpos.size();
+        dcell.clear();
+        S.dual_cells(o, n, vals, out, dcell);
+        place_dual_vertices(out, first);
+        return;
+    }
+    marching_tetrahedra(out);
+}
+
+// Halves a box along every axis of at least two cells; a half whose sign the centre value
+// proves gets it, the others are halved again down to kLeaf cells.
+void Surfacer::BlockContour::split(const Box& box) {
+    constexpr int kLeaf = 2;
     auto set_sign = [&](const Box& b, signed char sg) {
         for (int k = b.lo[2]; k <= b.hi[2]; ++k)
             for (int j = b.lo[1]; j <= b.hi[1]; ++j)
                 for (int i = b.lo[0]; i <= b.hi[0]; ++i) sign[lidx(i, j, k)] = sg;
     };
-    // Halves a box along every axis of at least two cells; a half whose sign the centre
-    // value proves gets it, the others are halved again down to kLeaf cells.
-    constexpr int kLeaf = 2;
-    auto split = [&](auto& self, const Box& box) -> void {
-        int cuts[3][3], halves[3];
-        for (int a = 0; a < 3; ++a) {
-            halves[a] = box.hi[a] - box.lo[a] >= 2 ? 2 : 1;
-            cuts[a][0] = box.lo[a];
-            cuts[a][1] = halves[a] == 2 ? box.lo[a] + (box.hi[a] - box.lo[a]) / 2 : box.hi[a];
-            cuts[a][2] = box.hi[a];
-        }
-        for (int c = 0; c < halves[2]; ++c)
-            for (int b = 0; b < halves[1]; ++b)
-                for (int a = 0; a < halves[0]; ++a) {
-                    Box s{{cuts[0][a], cuts[1][b], cuts[2][c]},
-                          {cuts[0][a + 1], cuts[1][b + 1], cuts[2][c + 1]},
-                          0.0,
-                          -1,
-                          {}};
-                    const int d0 = s.hi[0] - s.lo[0], d1 = s.hi[1] - s.lo[1],
-                              d2 = s.hi[2] - s.lo[2];
-                    const Vec3 sc =
-                        corner +
-                        0.5 * h_ * Vec3(s.lo[0] + s.hi[0], s.lo[1] + s.hi[1], s.lo[2] + s.hi[2]);
-                    const double shd = 0.5 * h_ * std::sqrt(double(d0 * d0 + d1 * d1 + d2 * d2));
-                    // A witness closer than p - shd to the centre proves the box outside
-                    // (the latest found first: nearest in the recursion).
-                    bool proven = false;
-                    for (std::size_t q = bwit.size(); q-- > 0 && !proven;)
-                        proven = (sc - bwit[q]).norm() + shd * 1.0001 < p_;
-                    if (proven) {
-                        set_sign(s, 1);
-                        continue;
-                    }
-                    Vec3 w;
-                    const double v = centre_value(sc, shd, among, ses ? &w : nullptr,
-                                                  ses ? &s.feature : nullptr);
-                    if (ses && v > 0.0 && v < p_) {
-                        s.witness = static_cast<std::int32_t>(bwit.size());
-                        bwit.push_back(w);
-                    }
-                    if (std::abs(v) > shd * 1.0001 + 1e-9)
-                        set_sign(s, v < 0 ? -1 : 1);
-                    else if (std::max({d0, d1, d2}) <= kLeaf) {
-                        s.centre_value = v;
-                        mixed.push_back(s);
-                    } else
-                        self(self, s);
-                }
-    };
-    // Without a Lipschitz bound every point is evaluated (all signs stay 0).
-    if (lipschitz) split(split, Box{{0, 0, 0}, {n[0], n[1], n[2]}, 0.0, -1, {}});
-    // Points of boxes with a possible sign change are evaluated, also where a neighbouring
-    // proven box set their sign.
-    // Dual contouring needs only the signs of the lattice points (its vertices come from the
-    // projection), so a sign proven by a box stays, and each evaluated point proves the sign
-    // of its neighbours closer than |value| (a lower bound of the 1-Lipschitz field); the
-    // box centre, known from the proof attempt, comes first. Marching tetrahedra
-    // interpolate: every point of a box with a possible sign change is evaluated.
-    const bool lazy = dual_ && lipschitz;
-    // Dual vertices are placed through the corners' features when that moves them at most
-    // kReach h (else by the exact projection).
-    constexpr double kReach = 0.87;
-    if (!lazy)
-        for (const Box& b : mixed) set_sign(b, 0);
-    // Points of a box with a possible sign change, with the box's own short list of balls
-    // (SES: the exposed ones whose sphere passes within p + clamp of some point of the box).
-    thread_local std::vector<unsigned char> known;
-    known.assign(static_cast<std::size_t>(kBP) * kBP * kBP, 0);
-    thread_local std::vector<float> proof;  // radius of the sign proof of an evaluated point
-    if (lazy) proof.assign(static_cast<std::size_t>(kBP) * kBP * kBP, 0.0f);
-    // SES: per point, a SAS boundary point closer than p (a probe position that reaches it:
-    // the point is outside), when one is known; NaN otherwise.
-    thread_local std::vector<Vec3> wit;
-    const bool witnesses = lazy && ses;
-    // SES: per point, the feature of a boundary point near it (from its own query, or from
-    // the neighbour that proved its sign): candidates for projecting the dual vertices.
-    thread_local std::vector<Feature> pfeat;
-    if (witnesses) {
-        wit.assign(static_cast<std::size_t>(kBP) * kBP * kBP,
-                   Vec3::Constant(std::numeric_limits<double>::quiet_NaN()));
-        pfeat.assign(static_cast<std::size_t>(kBP) * kBP * kBP, Feature{});
+    int cuts[3][3], halves[3];
+    for (int a = 0; a < 3; ++a) {
+        halves[a] = box.hi[a] - box.lo[a] >= 2 ? 2 : 1;
+        cuts[a][0] = box.lo[a];
+        cuts[a][1] = halves[a] == 2 ? box.lo[a] + (box.hi[a] - box.lo[a]) / 2 : box.hi[a];
+        cuts[a][2] = box.hi[a];
     }
-    const std::vector<std::uint32_t>* bnear = &near;  // value()'s balls for the current box
-    const double step[4] = {0.0, h_, h_ * std::sqrt(2.0), h_ * std::sqrt(3.0)};
-    // An evaluated point: its value, sign and the radius of the sign proof it gives.
-    auto evaluated = [&](int l, double v) {
-        known[l] = 1;
-        vals[l] = v;
-        sign[l] = v < 0 ? -1 : 1;
-        // float rounds; keep the proof radius below the double value.
-        proof[l] = static_cast<float>(std::abs(v) * (1.0 - 1e-6));
-    };
-    // A point of a box: proven by an evaluated neighbour, or evaluated.
-    // The box's own short lists of balls, gathered when its first query needs them.
-    const std::vector<std::uint32_t>* list = nullptr;
-    const Box* pending = nullptr;
-    auto box_lists = [&]() {
-        if (!pending) return;
-        const Box& b = *pending;
-        pending = nullptr;
-        const Vec3 sc =
-            corner + 0.5 * h_ * Vec3(b.lo[0] + b.hi[0], b.lo[1] + b.hi[1], b.lo[2] + b.hi[2]);
-        const int d0 = b.hi[0] - b.lo[0], d1 = b.hi[1] - b.lo[1], d2 = b.hi[2] - b.lo[2];
-        const double shd = 0.5 * h_ * std::sqrt(double(d0 * d0 + d1 * d1 + d2 * d2));
-        // The balls within reach of the box's points for value(): |x - c| - R < clamp.
-        bnear = &near;
-        list = nullptr;
-        if (type_ != SurfaceType::Gaussian) {
-            boxnear.clear();
-            for (std::uint32_t i : near)
-                if ((sc - U_->centre(i)).norm() - U_->radius(i) < shd + clamp_ + 1e-9 * h_)
-                    boxnear.push_back(i);
-            bnear = &boxnear;
-        }
-        if (ses) {
-            const double lim = shd + p_ + clamp_ + 1e-9 * h_;
-            boxlist.clear();
-            // For value()'s queries, inside the union: the exposed balls only.
-            for (std::uint32_t i : shell)
-                if (U_->exposed(i) && std::abs((sc - U_->centre(i)).norm() - U_->radius(i)) < lim)
-                    boxlist.push_back(i);
-            list = &boxlist;
-        }
-    };
-    // The first of the 26 neighbours (a, b, c) of point (i, j, k) in the block for which
-    // pred(m, d2) holds (m its index, d2 its squared distance in cells), or -1.
-    auto first_neighbour = [&](int i, int j, int k, auto&& pred) {
-        for (int dk = -1; dk <= 1; ++dk)
-            for (int dj = -1; dj <= 1; ++dj)
-                for (int di = -1; di <= 1; ++di) {
-                    const int a = i + di, b = j + dj, c = k + dk;
-                    if ((di | dj | dk) == 0 || a < 0 || b < 0 || c < 0 || a > n[0] || b > n[1] ||
-                        c > n[2])
-                        continue;
-                    const int m = lidx(a, b, c);
-                    if (pred(m, di * di + dj * dj + dk * dk)) return m;
+    for (int c = 0; c < halves[2]; ++c)
+        for (int b = 0; b < halves[1]; ++b)
+            for (int a = 0; a < halves[0]; ++a) {
+                Box s{{cuts[0][a], cuts[1][b], cuts[2][c]},
+                      {cuts[0][a + 1], cuts[1][b + 1], cuts[2][c + 1]},
+                      0.0,
+                      -1,
+                      {}};
+                const Vec3 sc = box_centre(s);
+                const double shd = box_half_diagonal(s);
+                // A witness closer than p - shd to the centre proves the box outside (the
+                // latest found first: nearest in the recursion).
+                bool proven = false;
+                for (std::size_t q = bwit.size(); q-- > 0 && !proven;)
+                    proven = (sc - bwit[q]).norm() + shd * 1.0001 < S.p_;
+                if (proven) {
+                    set_sign(s, 1);
+                    continue;
                 }
-        return -1;
-    };
-    auto lazy_point = [&](int i, int j, int k) {
-        const int l = lidx(i, j, k);
-        if (known[l] || sign[l] != 0) return;
-        known[l] = 1;
-        const std::size_t ls = static_cast<std::size_t>(l);
-        double dist = 0.0;
-        const int m = first_neighbour(i, j, k, [&](int q, int d2) {
-            dist = step[d2];
-            return proof[q] > dist * (1.0 + 1e-9);
+                Vec3 w;
+                const double v = S.centre_value(sc, shd, ses ? &shell : nullptr, ses ? &w : nullptr,
+                                                ses ? &s.feature : nullptr);
+                if (ses && v > 0.0 && v < S.p_) {
+                    s.witness = static_cast<std::int32_t>(bwit.size());
+                    bwit.push_back(w);
+                }
+                if (std::abs(v) > shd * 1.0001 + 1e-9)
+                    set_sign(s, v < 0 ? -1 : 1);
+                else if (std::max({s.hi[0] - s.lo[0], s.hi[1] - s.lo[1], s.hi[2] - s.lo[2]}) <=
+                         kLeaf) {
+                    s.centre_value = v;
+                    mixed.push_back(s);
+                } else
+                    split(s);
+            }
+}
+
+// The short lists of balls of the pending box, made when its first query needs them.
+void Surfacer::BlockContour::box_lists() {
+    if (!pending) return;
+    const Box& b = *pending;
+    pending = nullptr;
+    const Vec3 sc = box_centre(b);
+    const double shd = box_half_diagonal(b);
+    const UnionOfBalls* U = S.U_.get();
+    // The balls within reach of the box's points for value(): |x - c| - R < clamp.
+    bnear = &near;
+    list = nullptr;
+    if (S.type_ != SurfaceType::Gaussian) {
+        boxnear.clear();
+        for (std::uint32_t i : near)
+            if ((sc - U->centre(i)).norm() - U->radius(i) < shd + S.clamp_ + 1e-9 * S.h_)
+                boxnear.push_back(i);
+        bnear = &boxnear;
+    }
+    if (ses) {
+        const double lim = shd + S.p_ + S.clamp_ + 1e-9 * S.h_;
+        boxlist.clear();
+        // For value()'s queries, inside the union: the exposed balls only.
+        for (std::uint32_t i : shell)
+            if (U->exposed(i) && std::abs((sc - U->centre(i)).norm() - U->radius(i)) < lim)
+                boxlist.push_back(i);
+        list = &boxlist;
+    }
+}
+
+// The first of the 26 neighbours (a, b, c) of point (i, j, k) in the block for which
+// pred(m, d2) holds (m its index, d2 its squared distance in cells), or -1.
+template <class Pred>
+int Surfacer::BlockContour::first_neighbour(int i, int j, int k, Pred&& pred) const {
+    for (int dk = -1; dk <= 1; ++dk)
+        for (int dj = -1; dj <= 1; ++dj)
+            for (int di = -1; di <= 1; ++di) {
+                const int a = i + di, b = j + dj, c = k + dk;
+                if ((di | dj | dk) == 0 || a < 0 || b < 0 || c < 0 || a > n[0] || b > n[1] ||
+                    c > n[2])
+                    continue;
+                const int m = lidx(a, b, c);
+                if (pred(m, di * di + dj * dj + dk * dk)) return m;
+            }
+    return -1;
+}
+
+// An evaluated point: its value, sign and the radius of the sign proof it gives.
+void Surfacer::BlockContour::evaluated(int l, double v) {
+    known[l] = 1;
+    vals[l] = v;
+    sign[l] = v < 0 ? -1 : 1;
+    // float rounds; keep the proof radius below the double value.
+    proof[l] = static_cast<float>(std::abs(v) * (1.0 - 1e-6));
+}
+
+// A point of a box: proven by an evaluated neighbour, or evaluated.
+void Surfacer::BlockContour::lazy_point(int i, int j, int k) {
+    const int l = lidx(i, j, k);
+    if (known[l] || sign[l] != 0) return;
+    known[l] = 1;
+    const std::size_t ls = static_cast<std::size_t>(l);
+    const double step[4] = {0.0, S.h_, S.h_ * std::sqrt(2.0), S.h_ * std::sqrt(3.0)};
+    double dist = 0.0;
+    const int m = first_neighbour(i, j, k, [&](int q, int d2) {
+        dist = step[d2];
+        return proof[q] > dist * (1.0 + 1e-9);
+    });
+    if (m >= 0) {
+        sign[l] = sign[m];
+        vals[l] = sign[m] * std::max(double(proof[m]) - dist, 1e-3 * S.h_);
+        if (witnesses) pfeat[ls] = pfeat[static_cast<std::size_t>(m)];
+        return;
+    }
+    const Vec3 x = lattice(i, j, k);
+    if (witnesses) {
+        // A neighbour's boundary point closer than p to x: the probe there reaches x, so x is
+        // outside, by at least p - |x - y| (a lower bound of p - D).
+        double d = 0.0;
+        const int w = first_neighbour(i, j, k, [&](int q, int) {
+            const Vec3& y = wit[static_cast<std::size_t>(q)];
+            if (std::isnan(y[0])) return false;
+            d = (x - y).norm();
+            return d < S.p_ * (1.0 - 1e-9);
         });
-        if (m >= 0) {
-            sign[l] = sign[m];
-            vals[l] = sign[m] * std::max(double(proof[m]) - dist, 1e-3 * h_);
-            if (witnesses) pfeat[ls] = pfeat[static_cast<std::size_t>(m)];
+        if (w >= 0) {
+            wit[ls] = wit[static_cast<std::size_t>(w)];
+            pfeat[ls] = pfeat[static_cast<std::size_t>(w)];
+            evaluated(l, std::max(S.p_ - d, 1e-3 * S.h_));
             return;
         }
-        const Vec3 x = lattice(i, j, k);
-        if (witnesses) {
-            // A neighbour's boundary point closer than p to x: the probe there reaches x, so
-            // x is outside, by at least p - |x - y| (a lower bound of p - D).
-            double d = 0.0;
-            const int w = first_neighbour(i, j, k, [&](int q, int) {
-                const Vec3& y = wit[static_cast<std::size_t>(q)];
-                if (std::isnan(y[0])) return false;
-                d = (x - y).norm();
-                return d < p_ * (1.0 - 1e-9);
-            });
-            if (w >= 0) {
-                wit[ls] = wit[static_cast<std::size_t>(w)];
-                pfeat[ls] = pfeat[static_cast<std::size_t>(w)];
-                evaluated(l, std::max(p_ - d, 1e-3 * h_));
-                return;
-            }
-        }
-        box_lists();
-        evaluated(l, value(x, *bnear, list, witnesses ? &wit[ls] : nullptr,
-                           witnesses ? &pfeat[ls] : nullptr));
-    };
+    }
+    box_lists();
+    evaluated(l, S.value(x, *bnear, list, witnesses ? &wit[ls] : nullptr,
+                         witnesses ? &pfeat[ls] : nullptr));
+}
+
+// Points of boxes with a possible sign change are evaluated, also where a neighbouring proven
+// box set their sign, each box with its own short list of balls (SES: the exposed ones whose
+// sphere passes within p + clamp of some point of the box).
+void Surfacer::BlockContour::evaluate_boxes() {
+    constexpr std::size_t kPoints = static_cast<std::size_t>(kBP) * kBP * kBP;
+    if (!lazy)
+        for (const Box& b : mixed)
+            for (int k = b.lo[2]; k <= b.hi[2]; ++k)
+                for (int j = b.lo[1]; j <= b.hi[1]; ++j)
+                    for (int i = b.lo[0]; i <= b.hi[0]; ++i) sign[lidx(i, j, k)] = 0;
+    known.assign(kPoints, 0);
+    if (lazy) proof.assign(kPoints, 0.0f);
+    if (witnesses) {
+        wit.assign(kPoints, Vec3::Constant(std::numeric_limits<double>::quiet_NaN()));
+        pfeat.assign(kPoints, Feature{});
+    }
+    bnear = &near;
+    list = nullptr;
+    pending = nullptr;
     for (const Box& b : mixed) {
         pending = &b;
         if (lazy) {
@@ -603,77 +672,88 @@ void Surfacer::contour_block(std::uint64_t block, BlockOut& out, std::vector<dou
                     if (known[l]) continue;
                     known[l] = 1;
                     box_lists();
-                    vals[l] = value(lattice(i, j, k), *bnear, list);
+                    vals[l] = S.value(lattice(i, j, k), *bnear, list);
                 }
     }
+}
+
+// Values of the points left: the proven sign, or evaluated (no Lipschitz bound). False if
+// the block has points of one sign only.
+bool Surfacer::BlockContour::finish_values() {
     int nneg = 0, npos = 0;
     for (int k = 0; k <= n[2]; ++k)
         for (int j = 0; j <= n[1]; ++j)
             for (int i = 0; i <= n[0]; ++i) {
                 const int l = lidx(i, j, k);
                 if (!known[l])
-                    vals[l] = sign[l] != 0 ? (sign[l] < 0 ? -h_ : h_)
-                                           : value(lattice(i, j, k), near, among);
+                    vals[l] = sign[l] != 0
+                                  ? (sign[l] < 0 ? -S.h_ : S.h_)
+                                  : S.value(lattice(i, j, k), near, ses ? &shell : nullptr);
                 (vals[l] < 0 ? nneg : npos)++;
             }
-    if (nneg == 0 || npos == 0) return;
-    if (dual_) {
-        const std::size_t d0 = out.dpos.size();
-        thread_local std::vector<std::int32_t> dcell;
-        dcell.clear();
-        dual_cells(o, n, vals, out, dcell);
-        const BlockBalls balls{bc, hd, &shell, &near};
-        for (std::size_t v = d0; v < out.dpos.size(); ++v) {
-            if (witnesses) {
-                // The features found near the cell's corners each give a point of the SES
-                // near the start point without a query (UnionOfBalls::offset_point_via); the
-                // nearest one within kReach h is taken. For a start point with D >= p whose
-                // nearest feature is among them this is its exact projection.
-                Feature cand[8];
-                int nc = 0;
-                const int c0 = dcell[v - d0];
-                for (int q = 0; q < 8; ++q) {
-                    const Feature& f = pfeat[static_cast<std::size_t>(
-                        c0 + (q & 1) + kBP * (((q >> 1) & 1) + kBP * ((q >> 2) & 1)))];
-                    if (f.kind == Feature::None) continue;
-                    bool seen = false;
-                    for (int r = 0; r < nc && !seen; ++r)
-                        seen = cand[r].kind == f.kind && cand[r].id == f.id;
-                    if (!seen) cand[nc++] = f;
-                }
-                const Vec3 x0 = out.dpos[v];
-                double best = kReach * h_;
-                bool got = false;
-                Vec3 zb;
-                for (int r = 0; r < nc; ++r) {
-                    Vec3 z;
-                    if (!U_->offset_point_via(cand[r], x0, p_, z)) continue;
-                    const double d = (z - x0).norm();
-                    if (d <= best) {
-                        best = d;
-                        zb = z;
-                        got = true;
-                    }
-                }
-                if (got) {
-                    out.dpos[v] = zb;
-                    out.dfeat.push_back(Feature{});
-                    continue;
+    return nneg != 0 && npos != 0;
+}
+
+// The dual vertices made from `first` on, moved onto the exact surface.
+void Surfacer::BlockContour::place_dual_vertices(BlockOut& out, std::size_t first) {
+    // Dual vertices are placed through the corners' features when that moves them at most
+    // kReach h (else by the exact projection).
+    constexpr double kReach = 0.87;
+    const BlockBalls balls{bc, hd, &shell, &near};
+    for (std::size_t v = first; v < out.dpos.size(); ++v) {
+        if (witnesses) {
+            // The features found near the cell's corners each give a point of the SES near
+            // the start point without a query (UnionOfBalls::offset_point_via); the nearest
+            // one within kReach h is taken. For a start point with D >= p whose nearest
+            // feature is among them this is its exact projection.
+            Feature cand[8];
+            int nc = 0;
+            const int c0 = dcell[v - first];
+            for (int q = 0; q < 8; ++q) {
+                const Feature& f = pfeat[static_cast<std::size_t>(
+                    c0 + (q & 1) + kBP * (((q >> 1) & 1) + kBP * ((q >> 2) & 1)))];
+                if (f.kind == Feature::None) continue;
+                bool seen = false;
+                for (int r = 0; r < nc && !seen; ++r)
+                    seen = cand[r].kind == f.kind && cand[r].id == f.id;
+                if (!seen) cand[nc++] = f;
+            }
+            const Vec3 x0 = out.dpos[v];
+            double best = kReach * S.h_;
+            bool got = false;
+            Vec3 zb;
+            for (int r = 0; r < nc; ++r) {
+                Vec3 z;
+                if (!S.U_->offset_point_via(cand[r], x0, S.p_, z)) continue;
+                const double d = (z - x0).norm();
+                if (d <= best) {
+                    best = d;
+                    zb = z;
+                    got = true;
                 }
             }
-            Vec3 edge[2];
-            edge_ends(out.dedge[v], edge);
-            Feature f;
-            double e;
-            out.dpos[v] = project(out.dpos[v], f, e, edge, ses ? &balls : nullptr);
-            out.dfeat.push_back(f);
-            out.max_err = std::max(out.max_err, e);
+            if (got) {
+                out.dpos[v] = zb;
+                out.dfeat.push_back(Feature{});
+                continue;
+            }
         }
-        return;
+        Vec3 edge[2];
+        S.edge_ends(out.dedge[v], edge);
+        Feature f;
+        double e;
+        out.dpos[v] = S.project(out.dpos[v], f, e, edge, ses ? &balls : nullptr);
+        out.dfeat.push_back(f);
+        out.max_err = std::max(out.max_err, e);
     }
+}
+
+// Marching tetrahedra (Kuhn subdivision) of the block's cells: vertices on crossing lattice
+// edges by linear interpolation (projected after the merge), keyed by global lattice edge.
+void Surfacer::BlockContour::marching_tetrahedra(BlockOut& out) {
     std::fill(lmap.begin(), lmap.end(), -1);
-    const std::uint64_t NX = static_cast<std::uint64_t>(ncell_[0] + 1);
-    const std::uint64_t NY = static_cast<std::uint64_t>(ncell_[1] + 1);
+    const std::uint64_t NX = static_cast<std::uint64_t>(S.ncell_[0] + 1);
+    const std::uint64_t NY = static_cast<std::uint64_t>(S.ncell_[1] + 1);
     // Vertex on the lattice edge from local point (i,j,k) + lo-corner in direction d.
     auto vertex = [&](int i, int j, int k, int m_lo, int m_hi) -> std::uint32_t {
         const int d = m_hi ^ m_lo;
@@ -1349,14 +1429,12 @@ Mesh Surfacer::run(SurfaceReport* report) {
 #pragma omp parallel num_threads(threads_)
     {
         BlockOut& out = outs[static_cast<std::size_t>(omp_get_thread_num())];
-        std::vector<double> vals(kBP * kBP * kBP);
-        std::vector<std::int32_t> lmap(kBP * kBP * kBP * 8);
-        std::vector<std::uint32_t> near;
+        BlockContour block(*this);
 #pragma omp for schedule(dynamic, 4)
         for (std::size_t b = 0; b < blocks.size(); ++b) {
             if (cancelled.load(std::memory_order_relaxed)) continue;
             const std::size_t d0 = out.dpos.size(), q0 = out.quad.size();
-            contour_block(blocks[b], out, vals, lmap, near);
+            block.run(blocks[b], out);
             blk_thread[b] = omp_get_thread_num();
             blk_start[b] = d0;
             blk_count[b] = out.dpos.size() - d0;
