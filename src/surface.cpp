@@ -30,6 +30,7 @@
 #include <utility>
 #include <vector>
 
+#include "fill_vector.hpp"
 #include "surface_geometry.hpp"
 #include "surface_mesh_edit.hpp"
 #include "threads.hpp"
@@ -1467,7 +1468,7 @@ Mesh Surfacer::run(SurfaceReport* report) {
         std::uint64_t ekey;
         bool low_inside;
     };
-    std::vector<Poly> polys;
+    detail::FillVector<Poly> polys;      // resize() leaves them to the parallel fill
     std::vector<std::uint64_t> doubled;  // faces crossed twice by one polygon on both sides
     std::size_t doubled_split = 0;
     std::vector<Feature> feat;  // per vertex: the feature of the exact surface it lies on
