@@ -1402,7 +1402,7 @@ Mesh Surfacer::run(SurfaceReport* report) {
                     blocks.push_back(
                         static_cast<std::uint64_t>(x + nblock_[0] * (y + nblock_[1] * z)));
     }
-    std::sort(blocks.begin(), blocks.end());
+    parallel_sort(blocks, threads_);
     blocks.erase(std::unique(blocks.begin(), blocks.end()), blocks.end());
     {
         // The contoured surface has at most ~3 * 8^2 * 2 vertices per block it crosses and at
