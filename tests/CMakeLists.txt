@@ -21,8 +21,11 @@ add_executable(molmra_tests
   test_volume_map.cpp
   test_structure.cpp
   test_surface.cpp
+  test_huge_pages.cpp
 )
-target_link_libraries(molmra_tests PRIVATE molmra::molmra GTest::gtest molmra_build_flags)
+# The programs' allocation policy too (tested in test_huge_pages.cpp).
+target_link_libraries(molmra_tests PRIVATE molmra::molmra GTest::gtest molmra_build_flags
+  molmra_huge_pages)
 target_compile_definitions(molmra_tests PRIVATE MOLMRA_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
   MOLMRA_EXAMPLES="${PROJECT_SOURCE_DIR}/examples")
 gtest_discover_tests(molmra_tests DISCOVERY_TIMEOUT 60)
