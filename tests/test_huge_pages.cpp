@@ -13,7 +13,7 @@
 namespace {
 
 // The VmFlags of the mapping of /proc/self/smaps that holds address a ("" if none).
-std::string vm_flags_at(std::uintptr_t a) {
+[[maybe_unused]] std::string vm_flags_at(std::uintptr_t a) {
     std::ifstream in("/proc/self/smaps");
     std::string line;
     bool inside = false;
