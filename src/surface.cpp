@@ -47,6 +47,14 @@ using detail::UnionOfBalls;
 
 constexpr int kB = 8;  // cells per block edge
 constexpr int kBP = kB + 1;
+// Index of lattice point (i, j, k) in a block's arrays of kBP^3 points.
+constexpr int lattice_index(int i, int j, int k) {
+    return i + kBP * (j + kBP * k);
+}
+// Index of corner c (bits x = 1, y = 2, z = 4) of the cell whose lowest corner has index l.
+constexpr int corner_index(int l, int c) {
+    return l + lattice_index(c & 1, (c >> 1) & 1, (c >> 2) & 1);
+}
 constexpr double kPi = 3.14159265358979323846;
 
 // Kuhn subdivision: tetrahedron (0, a, a|b, 7) for each permutation (a, b, c) of the axis
@@ -87,8 +95,7 @@ void parallel_sort(std::vector<T>& v, int threads) {
 int cell_values(const std::vector<double>& vals, int i, int j, int k, double cv[8]) {
     int neg = 0;
     for (int c = 0; c < 8; ++c) {
-        cv[c] = vals[static_cast<std::size_t>(
-            i + (c & 1) + kBP * (j + ((c >> 1) & 1) + kBP * (k + ((c >> 2) & 1))))];
+        cv[c] = vals[static_cast<std::size_t>(corner_index(lattice_index(i, j, k), c))];
         neg += cv[c] < 0;
     }
     return neg;
@@ -326,7 +333,6 @@ private:
         std::int32_t witness;  // SES: index into bwit of the centre's witness, or -1
         Feature feature;       // SES: feature of the boundary point the centre's query found
     };
-    static int lidx(int i, int j, int k) { return i + kBP * (j + kBP * k); }
     // A lattice point from its global index, so that blocks sharing it compute the same
     // bits (corner + h (i, j, k) would differ in the last bit between neighbouring blocks,
     // and which block's copy of a shared vertex survives the merge depends on the threads).
@@ -344,6 +350,7 @@ private:
         return 0.5 * S.h_ * std::sqrt(double(d0 * d0 + d1 * d1 + d2 * d2));
     }
     bool start(std::uint64_t block);
+    void set_sign(const Box& b, signed char sg);
     void split(const Box& box);
     void box_lists();
     template <class Pred>
@@ -371,7 +378,7 @@ private:
     // SES: SAS boundary points found closer than p to some point of the block (witnesses:
     // every point closer than p to one is outside).
     std::vector<Vec3> bwit;
-    // Per lattice point of the block (lidx()).
+    // Per lattice point of the block (lattice_index()).
     std::vector<double> vals;
     std::vector<std::int32_t> lmap;  // marching tetrahedra: vertex per lattice edge
     std::vector<signed char> sign;   // 0 to evaluate, else its sign
@@ -473,15 +480,18 @@ void Surfacer::BlockContour::run(std::uint64_t block, BlockOut& out) {
     marching_tetrahedra(out);
 }
 
+// Gives every point of box b the sign sg (0: to evaluate).
+void Surfacer::BlockContour::set_sign(const Box& b, signed char sg) {
+    for (int k = b.lo[2]; k <= b.hi[2]; ++k)
+        for (int j = b.lo[1]; j <= b.hi[1]; ++j)
+            for (int i = b.lo[0]; i <= b.hi[0]; ++i)
+                sign[static_cast<std::size_t>(lattice_index(i, j, k))] = sg;
+}
+
 // Halves a box along every axis of at least two cells; a half whose sign the centre value
 // proves gets it, the others are halved again down to kLeaf cells.
 void Surfacer::BlockContour::split(const Box& box) {
     constexpr int kLeaf = 2;
-    auto set_sign = [&](const Box& b, signed char sg) {
-        for (int k = b.lo[2]; k <= b.hi[2]; ++k)
-            for (int j = b.lo[1]; j <= b.hi[1]; ++j)
-                for (int i = b.lo[0]; i <= b.hi[0]; ++i) sign[lidx(i, j, k)] = sg;
-    };
     int cuts[3][3], halves[3];
     for (int a = 0; a < 3; ++a) {
         halves[a] = box.hi[a] - box.lo[a] >= 2 ? 2 : 1;
@@ -566,7 +576,7 @@ int Surfacer::BlockContour::first_neighbour(int i, int j, int k, Pred&& pred) co
                 if ((di | dj | dk) == 0 || a < 0 || b < 0 || c < 0 || a > n[0] || b > n[1] ||
                     c > n[2])
                     continue;
-                const int m = lidx(a, b, c);
+                const int m = lattice_index(a, b, c);
                 if (pred(m, di * di + dj * dj + dk * dk)) return m;
             }
     return -1;
@@ -583,7 +593,7 @@ void Surfacer::BlockContour::evaluated(int l, double v) {
 
 // A point of a box: proven by an evaluated neighbour, or evaluated.
 void Surfacer::BlockContour::lazy_point(int i, int j, int k) {
-    const int l = lidx(i, j, k);
+    const int l = lattice_index(i, j, k);
     if (known[l] || sign[l] != 0) return;
     known[l] = 1;
     const std::size_t ls = static_cast<std::size_t>(l);
@@ -628,10 +638,7 @@ void Surfacer::BlockContour::lazy_point(int i, int j, int k) {
 void Surfacer::BlockContour::evaluate_boxes() {
     constexpr std::size_t kPoints = static_cast<std::size_t>(kBP) * kBP * kBP;
     if (!lazy)
-        for (const Box& b : mixed)
-            for (int k = b.lo[2]; k <= b.hi[2]; ++k)
-                for (int j = b.lo[1]; j <= b.hi[1]; ++j)
-                    for (int i = b.lo[0]; i <= b.hi[0]; ++i) sign[lidx(i, j, k)] = 0;
+        for (const Box& b : mixed) set_sign(b, 0);
     known.assign(kPoints, 0);
     if (lazy) proof.assign(kPoints, 0.0f);
     if (witnesses) {
@@ -647,7 +654,7 @@ void Surfacer::BlockContour::evaluate_boxes() {
             const int ci = b.lo[0] + b.hi[0], cj = b.lo[1] + b.hi[1], ck = b.lo[2] + b.hi[2];
             if (ci % 2 == 0 && cj % 2 == 0 && ck % 2 == 0 && b.centre_value != 0.0) {
                 // The centre is a lattice point whose exact value the proof attempt found.
-                const int l = lidx(ci / 2, cj / 2, ck / 2);
+                const int l = lattice_index(ci / 2, cj / 2, ck / 2);
                 if (!known[l] && sign[l] == 0) {
                     evaluated(l, b.centre_value);
                     if (witnesses && b.witness >= 0)
@@ -669,7 +676,7 @@ void Surfacer::BlockContour::evaluate_boxes() {
         for (int k = b.lo[2]; k <= b.hi[2]; ++k)
             for (int j = b.lo[1]; j <= b.hi[1]; ++j)
                 for (int i = b.lo[0]; i <= b.hi[0]; ++i) {
-                    const int l = lidx(i, j, k);
+                    const int l = lattice_index(i, j, k);
                     if (known[l]) continue;
                     known[l] = 1;
                     box_lists();
@@ -685,7 +692,7 @@ bool Surfacer::BlockContour::finish_values() {
     for (int k = 0; k <= n[2]; ++k)
         for (int j = 0; j <= n[1]; ++j)
             for (int i = 0; i <= n[0]; ++i) {
-                const int l = lidx(i, j, k);
+                const int l = lattice_index(i, j, k);
                 if (!known[l])
                     vals[l] = sign[l] != 0
                                   ? (sign[l] < 0 ? -S.h_ : S.h_)
@@ -711,8 +718,7 @@ void Surfacer::BlockContour::place_dual_vertices(BlockOut& out, std::size_t firs
             int nc = 0;
             const int c0 = dcell[v - first];
             for (int q = 0; q < 8; ++q) {
-                const Feature& f = pfeat[static_cast<std::size_t>(
-                    c0 + (q & 1) + kBP * (((q >> 1) & 1) + kBP * ((q >> 2) & 1)))];
+                const Feature& f = pfeat[static_cast<std::size_t>(corner_index(c0, q))];
                 if (f.kind == Feature::None) continue;
                 bool seen = false;
                 for (int r = 0; r < nc && !seen; ++r)
@@ -759,10 +765,10 @@ void Surfacer::BlockContour::marching_tetrahedra(BlockOut& out) {
     auto vertex = [&](int i, int j, int k, int m_lo, int m_hi) -> std::uint32_t {
         const int d = m_hi ^ m_lo;
         const int pi = i + (m_lo & 1), pj = j + ((m_lo >> 1) & 1), pk = k + ((m_lo >> 2) & 1);
-        const int slot = lidx(pi, pj, pk) * 8 + d;
+        const int slot = lattice_index(pi, pj, pk) * 8 + d;
         if (lmap[slot] >= 0) return static_cast<std::uint32_t>(lmap[slot]);
         const int qi = pi + (d & 1), qj = pj + ((d >> 1) & 1), qk = pk + ((d >> 2) & 1);
-        const double va = vals[lidx(pi, pj, pk)], vb = vals[lidx(qi, qj, qk)];
+        const double va = vals[lattice_index(pi, pj, pk)], vb = vals[lattice_index(qi, qj, qk)];
         const double t = va / (va - vb);
         const Vec3 pa = lattice(pi, pj, pk), pb = lattice(qi, qj, qk);
         const std::uint64_t g = static_cast<std::uint64_t>(o[0] + pi) +
@@ -839,7 +845,6 @@ void Surfacer::BlockContour::marching_tetrahedra(BlockOut& out) {
 // dual vertices of the four cells around it.
 void Surfacer::dual_cells(const std::int64_t o[3], const int n[3], const std::vector<double>& vals,
                           BlockOut& out, std::vector<std::int32_t>& cells) const {
-    auto lidx = [](int i, int j, int k) { return i + kBP * (j + kBP * k); };
     const std::uint64_t NX = static_cast<std::uint64_t>(ncell_[0] + 1);
     const std::uint64_t NY = static_cast<std::uint64_t>(ncell_[1] + 1);
     // Cube edge e = 4 a + (bit b) + 2 (bit c) along axis a, b = a + 1, c = a + 2 (mod 3),
@@ -979,7 +984,7 @@ void Surfacer::dual_cells(const std::int64_t o[3], const int n[3], const std::ve
                 for (int e = 0; e < 12; ++e)
                     if (cross[e] && find(e) == e) {
                         out.dpos.push_back(sum[e] / static_cast<double>(cnt[e]));
-                        cells.push_back(i + kBP * (j + kBP * k));
+                        cells.push_back(lattice_index(i, j, k));
                     }
                 // A face whose two segments belong to one polygon: if the cell across it says
                 // the same, the two dual vertices would be joined by two edges (mended later).
@@ -1022,7 +1027,7 @@ void Surfacer::dual_cells(const std::int64_t o[3], const int n[3], const std::ve
                     // The edge's lower end: corner (bits b, c set) of the position-0 cell.
                     const int lo = (1 << b) | (1 << c);
                     const int pi = i + (lo & 1), pj = j + ((lo >> 1) & 1), pk = k + ((lo >> 2) & 1);
-                    qd.low_inside = vals[lidx(pi, pj, pk)] < 0;
+                    qd.low_inside = vals[lattice_index(pi, pj, pk)] < 0;
                     const std::uint64_t g = static_cast<std::uint64_t>(o[0] + pi) +
                                             NX * (static_cast<std::uint64_t>(o[1] + pj) +
                                                   NY * static_cast<std::uint64_t>(o[2] + pk));
@@ -2225,7 +2230,7 @@ Mesh Surfacer::run(SurfaceReport* report) {
 #pragma omp parallel for schedule(static) num_threads(threads_)
         for (std::size_t r = 0; r < nrun; ++r)
             for (std::size_t f = r * kRun; f < std::min(nf, (r + 1) * kRun); ++f)
-                roff[r + 1] += keep_comp[comp_of[ed.F[f][0]]];
+                roff[r + 1] += out_index[ed.F[f][0]] != kInvalid;
         for (std::size_t r = 0; r < nrun; ++r) roff[r + 1] += roff[r];
         std::vector<Face>& out_faces = mesh.faces();
         out_faces.resize(roff[nrun]);
@@ -2234,7 +2239,7 @@ Mesh Surfacer::run(SurfaceReport* report) {
             std::size_t q = roff[r];
             for (std::size_t f = r * kRun; f < std::min(nf, (r + 1) * kRun); ++f) {
                 const Face& t = ed.F[f];
-                if (keep_comp[comp_of[t[0]]])
+                if (out_index[t[0]] != kInvalid)
                     out_faces[q++] = {out_index[t[0]], out_index[t[1]], out_index[t[2]]};
             }
         }

@@ -507,10 +507,7 @@ bool UnionOfBalls::nearest_on_circle(std::uint32_t k, const Vec3& x, Vec3& y, bo
 }
 
 NearestPoint UnionOfBalls::nearest(const Vec3& x, const NearestQuery& query) const {
-    const double dmax = query.dmax;
-    const std::vector<std::uint32_t>* among = query.among;
-    const bool known_inside = query.known_inside;
-    double stop_below = query.stop_below;
+    double stop_below = query.stop_below;  // 0 outside the union (below)
     NearestPoint r;
     // Candidate balls sorted by the distance of x to their sphere, a lower bound of the
     // distance to any boundary point on that sphere: the scan stops at the first ball whose
@@ -519,21 +516,21 @@ NearestPoint UnionOfBalls::nearest(const Vec3& x, const NearestQuery& query) con
     // usually ends after one or two), switching to a sort if many are visited.
     thread_local std::vector<std::pair<double, std::uint32_t>> cand;
     cand.clear();
-    bool in = known_inside;
-    visit(x, dmax, among, [&](std::uint32_t i) {
-        if (known_inside && !exposed_[i]) return;  // only the candidates matter
+    bool in = query.known_inside;
+    visit(x, query.dmax, query.among, [&](std::uint32_t i) {
+        if (query.known_inside && !exposed_[i]) return;  // only the candidates matter
         const double d2 = (x - c_[i]).squaredNorm();
         const double R = r_[i];
         in |= d2 < R * R;
         if (!exposed_[i]) return;
-        const double hi = R + dmax, lo = R - dmax;
+        const double hi = R + query.dmax, lo = R - query.dmax;
         if (d2 >= hi * hi || (lo > 0.0 && d2 <= lo * lo)) return;
         const double gap = std::abs(std::sqrt(d2) - R);
-        if (gap < dmax) cand.emplace_back(gap, i);
+        if (gap < query.dmax) cand.emplace_back(gap, i);
     });
     r.inside = in;
     if (!in) stop_below = 0.0;  // outside the union the exact distance is wanted
-    double best = dmax;
+    double best = query.dmax;
     std::size_t remaining = cand.size(), next = 0;
     bool sorted = false;
     while (remaining > 0) {
