@@ -10,6 +10,7 @@
 // edges that straddle a crease at its exact point; a clean-up pass collapses short edges and
 // flips edges to remove slivers, keeping every vertex where it was (on the surface).
 #include <omp.h>
+#include <sys/resource.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -99,6 +100,48 @@ int cell_values(const std::vector<double>& vals, int i, int j, int k, double cv[
         neg += cv[c] < 0;
     }
     return neg;
+}
+
+// The resident and peak resident memory of the process (debug output; empty where
+// /proc/self/status is not there).
+std::string memory_status() {
+    std::FILE* f = std::fopen("/proc/self/status", "r");
+    if (f == nullptr) return {};
+    std::string r;
+    char line[256];
+    while (std::fgets(line, sizeof line, f) != nullptr) {
+        long kb = 0;
+        if (std::sscanf(line, "VmRSS: %ld", &kb) == 1)
+            r += "rss " + std::to_string(kb >> 10) + " MiB ";
+        if (std::sscanf(line, "VmHWM: %ld", &kb) == 1)
+            r += "peak " + std::to_string(kb >> 10) + " MiB ";
+    }
+    std::fclose(f);
+    // Page faults of the process and huge pages the kernel handed out (system-wide): first
+    // touches of fresh memory are costly on virtual machines.
+    if (std::FILE* g = std::fopen("/proc/self/stat", "r")) {
+        unsigned long long minflt = 0;
+        if (std::fscanf(g, "%*d %*s %*c %*d %*d %*d %*d %*d %*u %llu", &minflt) == 1)
+            r += "faults " + std::to_string(minflt) + " ";
+        std::fclose(g);
+    }
+    if (std::FILE* g = std::fopen("/proc/vmstat", "r")) {
+        while (std::fgets(line, sizeof line, g) != nullptr) {
+            unsigned long long thp = 0;
+            if (std::sscanf(line, "thp_fault_alloc %llu", &thp) == 1)
+                r += "thp " + std::to_string(thp);
+        }
+        std::fclose(g);
+    }
+    return r;
+}
+
+// User and system time of the process, in seconds (debug output).
+double cpu_seconds() {
+    rusage u{};
+    if (getrusage(RUSAGE_SELF, &u) != 0) return 0.0;
+    return static_cast<double>(u.ru_utime.tv_sec + u.ru_stime.tv_sec) +
+           1e-6 * static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
 }
 
 double now() {
@@ -1272,13 +1315,16 @@ double Surfacer::relax(MeshEditor& ed, std::vector<Feature>& feat, int iteration
 Mesh Surfacer::run(SurfaceReport* report) {
     const double t0 = now();
     const bool debug = std::getenv("MOLMRA_SURFACE_DEBUG") != nullptr;
-    double tlast = t0;
+    double tlast = t0, clast = cpu_seconds();
     auto stamp = [&](const char* what) {
         if (!debug) return;
-        const double t = now();
-        std::fprintf(stderr, "surface: %-24s %.3f s\n", what, t - tlast);
+        const double t = now(), c = cpu_seconds();
+        std::fprintf(stderr, "surface: %-24s %.3f s (cpu %.2f)  %s\n", what, t - tlast,
+                     (c - clast) / std::max(t - tlast, 1e-9), memory_status().c_str());
         tlast = t;
+        clast = c;
     };
+    stamp("start");
     if (s_.atoms.empty()) fail<InvalidArgument>("surface: the structure has no atoms");
     if (!(o_.probe >= 0.0) || !std::isfinite(o_.probe))
         fail<InvalidArgument>("surface: probe radius must be >= 0 (got ", o_.probe, ")");
@@ -2004,19 +2050,58 @@ Mesh Surfacer::run(SurfaceReport* report) {
             if (ed.alive_face(static_cast<Index>(f)) && ed.min_sine(static_cast<Index>(f)) < 0.5)
                 dirty[f] = 3;
         ed.touched = &dirty;
+        // Each sweep's decision for a face depends only on the face and its neighbourhood, so
+        // the decisions are found in parallel first (plan) and the sequential sweep takes a
+        // face's planned one unless an edit of this sweep touched the face (dirty 0xff; the
+        // plan pass turns older 0xff into 3, the same bits): the same edits as a sequential
+        // sweep, in the same order.
+        std::vector<signed char> plan(ed.F.size(), 0);
+        auto make_plan = [&](unsigned char bit, auto&& decide) {
+#pragma omp parallel for schedule(dynamic, 65536) num_threads(threads_)
+            for (std::size_t f = 0; f < ed.F.size(); ++f) {
+                if (dirty[f] == 0xff) dirty[f] = 3;
+                if (dirty[f] & bit) plan[f] = decide(static_cast<Index>(f));
+            }
+        };
+        // (Faces that die in an edit are not always touched.)
+        constexpr signed char kClear = -2;
+        auto decision = [&](Index f, auto&& decide) -> signed char {
+            if (!ed.alive_face(f)) return kClear;
+            return dirty[f] == 0xff ? decide(f) : plan[f];
+        };
+        // Sweep 1: dead faces and faces of 30 degrees or more leave both sweeps (kClear),
+        // faces of 15 to 30 degrees only the first (kFlipOnly), poorer ones get an edit.
+        constexpr signed char kFlipOnly = -1, kPoor = 0;
+        auto decide_edit = [&](Index f) -> signed char {
+            if (!ed.alive_face(f)) return kClear;
+            const double q = ed.min_sine(f);
+            return q >= 0.5 ? kClear : q >= sin_target ? kFlipOnly : kPoor;
+        };
+        // Sweep 2: kClear, the first edge whose flip succeeds, or kNoFlip.
+        constexpr signed char kNoFlip = -1;
+        auto decide_flip = [&](Index f) -> signed char {
+            if (!ed.alive_face(f) || ed.min_sine(f) >= 0.5) return kClear;  // 30 degrees
+            for (int e = 0; e < 3; ++e) {
+                const Index a = ed.F[f][e], b = ed.F[f][(e + 1) % 3];
+                if (!(ed.prio[a] && ed.prio[b]) && ed.can_flip(f, e, min_dot))
+                    return static_cast<signed char>(e);
+            }
+            return kNoFlip;
+        };
         for (int iter = 0; iter < iterations; ++iter) {
             std::size_t changes = 0;
+            make_plan(1, decide_edit);
             for (Index f = 0; f < ed.F.size(); ++f) {
                 if (!(dirty[f] & 1)) continue;
-                if (!ed.alive_face(f)) {
+                const signed char d = decision(f, decide_edit);
+                if (d == kClear) {
                     dirty[f] = 0;
                     continue;
                 }
-                const double q = ed.min_sine(f);
-                if (q >= sin_target) {
+                if (d == kFlipOnly) {
                     // Not poor enough for this sweep until its corners change; the flip
-                    // sweep below still tries it if it is under 30 degrees.
-                    dirty[f] = q >= 0.5 ? 0 : static_cast<unsigned char>(dirty[f] & 2);
+                    // sweep below still tries it.
+                    dirty[f] &= 2;
                     continue;
                 }
                 dirty[f] &= 2;  // marked again when an edit changes its neighbourhood
@@ -2052,14 +2137,18 @@ Mesh Surfacer::run(SurfaceReport* report) {
                 changes += done_one;
             }
             // Flips that raise the minimum angle of poor triangles.
+            make_plan(2, decide_flip);
             for (Index f = 0; f < ed.F.size(); ++f) {
                 if (!(dirty[f] & 2)) continue;
-                if (!ed.alive_face(f) || ed.min_sine(f) >= 0.5) {  // 30 degrees
+                const signed char d = decision(f, decide_flip);
+                if (d == kClear) {
                     dirty[f] = 0;
                     continue;
                 }
                 dirty[f] &= 1;
-                for (int e = 0; e < 3; ++e) {
+                // The planned edge flips (the earlier ones fail, their neighbourhood being
+                // unchanged); the later ones are tried should it not.
+                for (int e = std::max<int>(d, 0); d != kNoFlip && e < 3; ++e) {
                     const Index a = ed.F[f][e], b = ed.F[f][(e + 1) % 3];
                     if (ed.prio[a] && ed.prio[b]) continue;
                     if (ed.flip(f, e, min_dot)) {

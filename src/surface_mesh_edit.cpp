@@ -173,16 +173,20 @@ bool MeshEditor::collapse(Index a, Index b, double min_angle_after) {
     return true;
 }
 
-bool MeshEditor::flip(Index f, int edge, double min_dot) {
-    ensure_built();
+bool MeshEditor::flip_target(Index f, int edge, double min_dot, Index& g, Index& z) const {
     if (fdead_[f]) return false;
     const Index u = F[f][edge], v = F[f][(edge + 1) % 3], w = F[f][(edge + 2) % 3];
-    const Index g = other_face(f, u, v);
+    g = other_face(f, u, v);
     if (g == kInvalid) return false;
-    Index z = kInvalid;
+    z = kInvalid;
     for (Index q : F[g])
         if (q != u && q != v) z = q;
     if (z == kInvalid || z == w) return false;
+    // The conditions, the most selective first (few flips raise the minimum angle).
+    const double old_q = std::min(min_sine(f), min_sine(g));
+    const double new_q =
+        std::min(triangle_min_sine(P[u], P[z], P[w]), triangle_min_sine(P[z], P[v], P[w]));
+    if (!(new_q > old_q * 1.0001)) return false;
     if (vf_[u].size() <= 3 || vf_[v].size() <= 3) return false;
     if (has_edge(w, z) || !compatible(w, z)) return false;
     const Vec3 nf = normal(u, v, w), ng = normal(v, u, z);
@@ -192,11 +196,19 @@ bool MeshEditor::flip(Index f, int edge, double min_dot) {
     const Vec3 avg = nf.normalized() + ng.normalized();
     if (n1.dot(avg) <= 0.0 || n2.dot(avg) <= 0.0) return false;
     const double old_dot = nf.normalized().dot(ng.normalized());
-    if (n1.dot(n2) / (l1 * l2) < std::min(old_dot, min_dot)) return false;
-    const double old_q = std::min(min_sine(f), min_sine(g));
-    const double new_q =
-        std::min(triangle_min_sine(P[u], P[z], P[w]), triangle_min_sine(P[z], P[v], P[w]));
-    if (new_q <= old_q * 1.0001) return false;
+    return n1.dot(n2) / (l1 * l2) >= std::min(old_dot, min_dot);
+}
+
+bool MeshEditor::can_flip(Index f, int edge, double min_dot) const {
+    Index g = kInvalid, z = kInvalid;
+    return built_ && flip_target(f, edge, min_dot, g, z);
+}
+
+bool MeshEditor::flip(Index f, int edge, double min_dot) {
+    ensure_built();
+    Index g = kInvalid, z = kInvalid;
+    if (!flip_target(f, edge, min_dot, g, z)) return false;
+    const Index u = F[f][edge], v = F[f][(edge + 1) % 3], w = F[f][(edge + 2) % 3];
     F[f] = {u, z, w};
     F[g] = {z, v, w};
 

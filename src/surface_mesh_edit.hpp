@@ -83,6 +83,9 @@ public:
     /// of the two faces and does not fold them more than @p max_fold (cosine of the largest
     /// allowed angle between the new normals: flip only if dot >= min(old dot, max_fold)).
     bool flip(Index f, int edge, double min_dot);
+    /// Whether flip(f, edge, min_dot) would flip, without changing anything (so threads may
+    /// ask at once); false before build().
+    bool can_flip(Index f, int edge, double min_dot) const;
     /// triangle_min_sine() of face f.
     double min_sine(Index f) const;
     /// Compacts: removes dead faces and vertices; @p keep receives old -> new vertex
@@ -95,6 +98,9 @@ public:
 private:
     Vec3 normal(Index a, Index b, Index c) const { return (P[b] - P[a]).cross(P[c] - P[a]); }
     bool has_edge(Index a, Index b) const;
+    /// The checks of flip(): true if it would flip, with the face g across the edge and the
+    /// corner z of g opposite it.
+    bool flip_target(Index f, int edge, double min_dot, Index& g, Index& z) const;
     Index other_face(Index f, Index u, Index v) const;
     void remove_from(Index v, Index f);
     void touch_around(Index f) {

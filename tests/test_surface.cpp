@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <fstream>
 #include <molmra/error.hpp>
+#include <molmra/shapes.hpp>
 #include <molmra/surface.hpp>
 #include <sstream>
 #include <string>
@@ -512,6 +513,31 @@ TEST_P(SurfaceFreeSasa, SesManifoldAndQuality) {
 
 INSTANTIATE_TEST_SUITE_P(Proteins, SurfaceFreeSasa,
                          ::testing::Values("1ubq.pdb", "1d3z.pdb", "1a0q.pdb"));
+
+// can_flip() answers as flip() would, without changing the mesh: the clean-up plans its
+// flips in parallel with it.
+TEST(Surface, CanFlipAgreesWithFlip) {
+    const Mesh m = make_noisy_sphere(2, 0.3, 7);
+    detail::MeshEditor base;
+    for (Index v = 0; v < m.num_vertices(); ++v) base.P.push_back(m.position(v));
+    base.F = m.faces();
+    base.prio.assign(base.P.size(), 0);
+    base.tag.assign(base.P.size(), {kInvalid, kInvalid});
+    base.build();
+    const double min_dot = std::cos(30.0 * kPi / 180.0);
+    int flips = 0, refusals = 0;
+    for (Index f = 0; f < base.F.size(); ++f)
+        for (int e = 0; e < 3; ++e) {
+            detail::MeshEditor ed = base;
+            const bool can = ed.can_flip(f, e, min_dot);
+            EXPECT_EQ(ed.F, base.F);  // nothing changed
+            EXPECT_EQ(ed.flip(f, e, min_dot), can) << f << " " << e;
+            (can ? flips : refusals)++;
+        }
+    EXPECT_GT(flips, 10);  // both answers occur
+    EXPECT_GT(refusals, 10);
+    EXPECT_FALSE(detail::MeshEditor{}.can_flip(0, 0, min_dot));  // not built
+}
 
 // Several vertices projected onto one point (a corner where three vdW spheres meet) form a
 // patch of zero-area faces. Collapses must be able to merge them one at a time: a collapse
