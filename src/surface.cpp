@@ -2168,10 +2168,9 @@ Mesh Surfacer::run(SurfaceReport* report) {
     auto compact = [&]() {
         std::vector<Index> keep;
         ed.compact(keep);
-        std::vector<Feature> nfeat(ed.P.size());
-        for (std::size_t v = 0; v < keep.size(); ++v)
-            if (keep[v] != kInvalid) nfeat[keep[v]] = feat[v];
-        feat.swap(nfeat);
+        for (std::size_t v = 0; v < keep.size(); ++v)  // in place: keep[v] <= v
+            if (keep[v] != kInvalid) feat[keep[v]] = feat[v];
+        feat.resize(ed.P.size());
     };
     compact();
     stamp("compact");
@@ -2300,7 +2299,7 @@ Mesh Surfacer::run(SurfaceReport* report) {
         }
     }
 
-    // Output mesh: the kept vertices and faces in their order, copied in parallel.
+    // Output mesh: the kept vertices (copied in parallel) and faces, in their order.
     Mesh mesh;
     std::vector<Index> out_index(nv2, kInvalid);
     Index nout = 0;
@@ -2311,27 +2310,15 @@ Mesh Surfacer::run(SurfaceReport* report) {
     for (std::size_t v = 0; v < nv2; ++v)
         if (out_index[v] != kInvalid) mesh.set_position(out_index[v], ed.P[v]);
     {
-        // Faces: one pass counts the kept ones per run of 64k, a second copies each run to
-        // its offset.
-        constexpr std::size_t kRun = std::size_t{1} << 16;
-        const std::size_t nf = ed.F.size(), nrun = (nf + kRun - 1) / kRun;
-        std::vector<std::size_t> roff(nrun + 1, 0);
-#pragma omp parallel for schedule(static) num_threads(threads_)
-        for (std::size_t r = 0; r < nrun; ++r)
-            for (std::size_t f = r * kRun; f < std::min(nf, (r + 1) * kRun); ++f)
-                roff[r + 1] += out_index[ed.F[f][0]] != kInvalid;
-        for (std::size_t r = 0; r < nrun; ++r) roff[r + 1] += roff[r];
+        // Faces: the editor's array, taken over and compacted in place (the kept faces in
+        // order, renumbered; no copy of the largest array).
         std::vector<Face>& out_faces = mesh.faces();
-        out_faces.resize(roff[nrun]);
-#pragma omp parallel for schedule(static) num_threads(threads_)
-        for (std::size_t r = 0; r < nrun; ++r) {
-            std::size_t q = roff[r];
-            for (std::size_t f = r * kRun; f < std::min(nf, (r + 1) * kRun); ++f) {
-                const Face& t = ed.F[f];
-                if (out_index[t[0]] != kInvalid)
-                    out_faces[q++] = {out_index[t[0]], out_index[t[1]], out_index[t[2]]};
-            }
-        }
+        out_faces = std::move(ed.F);
+        std::size_t m = 0;
+        for (const Face t : out_faces)
+            if (out_index[t[0]] != kInvalid)
+                out_faces[m++] = {out_index[t[0]], out_index[t[1]], out_index[t[2]]};
+        out_faces.resize(m);
     }
 
     stamp("output");

@@ -228,37 +228,32 @@ std::size_t MeshEditor::num_alive_faces() const {
 }
 
 void MeshEditor::compact(std::vector<Index>& keep) {
+    // In place and in order (no new arrays): the vertices of the live faces move to the
+    // front (keep[v] <= v), then the live faces, renumbered.
+    constexpr Index kUsed = 0;
     keep.assign(P.size(), kInvalid);
-    std::vector<char> used(P.size(), 0);
-    std::vector<Face> nf;
-    nf.reserve(F.size());
-    for (Index f = 0; f < F.size(); ++f)
-        if (!fdead_[f]) {
-            nf.push_back(F[f]);
-            for (Index v : F[f]) used[v] = 1;
-        }
+    for (std::size_t f = 0; f < F.size(); ++f)
+        if (!fdead_[f])
+            for (Index v : F[f]) keep[v] = kUsed;
     Index n = 0;
-    for (Index v = 0; v < P.size(); ++v) n += used[v];
-    std::vector<Vec3> np;
-    std::vector<std::uint8_t> npr;
-    std::vector<std::array<std::uint32_t, 2>> ntag;
-    np.reserve(n);
-    npr.reserve(n);
-    ntag.reserve(n);
-    n = 0;
     for (Index v = 0; v < P.size(); ++v)
-        if (used[v]) {
-            keep[v] = n++;
-            np.push_back(P[v]);
-            npr.push_back(prio[v]);
-            ntag.push_back(tag[v]);
+        if (keep[v] == kUsed) {
+            keep[v] = n;
+            P[n] = P[v];
+            prio[n] = prio[v];
+            tag[n] = tag[v];
+            ++n;
         }
-    for (Face& t : nf)
-        for (Index& v : t) v = keep[v];
-    P.swap(np);
-    F.swap(nf);
-    prio.swap(npr);
-    tag.swap(ntag);
+    P.resize(n);
+    prio.resize(n);
+    tag.resize(n);
+    std::size_t m = 0;
+    for (std::size_t f = 0; f < F.size(); ++f)
+        if (!fdead_[f]) {
+            const Face t = F[f];
+            F[m++] = {keep[t[0]], keep[t[1]], keep[t[2]]};
+        }
+    F.resize(m);
     fdead_.assign(F.size(), 0);
     vdead_.assign(P.size(), 0);
     vf_.release();

@@ -89,7 +89,8 @@ public:
     /// triangle_min_sine() of face f.
     double min_sine(Index f) const;
     /// Compacts: removes dead faces and vertices; @p keep receives old -> new vertex
-    /// (kInvalid for removed). The adjacency is rebuilt when next needed (often never).
+    /// (kInvalid for removed; keep[v] <= v, the order is kept). In place: no new arrays. The
+    /// adjacency is rebuilt when next needed (often never).
     void compact(std::vector<Index>& keep);
     std::size_t num_alive_faces() const;
     /// Faces around v (after ensure_built()).
