@@ -572,6 +572,16 @@ TEST(Surface, CoincidentVerticesCollapse) {
             if (ed.alive_vertex(a)) ed.collapse(a, 6, 0.0);
     std::vector<Index> keep;
     ed.compact(keep);
+    // In place and in order: the surviving vertices keep their order and move down.
+    ASSERT_EQ(keep.size(), 14u);
+    Index next = 0;
+    for (Index v = 0; v < keep.size(); ++v) {
+        EXPECT_EQ(keep[v] == kInvalid, v > 6 && v < 13) << v;  // the merged copies
+        if (keep[v] == kInvalid) continue;
+        EXPECT_EQ(keep[v], next++);
+    }
+    EXPECT_EQ(ed.P.size(), next);
+    EXPECT_TRUE(ed.P[keep[13]].isApprox(Vec3(0, 0, -1)));
     Mesh m;
     m.resize_vertices(static_cast<Index>(ed.P.size()));
     for (std::size_t v = 0; v < ed.P.size(); ++v) m.set_position(static_cast<Index>(v), ed.P[v]);
