@@ -103,22 +103,40 @@ UnionOfBalls::UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii,
     drop_contained_balls(threads);
     const std::size_t n = c_.size();
 
-    // Neighbour lists: balls that intersect.
-    std::vector<std::vector<std::uint32_t>> nb(n);
-#pragma omp parallel for schedule(dynamic, 256) num_threads(threads)
-    for (std::size_t i = 0; i < n; ++i) {
-        cells_.query(c_[i], r_[i] + rmax_, [&](std::uint32_t j) {
-            if (j == i) return;
-            const double d2 = (c_[j] - c_[i]).squaredNorm();
-            const double s = r_[i] + r_[j];
-            if (d2 < s * s) nb[i].push_back(j);
-        });
-        std::sort(nb[i].begin(), nb[i].end());
-    }
+    // Neighbour lists: balls that intersect, sorted. Each thread lists a run of balls into
+    // its own array (no array per ball), then the runs are copied into place.
+    const int parts = std::max(1, threads);
+    std::vector<std::vector<std::uint32_t>> part(static_cast<std::size_t>(parts));
+    std::vector<std::size_t> first(static_cast<std::size_t>(parts) + 1);
+    for (int t = 0; t <= parts; ++t)
+        first[static_cast<std::size_t>(t)] =
+            n * static_cast<std::size_t>(t) / static_cast<std::size_t>(parts);
     nbr_start_.assign(n + 1, 0);
-    for (std::size_t i = 0; i < n; ++i)
-        nbr_start_[i + 1] = nbr_start_[i] + static_cast<std::uint32_t>(nb[i].size());
+#pragma omp parallel for schedule(static, 1) num_threads(parts)
+    for (int t = 0; t < parts; ++t) {
+        std::vector<std::uint32_t>& list = part[static_cast<std::size_t>(t)];
+        for (std::size_t i = first[static_cast<std::size_t>(t)];
+             i < first[static_cast<std::size_t>(t) + 1]; ++i) {
+            const std::size_t b = list.size();
+            cells_.query(c_[i], r_[i] + rmax_, [&](std::uint32_t j) {
+                if (j == i) return;
+                const double d2 = (c_[j] - c_[i]).squaredNorm();
+                const double s = r_[i] + r_[j];
+                if (d2 < s * s) list.push_back(j);
+            });
+            std::sort(list.begin() + static_cast<std::ptrdiff_t>(b), list.end());
+            nbr_start_[i + 1] = static_cast<std::uint32_t>(list.size() - b);  // count for now
+        }
+    }
+    for (std::size_t i = 0; i < n; ++i) nbr_start_[i + 1] += nbr_start_[i];
     nbr_.resize(nbr_start_[n]);
+#pragma omp parallel for schedule(static, 1) num_threads(parts)
+    for (int t = 0; t < parts; ++t) {
+        const std::vector<std::uint32_t>& list = part[static_cast<std::size_t>(t)];
+        std::copy(list.begin(), list.end(),
+                  nbr_.begin() + nbr_start_[first[static_cast<std::size_t>(t)]]);
+    }
+    part.clear();
     caps_.resize(nbr_start_[n]);
     // Per ball, its neighbours in the order of caps_ (largest cap first), for the set-up of
     // the circles below.
@@ -133,9 +151,9 @@ UnionOfBalls::UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii,
         std::vector<Ordered> order;
 #pragma omp for schedule(dynamic, 256)
         for (std::size_t i = 0; i < n; ++i) {
-            std::copy(nb[i].begin(), nb[i].end(), nbr_.begin() + nbr_start_[i]);
             order.clear();
-            for (std::uint32_t k : nb[i]) {
+            for (std::uint32_t s = nbr_start_[i]; s < nbr_start_[i + 1]; ++s) {
+                const std::uint32_t k = nbr_[s];
                 const Vec3 w = c_[k] - c_[i];
                 const double w2 = w.squaredNorm();
                 const double t = 0.5 * (w2 - r_[k] * r_[k] * (1.0 - 1e-12));
