@@ -349,11 +349,16 @@ BemSolution::BemSolution(const Mesh& boundary, const std::vector<Vec3>& position
     b.tail(n) = rhs.tail(n) / d2;
     Eigen::VectorXd sol = Eigen::VectorXd::Zero(2 * n);
     if (options.progress && !options.progress(0.0, "bem")) fail<Cancelled>("bem: cancelled");
-    auto tick = [&](int it, double) {
-        if (options.progress &&
-            !options.progress(std::min(0.99, it / static_cast<double>(options.max_iterations)),
-                              "bem"))
-            fail<Cancelled>("bem: cancelled");
+    // Progress: the larger of the share of the iterations used and the residual's fall on a
+    // log scale (1 at the tolerance; GMRES's residual falls about geometrically), never
+    // going back.
+    double shown = 0.0;
+    auto tick = [&](int it, double rel) {
+        double f = it / static_cast<double>(options.max_iterations);
+        if (rel > 0.0 && rel < 1.0 && options.tolerance < 1.0)
+            f = std::max(f, std::log(rel) / std::log(options.tolerance));
+        shown = std::max(shown, std::min(0.99, f));
+        if (options.progress && !options.progress(shown, "bem")) fail<Cancelled>("bem: cancelled");
     };
     int iterations = 0;
     const double rel =

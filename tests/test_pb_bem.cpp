@@ -3,6 +3,7 @@
 // without salt, Kirkwood's series), its errors, and on ubiquitin against APBS.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <functional>
 #include <map>
@@ -14,6 +15,7 @@
 #include <molmra/structure.hpp>
 #include <molmra/surface.hpp>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "test_util.hpp"
@@ -83,6 +85,27 @@ TEST(Bem, ChargeAtTheCentreOfASphere) {
         EXPECT_LT(worst[1], 0.015) << "salt " << salt;
         EXPECT_LT(worst[1], 0.6 * worst[0]) << "salt " << salt;
     }
+}
+
+// The progress runs from 0 to 1 without going back, and follows the residual: at the
+// tolerance it is near the end, although far fewer iterations than the limit were used.
+TEST(Bem, ProgressFollowsTheResidual) {
+    BemOptions o = sphere_options(0.15);
+    std::vector<double> fractions;
+    o.progress = [&](double f, std::string_view stage) {
+        EXPECT_EQ(stage, "bem");
+        fractions.push_back(f);
+        return true;
+    };
+    const BemSolution sol(make_icosphere(3, kA), {Vec3::Zero()}, {1.0}, o);
+    ASSERT_GE(fractions.size(), 3u);
+    EXPECT_EQ(fractions.front(), 0.0);
+    EXPECT_EQ(fractions.back(), 1.0);
+    EXPECT_TRUE(std::is_sorted(fractions.begin(), fractions.end()));
+    const double before_end = fractions[fractions.size() - 2];
+    EXPECT_LT(sol.report().iterations, o.max_iterations / 5);
+    EXPECT_GT(before_end, 0.8);  // by the residual; the iterations alone give under 0.2
+    EXPECT_LE(before_end, 0.99);
 }
 
 // A charge 2.5 A off the centre, no salt: outside,

@@ -53,8 +53,10 @@ struct BemOptions {
     /// whether to place their polar hydrogens first (see ElectrostaticsOptions).
     ChargeOptions charges;
     bool polar_hydrogens = true;
-    Logger log;         ///< Info: charges, boundary size, iterations and seconds
-    Progress progress;  ///< stage "bem"; returning false throws Cancelled
+    Logger log;  ///< Info: charges, boundary size, iterations and seconds
+    /// Stage "bem", once per GMRES iteration: the larger of the share of max_iterations used
+    /// and log(residual) / log(tolerance), never decreasing. Returning false throws Cancelled.
+    Progress progress;
 };
 
 /// What the solver did.
