@@ -2055,32 +2055,34 @@ Mesh Surfacer::run(SurfaceReport* report) {
         // face's planned one unless an edit of this sweep touched the face (dirty 0xff; the
         // plan pass turns older 0xff into 3, the same bits): the same edits as a sequential
         // sweep, in the same order.
+        // Dead faces leave both sweeps (kClear); the decide functions take live ones.
+        constexpr signed char kClear = -2;
+        auto judge = [&](Index f, auto&& decide) -> signed char {
+            return ed.alive_face(f) ? decide(f) : kClear;
+        };
         std::vector<signed char> plan(ed.F.size(), 0);
         auto make_plan = [&](unsigned char bit, auto&& decide) {
 #pragma omp parallel for schedule(dynamic, 65536) num_threads(threads_)
             for (std::size_t f = 0; f < ed.F.size(); ++f) {
                 if (dirty[f] == 0xff) dirty[f] = 3;
-                if (dirty[f] & bit) plan[f] = decide(static_cast<Index>(f));
+                if (dirty[f] & bit) plan[f] = judge(static_cast<Index>(f), decide);
             }
         };
-        // (Faces that die in an edit are not always touched.)
-        constexpr signed char kClear = -2;
+        // (Faces that die in an edit are not always touched, hence judge() again.)
         auto decision = [&](Index f, auto&& decide) -> signed char {
-            if (!ed.alive_face(f)) return kClear;
-            return dirty[f] == 0xff ? decide(f) : plan[f];
+            return dirty[f] == 0xff || !ed.alive_face(f) ? judge(f, decide) : plan[f];
         };
-        // Sweep 1: dead faces and faces of 30 degrees or more leave both sweeps (kClear),
-        // faces of 15 to 30 degrees only the first (kFlipOnly), poorer ones get an edit.
+        // Sweep 1: faces of 30 degrees or more leave both sweeps (kClear), faces of 15 to 30
+        // degrees only the first (kFlipOnly), poorer ones get an edit.
         constexpr signed char kFlipOnly = -1, kPoor = 0;
         auto decide_edit = [&](Index f) -> signed char {
-            if (!ed.alive_face(f)) return kClear;
             const double q = ed.min_sine(f);
             return q >= 0.5 ? kClear : q >= sin_target ? kFlipOnly : kPoor;
         };
         // Sweep 2: kClear, the first edge whose flip succeeds, or kNoFlip.
         constexpr signed char kNoFlip = -1;
         auto decide_flip = [&](Index f) -> signed char {
-            if (!ed.alive_face(f) || ed.min_sine(f) >= 0.5) return kClear;  // 30 degrees
+            if (ed.min_sine(f) >= 0.5) return kClear;  // 30 degrees
             for (int e = 0; e < 3; ++e) {
                 const Index a = ed.F[f][e], b = ed.F[f][(e + 1) % 3];
                 if (!(ed.prio[a] && ed.prio[b]) && ed.can_flip(f, e, min_dot))
