@@ -359,6 +359,84 @@ UnionOfBalls::UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii,
         C.ac = bc;
         C.ar = br * (1.0 + 1e-12) + 1e-12 * C.rho;
     }
+    find_exposed_caps(threads);
+}
+
+void UnionOfBalls::find_exposed_caps(int threads) {
+    // The boundary of the exposed region E of sphere i (the points of the sphere inside no
+    // other ball) lies on the exposed arcs of the circles on it. If all those arcs lie in a
+    // cap C, the rest of the sphere, an open cap without boundary points of E, lies wholly
+    // in E or wholly outside it: one point of it (the antipode of C's axis) tells which. If
+    // it is buried, E lies in C. The axis: the mean direction of the arcs' middles, weighted
+    // by their lengths; the half-angle: the largest angle of an arc point from it.
+    const std::size_t n = c_.size();
+    exposed_cap_.assign(n, ExposedCap{});
+    std::vector<std::uint32_t> start(n + 1, 0), on;  // circles on each sphere (CSR)
+    for (const Circle& C : circles_) {
+        ++start[C.i + 1];
+        ++start[C.j + 1];
+    }
+    for (std::size_t i = 0; i < n; ++i) start[i + 1] += start[i];
+    on.resize(start[n]);
+    {
+        std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
+        for (std::uint32_t k = 0; k < circles_.size(); ++k) {
+            on[fill[circles_[k].i]++] = k;
+            on[fill[circles_[k].j]++] = k;
+        }
+    }
+#pragma omp parallel for schedule(dynamic, 256) num_threads(threads)
+    for (std::size_t i = 0; i < n; ++i) {
+        if (!exposed_[i] || start[i] == start[i + 1]) continue;
+        const double R = r_[i];
+        Vec3 sum = Vec3::Zero();
+        for (std::uint32_t q = start[i]; q < start[i + 1]; ++q) {
+            const Circle& C = circles_[on[q]];
+            for (std::uint32_t a = C.arc_begin; a < C.arc_end; ++a) {
+                const ArcFrame& f = arc_frames_[a];
+                sum += arcs_[a].second * (C.c + C.rho * (f.mu * C.u + f.mv * C.v) - c_[i]);
+            }
+        }
+        const double len = sum.norm();
+        if (!(len > 1e-9 * R)) continue;
+        const Vec3 axis = sum / len;
+        // The smallest axis component of an arc point: on circle c + rho (cos t u + sin t v)
+        // it is axis.(c - c_i) + rho A cos(t - t0); the arc's minimum is at t0 + half a turn
+        // if the arc holds that direction, else at an end.
+        double lowest = R;
+        for (std::uint32_t q = start[i]; q < start[i + 1]; ++q) {
+            const Circle& C = circles_[on[q]];
+            const double base = axis.dot(C.c - c_[i]);
+            const double au = axis.dot(C.u), av = axis.dot(C.v);
+            const double A = std::sqrt(au * au + av * av);
+            for (std::uint32_t a = C.arc_begin; a < C.arc_end; ++a) {
+                const ArcFrame& f = arc_frames_[a];
+                const double low =
+                    A > 1e-15 && -(au * f.mu + av * f.mv) >= f.cos_half * A
+                        ? base - C.rho * A
+                        : base + C.rho * std::min(au * f.su + av * f.sv, au * f.eu + av * f.ev);
+                lowest = std::min(lowest, low);
+            }
+        }
+        const double cos = lowest / R - 1e-9;  // a margin for the rounding of the arcs
+        if (!(cos > -0.999)) continue;         // nearly the whole sphere: no gain
+        if (!buried(c_[i] - R * axis, static_cast<std::uint32_t>(i))) continue;
+        exposed_cap_[i] = {axis, cos, std::sqrt(std::max(0.0, 1.0 - cos * cos))};
+    }
+}
+
+double UnionOfBalls::exposed_gap(std::uint32_t i, const Vec3& x, double d2, double gap) const {
+    const ExposedCap& e = exposed_cap_[i];
+    if (e.sin < 0.0) return gap;
+    // x at angle alpha from the axis, beyond the half-angle theta: the nearest point of the
+    // cap is on its rim, in the plane of x and the axis, at distance
+    // sqrt(d^2 + R^2 - 2 d R cos(alpha - theta)).
+    const double ca = e.axis.dot(x - c_[i]);  // d cos(alpha)
+    if (ca >= e.cos * std::sqrt(d2)) return gap;
+    const double sa = std::sqrt(std::max(0.0, d2 - ca * ca));  // d sin(alpha)
+    const double R = r_[i];
+    const double rim2 = d2 + R * R - 2.0 * R * (ca * e.cos + sa * e.sin);
+    return std::max(gap, std::sqrt(std::max(0.0, rim2)));
 }
 
 void UnionOfBalls::drop_contained_balls(int threads) {
@@ -527,9 +605,9 @@ bool UnionOfBalls::nearest_on_circle(std::uint32_t k, const Vec3& x, Vec3& y, bo
 NearestPoint UnionOfBalls::nearest(const Vec3& x, const NearestQuery& query) const {
     double stop_below = query.stop_below;  // 0 outside the union (below)
     NearestPoint r;
-    // Candidate balls sorted by the distance of x to their sphere, a lower bound of the
-    // distance to any boundary point on that sphere: the scan stops at the first ball whose
-    // bound exceeds the best distance found.
+    // Candidate balls sorted by a lower bound of the distance to any boundary point on
+    // their sphere (the distance to the sphere, or to the cap holding its exposed region):
+    // the scan stops at the first ball whose bound exceeds the best distance found.
     // The candidates are taken in increasing order by repeated minimum selection (the scan
     // usually ends after one or two), switching to a sort if many are visited.
     thread_local std::vector<std::pair<double, std::uint32_t>> cand;
@@ -544,7 +622,9 @@ NearestPoint UnionOfBalls::nearest(const Vec3& x, const NearestQuery& query) con
         const double hi = R + query.dmax, lo = R - query.dmax;
         if (d2 >= hi * hi || (lo > 0.0 && d2 <= lo * lo)) return;
         const double gap = std::abs(std::sqrt(d2) - R);
-        if (gap < query.dmax) cand.emplace_back(gap, i);
+        if (gap >= query.dmax) return;
+        const double bound = exposed_gap(i, x, d2, gap);
+        if (bound < query.dmax) cand.emplace_back(bound, i);
     });
     r.inside = in;
     if (!in) stop_below = 0.0;  // outside the union the exact distance is wanted
@@ -568,15 +648,15 @@ NearestPoint UnionOfBalls::nearest(const Vec3& x, const NearestQuery& query) con
                 next = 0;
             }
         }
-        const double gap = c.first;
+        const double bound = c.first;
         const std::uint32_t i = c.second;
-        if (gap >= best) break;
+        if (bound >= best) break;
         const Vec3 d = x - c_[i];
         const double dc = d.norm();
         if (dc > 1e-12) {
             const Vec3 yc = c_[i] + d * (r_[i] / dc);
             if (!buried(yc, i)) {
-                best = gap;
+                best = std::abs(dc - r_[i]);  // >= bound (equal up to rounding)
                 r.y = yc;
                 r.feature = {Feature::Sphere, i};
                 r.found = true;

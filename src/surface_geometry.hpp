@@ -192,6 +192,18 @@ private:
         double mu, mv, cos_half, su, sv, eu, ev;
     };
     std::vector<ArcFrame> arc_frames_;
+    // Per ball: a cap of its sphere holding all of its exposed region, for a lower bound of
+    // the distance to it that is tighter than the distance to the sphere (nearest()):
+    // unit axis and the cosine and sine of the half-angle; sine < 0 where none is known.
+    struct ExposedCap {
+        Vec3 axis = Vec3::Zero();
+        double cos = -1.0, sin = -1.0;
+    };
+    std::vector<ExposedCap> exposed_cap_;
+    void find_exposed_caps(int threads);
+    // Lower bound of the distance from x to the exposed region of ball i's sphere, given
+    // d2 = |x - c_i|^2 and gap = | |x - c_i| - R_i |.
+    double exposed_gap(std::uint32_t i, const Vec3& x, double d2, double gap) const;
 };
 
 }  // namespace molmra::detail

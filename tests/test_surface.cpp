@@ -209,6 +209,116 @@ TEST(Surface, SesTwoAtomsClosedForm) {
 // Atoms inside other atoms (identical copies, a concentric smaller atom, a contained one)
 // add nothing: every surface type gives the same mesh as without them. An identical copy
 // used to put its sphere patch on the SES twice (+7 % area).
+// The nearest boundary point of a union of balls, by brute force: it is the radial point of
+// a sphere, the nearest point of an intersection circle, or a point where three spheres
+// meet, whichever of those that lies in no other ball is nearest.
+TEST(Surface, NearestBoundaryPointMatchesBruteForce) {
+    std::uint64_t state = 777;
+    auto uniform = [&state](double lo, double hi) {
+        state = state * 6364136223846793005ull + 1442695040888963407ull;
+        return lo + (hi - lo) * static_cast<double>(state >> 11) * 0x1.0p-53;
+    };
+    std::size_t kinds[3] = {0, 0, 0}, inside = 0;
+    for (int cluster = 0; cluster < 4; ++cluster) {
+        std::vector<Vec3> c;
+        std::vector<double> r;
+        for (int i = 0; i < 40; ++i) {
+            c.emplace_back(uniform(0, 11), uniform(0, 11), uniform(0, 11));
+            r.push_back(uniform(2.6, 3.4));
+        }
+        const std::size_t n = c.size();
+        auto exposed = [&](const Vec3& y, std::initializer_list<std::size_t> on) {
+            for (std::size_t m = 0; m < n; ++m) {
+                bool skip = false;
+                for (std::size_t o : on) skip |= m == o;
+                if (!skip && (y - c[m]).squaredNorm() < r[m] * r[m] * (1.0 - 1e-9)) return false;
+            }
+            return true;
+        };
+        // Exposed points where three spheres meet (trilateration).
+        std::vector<Vec3> corners;
+        for (std::size_t i = 0; i < n; ++i)
+            for (std::size_t j = i + 1; j < n; ++j)
+                for (std::size_t k = j + 1; k < n; ++k) {
+                    const double d = (c[j] - c[i]).norm();
+                    const Vec3 ex = (c[j] - c[i]) / d;
+                    const double ii = ex.dot(c[k] - c[i]);
+                    const Vec3 w = c[k] - c[i] - ii * ex;
+                    if (w.norm() < 1e-9) continue;
+                    const Vec3 ey = w.normalized(), ez = ex.cross(ey);
+                    const double jj = ey.dot(c[k] - c[i]);
+                    const double px = (r[i] * r[i] - r[j] * r[j] + d * d) / (2.0 * d);
+                    const double py =
+                        (r[i] * r[i] - r[k] * r[k] + ii * ii + jj * jj) / (2.0 * jj) - ii / jj * px;
+                    const double z2 = r[i] * r[i] - px * px - py * py;
+                    if (z2 <= 0.0) continue;
+                    for (double sg : {-1.0, 1.0}) {
+                        const Vec3 y = c[i] + px * ex + py * ey + sg * std::sqrt(z2) * ez;
+                        if (exposed(y, {i, j, k})) corners.push_back(y);
+                    }
+                }
+        ASSERT_FALSE(corners.empty());
+        const detail::UnionOfBalls U(c, r, 2);
+        std::vector<std::uint32_t> exposed_balls;
+        for (std::uint32_t i = 0; i < n; ++i)
+            if (U.exposed(i)) exposed_balls.push_back(i);
+        for (int qn = 0; qn < 600; ++qn) {
+            // Half the points near a sphere (where the nearest points are), half anywhere.
+            Vec3 x(uniform(-3, 14), uniform(-3, 14), uniform(-3, 14));
+            if (qn % 2) {
+                const std::size_t i = static_cast<std::size_t>(uniform(0, 40)) % n;
+                x = c[i] + (x - c[i]).normalized() * (r[i] + uniform(-2.0, 1.0));
+            }
+            double best = 1e300;
+            for (const Vec3& y : corners) best = std::min(best, (x - y).norm());
+            bool in = false;
+            for (std::size_t i = 0; i < n; ++i) {
+                in |= (x - c[i]).norm() < r[i];
+                const Vec3 y = c[i] + (x - c[i]).normalized() * r[i];
+                if (exposed(y, {i})) best = std::min(best, (x - y).norm());
+                for (std::size_t j = i + 1; j < n; ++j) {
+                    const double d = (c[j] - c[i]).norm();
+                    if (d >= r[i] + r[j] || d <= std::abs(r[i] - r[j])) continue;
+                    const Vec3 nn = (c[j] - c[i]) / d;
+                    const double a = (d * d + r[i] * r[i] - r[j] * r[j]) / (2.0 * d);
+                    const Vec3 cc = c[i] + a * nn;
+                    const double rho = std::sqrt(r[i] * r[i] - a * a);
+                    Vec3 t = x - cc;
+                    t -= nn * nn.dot(t);
+                    if (t.norm() < 1e-9) continue;
+                    const Vec3 yc = cc + t.normalized() * rho;
+                    if (exposed(yc, {i, j})) best = std::min(best, (x - yc).norm());
+                }
+            }
+            inside += in;
+            const detail::NearestPoint q = U.nearest(x, {30.0});
+            ASSERT_TRUE(q.found);
+            EXPECT_EQ(q.inside, in) << "cluster " << cluster << " query " << qn;
+            EXPECT_NEAR(q.dist, best, 1e-9) << "cluster " << cluster << " query " << qn;
+            EXPECT_NEAR((x - q.y).norm(), q.dist, 1e-9);
+            kinds[std::min<int>(q.feature.kind, 2)]++;
+            if (!in) continue;
+            // Inside, with the exposed balls only, and stopping below a distance: a point
+            // closer than it if there is one, else the nearest.
+            const double stop = uniform(0.2, 2.0);
+            const detail::NearestPoint s = U.nearest(x, {30.0, stop, &exposed_balls, true});
+            ASSERT_TRUE(s.found);
+            if (best < stop) {
+                EXPECT_LT(s.dist, stop);
+                EXPECT_GE(s.dist, best - 1e-9);
+            } else {
+                EXPECT_NEAR(s.dist, best, 1e-9);
+            }
+        }
+    }
+    // All three kinds of nearest points occurred, and points inside and outside.
+    EXPECT_GT(kinds[0], 50u);
+    EXPECT_GT(kinds[1], 50u);
+    EXPECT_GT(kinds[2], 20u);
+    EXPECT_GT(inside, 300u);
+    EXPECT_LT(inside, 2100u);
+}
+
 TEST(Surface, ContainedAndDuplicateAtomsChangeNothing) {
     const std::vector<std::pair<Vec3, double>> base = {
         {Vec3(0, 0, 0), 1.7}, {Vec3(1.5, 0, 0), 1.7}, {Vec3(0, 1.4, 0.3), 1.6}};
