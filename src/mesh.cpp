@@ -254,51 +254,44 @@ TopologyReport analyze(const Mesh& mesh) {
 
 namespace {
 
-// Vertex v of certify_closed_manifold(): finite, its out-going half-edges distinct with one
-// twin each, and its link one cycle of length at least 3.
+// Vertex v of certify_closed_manifold(): finite, and its link one cycle of length at least 3,
+// from v's own entries only. The walk b -> c (each entry: face (v, b, c)) from the first
+// entry's b, taking the first entry whose b is the current vertex, must first come back after
+// exactly n steps (n entries). Then the n vertices it passes are distinct (a repeat would trap
+// the walk in a loop without the start), so the n entries have distinct b's: v -> b occurs
+// once. Their c's are the same vertices: b -> v (held by the face (v, c, b), which holds v) also
+// occurs once among v's faces, and every face with the edge b -> v holds v. So every half-edge
+// at v has exactly one twin, and v's faces form one fan.
 bool vertex_link_ok(const Mesh& mesh, const std::vector<Index>& start,
                     const std::vector<std::array<Index, 2>>& out, Index v) {
     if (!mesh.position(v).allFinite()) return false;
     const Index s = start[v], n = start[v + 1] - s;
     if (n == 0) return true;
     if (n < 3) return false;
-    for (Index k = s; k < s + n; ++k) {
-        const Index b = out[k][0];
-        // a -> b once among v's half-edges, and b -> v once among b's.
-        for (Index m = k + 1; m < s + n; ++m)
-            if (out[m][0] == b) return false;
-        Index twins = 0;
-        for (Index m = start[b]; m < start[b + 1]; ++m) twins += out[m][0] == v;
-        if (twins != 1) return false;
-    }
-    // One cycle: follow b -> c from the first half-edge; n steps must return to it and
-    // each step must find its successor.
-    const Index first = out[s][0];
+    const std::array<Index, 2>* he = out.data() + s;
+    const Index first = he[0][0];
     Index cur = first, steps = 0;
     do {
         Index next = kInvalid;
-        for (Index k = s; k < s + n; ++k)
-            if (out[k][0] == cur) {
-                next = out[k][1];
+        for (Index k = 0; k < n; ++k)
+            if (he[k][0] == cur) {
+                next = he[k][1];
                 break;
             }
         if (next == kInvalid) return false;
         cur = next;
         ++steps;
     } while (cur != first && steps <= n);
-    if (steps != n) return false;
-    return true;
+    return steps == n;
 }
 
 // A certificate that a mesh is a closed, consistently oriented 2-manifold without degenerate
 // or duplicate faces or non-finite positions, in O(F) without sorting (the common case of
 // validate(), which then needs no full analyze()). Per vertex, its outgoing half-edges
-// (target, the face's third vertex) in CSR form:
-// - every directed half-edge a->b occurs once and its twin b->a occurs (closed, manifold,
-//   consistent edges);
-// - the link of each vertex (b -> c for each face (a, b, c)) is then a union of cycles; it must
-//   be one cycle (one fan) of length at least 3 (a 2-cycle is a pair of opposite faces on the
-//   same three vertices, a duplicate).
+// (target, the face's third vertex) in CSR form. The link of each vertex (b -> c for each face
+// (a, b, c)) must be one cycle (one fan) of length at least 3 (a 2-cycle is a pair of opposite
+// faces on the same three vertices, a duplicate); then every directed half-edge a->b occurs
+// once and its twin b->a occurs (closed, manifold, consistent edges; see vertex_link_ok()).
 // Returns false if any of this fails, or for a vertex of valence over 64 (validate() then runs
 // the full analysis, which gives the message).
 bool certify_closed_manifold(const Mesh& mesh, bool require_no_isolated, int threads) {

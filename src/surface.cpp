@@ -2340,7 +2340,9 @@ Mesh Surfacer::run(SurfaceReport* report) {
             rl[i] = s_.atoms[i].radius + (type_ == SurfaceType::SAS ? p_ : 0.0);
             ramax = std::max(ramax, rl[i]);
         }
-        atoms.build(centres, std::max(2.0 * ramax, 1.0));
+        // Cells of 3 r_max: fewer cells per query (measured on the ribosome against 1, 1.5,
+        // 2, 2.5, 4, 5 and 6 r_max: 0.52 s against 0.53 to 0.90 s).
+        atoms.build(centres, std::max(3.0 * ramax, 1.0));
         const double base =
             ramax + p_ + 2.0 * h_ + (type_ == SurfaceType::Gaussian ? gcutmax_ : 0.0);
         // Each thread takes one run of vertices (static schedule), neighbours in space: the
@@ -2368,6 +2370,8 @@ Mesh Surfacer::run(SurfaceReport* report) {
                 // the rounding of the cell test.
                 const double d0 = hint == kInvalid ? 1e300 : (x - centres[hint]).norm() - rl[hint];
                 if (d0 <= p_ + 2.0 * h_) {
+                    best = d0;  // the hint is among the atoms visited: the same minimum
+                    bi = hint;
                     atoms.query(x, std::max(d0, 0.0) + ramax + 1e-6, visit);
                 } else {
                     // The nearest atom among those within rad is the nearest of all once that

@@ -270,7 +270,7 @@ TEST(Validate, ClosedCertificateAgreesWithAnalysis) {
                (!no_isolated || r.isolated_vertices == 0);
     };
     std::vector<std::pair<std::string, Mesh>> cases;
-    cases.reserve(16);  // also keeps GCC 12's -Warray-bounds false positive on emplace_back away
+    cases.reserve(80);  // also keeps GCC 12's -Warray-bounds false positive on emplace_back away
     cases.emplace_back("tetrahedron", tetrahedron());
     cases.emplace_back("icosphere", make_icosphere(3));
     cases.emplace_back("torus", make_torus(8, 5));
@@ -327,6 +327,28 @@ TEST(Validate, ClosedCertificateAgreesWithAnalysis) {
         }
         cases.emplace_back("bipyramid", m);
     }
+    const std::size_t bipyramid = cases.size() - 1;
+    // Random damage to a closed mesh: a corner moved to another vertex, two corners swapped
+    // (a flipped face), or a corner of one face exchanged with one of another.
+    std::uint64_t state = 99;
+    auto pick = [&state](std::size_t n) {
+        state = state * 6364136223846793005ull + 1442695040888963407ull;
+        return static_cast<std::size_t>((state >> 33) % n);
+    };
+    for (int k = 0; k < 60; ++k) {
+        Mesh m = make_icosphere(1);
+        for (int edit = 0; edit <= k % 3; ++edit) {
+            Face& f = m.faces()[pick(m.num_faces())];
+            const std::size_t c = pick(3), how = pick(3);
+            if (how == 0)
+                f[c] = static_cast<Index>(pick(m.num_vertices()));
+            else if (how == 1)
+                std::swap(f[c], f[(c + 1) % 3]);
+            else
+                std::swap(f[c], m.faces()[pick(m.num_faces())][pick(3)]);
+        }
+        cases.emplace_back("damaged " + std::to_string(k), m);
+    }
     for (const auto& [name, m] : cases)
         for (bool no_isolated : {true, false})
             for (int threads : {1, 2, 3}) {  // the certificate's verdict is the same for any count
@@ -341,6 +363,10 @@ TEST(Validate, ClosedCertificateAgreesWithAnalysis) {
                  InvalidArgument);
     // Sanity of the cases themselves.
     EXPECT_TRUE(valid_by_analysis(cases[0].second, true));
-    EXPECT_TRUE(valid_by_analysis(cases.back().second, true));
+    EXPECT_TRUE(valid_by_analysis(cases[bipyramid].second, true));
+    std::size_t damaged_invalid = 0;
+    for (std::size_t c = bipyramid + 1; c < cases.size(); ++c)
+        damaged_invalid += !valid_by_analysis(cases[c].second, true);
+    EXPECT_GT(damaged_invalid, 40u);
     EXPECT_FALSE(valid_by_analysis(cases[5].second, true));
 }
