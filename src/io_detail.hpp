@@ -10,6 +10,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
+#include <functional>
 #include <limits>
 #include <memory>
 #include <molmra/callbacks.hpp>
@@ -50,6 +51,12 @@ Mesh read_ply(const std::string& path, std::string_view data, const Logger& log)
 Mesh read_obj(const std::string& path, std::string_view data, const Logger& log);
 Mesh read_off(const std::string& path, std::string_view data, const Logger& log);
 
+/// Receives a file's bytes in order, piece by piece.
+using ByteSink = std::function<void(const char* data, std::size_t n)>;
+/// The PLY file of @p mesh, given to @p sink in pieces (binary files: of at most a few MiB,
+/// so that no buffer of the whole file is needed).
+void write_ply(const std::string& path, const Mesh& mesh, const WriteMeshOptions& options,
+               const ByteSink& sink);
 std::string write_ply(const std::string& path, const Mesh& mesh, const WriteMeshOptions& options);
 std::string write_obj(const std::string& path, const Mesh& mesh);
 std::string write_off(const std::string& path, const Mesh& mesh);

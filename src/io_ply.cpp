@@ -1080,6 +1080,14 @@ Mesh read_ply(const std::string& path, std::string_view data, const Logger& log)
 }
 
 std::string write_ply(const std::string& path, const Mesh& mesh, const WriteMeshOptions& options) {
+    std::string out;
+    write_ply(path, mesh, options,
+              [&out](const char* data, std::size_t n) { out.append(data, n); });
+    return out;
+}
+
+void write_ply(const std::string& path, const Mesh& mesh, const WriteMeshOptions& options,
+               const ByteSink& sink) {
     check_writable(path, mesh);
     const auto& attrs = mesh.attributes();
     std::vector<OutProp> props;
@@ -1167,17 +1175,28 @@ std::string write_ply(const std::string& path, const Mesh& mesh, const WriteMesh
             w.put('\n');
         }
         w.finish();
-        return out;
+        sink(out.data(), out.size());
+        return;
     }
 
     const bool swap =
         (enc == PlyEncoding::BinaryBigEndian) != (std::endian::native == std::endian::big);
     std::size_t record = 0;
     for (const OutProp& p : props) record += type_size(p.type);
-    const std::size_t header = out.size();
-    out.resize(header + nv * record + faces.size() * 13);
-    auto* q = reinterpret_cast<unsigned char*>(out.data() + header);
-    for (std::size_t v = 0; v < nv; ++v)
+    sink(out.data(), out.size());
+    // The records, through one reused buffer of 4 MiB: a buffer of the whole file would be
+    // hundreds of megabytes of fresh memory for a large surface, touched once.
+    constexpr std::size_t kChunk = std::size_t{4} << 20;
+    std::vector<unsigned char> buf(kChunk + std::max<std::size_t>(record, 13));
+    unsigned char* q = buf.data();
+    auto flush_if_full = [&](bool last) {
+        const std::size_t n = static_cast<std::size_t>(q - buf.data());
+        if (n >= kChunk || (last && n > 0)) {
+            sink(reinterpret_cast<const char*>(buf.data()), n);
+            q = buf.data();
+        }
+    };
+    for (std::size_t v = 0; v < nv; ++v) {
         for (const OutProp& p : props) {
             const Attribute& at = attrs[p.attr];
             store_value(
@@ -1185,11 +1204,14 @@ std::string write_ply(const std::string& path, const Mesh& mesh, const WriteMesh
                 at.data[v * static_cast<std::size_t>(at.width) + static_cast<std::size_t>(p.comp)],
                 swap);
         }
+        flush_if_full(false);
+    }
     for (const Face& f : faces) {
         *q++ = 3;
         for (Index i : f) store(q, i, swap);  // int and uint share the bit pattern below 2^31
+        flush_if_full(false);
     }
-    return out;
+    flush_if_full(true);
 }
 
 }  // namespace molmra::io_detail

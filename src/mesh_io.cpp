@@ -417,6 +417,20 @@ Mesh read_mesh(const std::string& path, const ReadMeshOptions& options) {
 void write_mesh(const std::string& path, const Mesh& mesh, const WriteMeshOptions& options) {
     MeshFormat format = options.format;
     if (format == MeshFormat::Auto) format = format_from_extension(path);
+    if (format == MeshFormat::Ply && !ends_with_ci(path, ".gz")) {
+        // Straight into the temporary file, piece by piece (no copy of the whole file in
+        // memory); an exception leaves no file behind.
+        try {
+            AtomicFile file(path);
+            io_detail::write_ply(path, mesh, options, [&file](const char* data, std::size_t n) {
+                file.append(data, n);
+            });
+            file.commit();
+        } catch (const std::bad_alloc&) {
+            fail<IoError>(path, ": out of memory while writing");
+        }
+        return;
+    }
     std::string bytes;
     try {
         switch (format) {

@@ -140,7 +140,7 @@ UnionOfBalls::UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii,
     caps_.resize(nbr_start_[n]);
     // Per ball, its neighbours in the order of caps_ (largest cap first), for the set-up of
     // the circles below.
-    std::vector<std::uint32_t> by_cap(nbr_start_[n]);
+    FillVector<std::uint32_t> by_cap(nbr_start_[n]);
 #pragma omp parallel num_threads(threads)
     {
         struct Ordered {

@@ -7,6 +7,8 @@
 #include <utility>
 #include <vector>
 
+#include "fill_vector.hpp"
+
 namespace molmra::detail {
 
 /// A uniform cell list over points; query() visits the items of every cell overlapping the
@@ -174,14 +176,17 @@ private:
     std::vector<double> r_;
     double rmax_ = 0.0;
     CellList cells_;
-    std::vector<std::uint32_t> nbr_start_, nbr_;  // CSR neighbour lists
+    // CSR neighbour lists (FillVector: the large arrays are first touched by their parallel
+    // fill, not zeroed by one thread before it).
+    std::vector<std::uint32_t> nbr_start_;
+    FillVector<std::uint32_t> nbr_;
     // Per neighbour k of ball i (CSR by nbr_start_, largest cap on sphere i first): w = c_k -
     // c_i and t = (|w|^2 - r_k^2 (1 - 1e-12)) / 2, so that a point y of sphere i is inside
     // ball k iff (y - c_i).w > t + |y - c_i|^2 / 2 (buried()).
     struct Cap {
         double wx, wy, wz, t;
     };
-    std::vector<Cap> caps_;
+    FillVector<Cap> caps_;
     std::vector<std::uint32_t> circ_start_;  // CSR: circles with i = min ball
     std::vector<Circle> circles_;
     std::vector<std::uint8_t> exposed_;  // per ball: some of its sphere is on the boundary

@@ -18,6 +18,7 @@
 #include <molmra/error.hpp>
 #include <molmra/mesh.hpp>
 #include <molmra/mesh_io.hpp>
+#include <molmra/shapes.hpp>
 #include <random>
 #include <sstream>
 #include <string>
@@ -316,6 +317,38 @@ TEST(MeshIoFile, WriteAtomicReplacesAndLeavesNoTemporaries) {
     files = 0;
     for ([[maybe_unused]] const auto& e : fs::directory_iterator(dir.path())) ++files;
     EXPECT_EQ(files, 2);  // out.bin and blocked
+}
+
+// Binary PLY goes to the file in pieces of a few MiB: a mesh of several pieces reads back
+// bit for bit, and a writer error leaves the old file and no temporary file.
+TEST(MeshIoFile, PlyStreamsInPiecesAndLeavesNothingOnError) {
+    TempDir dir;
+    const std::string p = dir.file("big.ply");
+    Mesh m = make_icosphere(7);  // 163,842 vertices, 327,680 faces: 8.4 MiB, three pieces
+    Attribute& label = m.add_attribute("label", 1, ScalarType::Int32);
+    for (std::size_t v = 0; v < label.data.size(); ++v)
+        label.data[v] = static_cast<double>(v % 1000) - 500.0;
+    write_mesh(p, m);
+    EXPECT_GT(fs::file_size(p), std::size_t{8} << 20);
+    const Mesh r = read_mesh(p);
+    ASSERT_EQ(r.num_vertices(), m.num_vertices());
+    ASSERT_EQ(r.faces(), m.faces());
+    for (const char* name : {"position", "label"})
+        EXPECT_EQ(r.attribute(name).data, m.attribute(name).data) << name;
+    EXPECT_EQ(r.attribute("label").type, ScalarType::Int32);
+    // A name PLY cannot hold: an error naming the file; the old file stays as it was.
+    Mesh bad = make_icosphere(1);
+    bad.add_attribute("two words", 1, ScalarType::Float32);
+    try {
+        write_mesh(p, bad);
+        ADD_FAILURE() << "no error";
+    } catch (const IoError& e) {
+        EXPECT_EQ(std::string(e.what()).rfind(p + ": ", 0), 0u) << e.what();
+    }
+    int files = 0;
+    for ([[maybe_unused]] const auto& e : fs::directory_iterator(dir.path())) ++files;
+    EXPECT_EQ(files, 1);
+    EXPECT_EQ(read_mesh(p).num_vertices(), m.num_vertices());
 }
 
 TEST(MeshIoFile, AtomicFileStreamsPatchesAndCleansUp) {
