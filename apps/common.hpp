@@ -65,6 +65,11 @@ std::string mesh_extension(const std::string& path);
 /// Clears the progress bar line on stderr (terminals only).
 void clear_line();
 
+/// Restarts the program once with glibc's malloc on transparent huge pages (the tunable
+/// glibc.malloc.hugetlb=1), unless it is set already; returns if that cannot be done
+/// (apps/huge_pages.cpp). Call first in main().
+void use_huge_page_heap(char** argv);
+
 /// Writes one line to stdout.
 void out(const std::string& line);
 

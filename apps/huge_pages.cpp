@@ -12,10 +12,35 @@
 // from malloc as before; only the advice is added, so memory use is unchanged. Skipped under
 // AddressSanitizer, which has its own allocator and its own new/delete checks.
 #include <sys/mman.h>
+#include <unistd.h>
 
 #include <cstdint>
 #include <cstdlib>
+#include <cstring>
 #include <new>
+#include <string>
+
+namespace molmra::app {
+
+void use_huge_page_heap(char** argv) {
+#if !defined(__SANITIZE_ADDRESS__)
+    // glibc's malloc asks for huge pages for its heap (and its own mappings) only with the
+    // tunable glibc.malloc.hugetlb=1, read from the environment at start-up: set it and start
+    // again, once. Reading a 165k-atom mmCIF file allocates some 250 MB in small blocks; on
+    // 4 KiB pages that took 0.4-0.7 s of page faults on this kind of machine, 0.3 s with huge
+    // pages. A failed exec (no /proc) just goes on.
+    const char* old = std::getenv("GLIBC_TUNABLES");
+    if (old && std::strstr(old, "glibc.malloc.hugetlb")) return;  // set (by us or the user)
+    std::string value = old && *old ? std::string(old) + ":" : std::string();
+    value += "glibc.malloc.hugetlb=1";
+    if (setenv("GLIBC_TUNABLES", value.c_str(), 1) != 0) return;
+    execv("/proc/self/exe", argv);
+#else
+    (void)argv;
+#endif
+}
+
+}  // namespace molmra::app
 
 #if !defined(__SANITIZE_ADDRESS__)
 

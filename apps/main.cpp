@@ -31,6 +31,7 @@ const Subcommand kSubcommands[] = {
 }  // namespace
 
 int main(int argc, char** argv) {
+    molmra::app::use_huge_page_heap(argv);
     // Large blocks from the heap rather than fresh mappings: memory freed by one stage is
     // reused by the next without new page faults, which cost microseconds per 4 KiB page on
     // virtual machines. (The library's largest arrays are Buffers, mapped with huge pages.)
