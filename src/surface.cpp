@@ -175,6 +175,25 @@ struct BlockOut {
     // features and the largest distance left.
     std::vector<detail::Feature> dfeat;
     double max_err = 0.0;
+    // Room for `share` blocks at the rate of the `done` blocks so far, and a quarter more:
+    // the arrays then grow once early instead of doubling all along (each doubling copies
+    // them and touches fresh memory).
+    void reserve_for(std::size_t share, std::size_t done) {
+        const double scale = 1.25 * static_cast<double>(share) / static_cast<double>(done);
+        auto room = [scale](auto& v) {
+            const auto want = static_cast<std::size_t>(static_cast<double>(v.size()) * scale);
+            if (want > v.capacity()) v.reserve(want);
+        };
+        room(key);
+        room(pos);
+        room(tri);
+        room(dedge);
+        room(dface);
+        room(dpos);
+        room(rec);
+        room(quad);
+        room(dfeat);
+    }
 };
 
 class Surfacer {
@@ -1482,11 +1501,19 @@ Mesh Surfacer::run(SurfaceReport* report) {
     {
         BlockOut& out = outs[static_cast<std::size_t>(omp_get_thread_num())];
         BlockContour block(*this);
+        // The output arrays are sized from this thread's first 1/64, 1/16 and 1/4 of its
+        // share of the blocks.
+        const std::size_t share = blocks.size() / static_cast<std::size_t>(threads_) + 1;
+        std::size_t mine = 0, check = std::max<std::size_t>(64, share / 64);
 #pragma omp for schedule(dynamic, 4)
         for (std::size_t b = 0; b < blocks.size(); ++b) {
             if (cancelled.load(std::memory_order_relaxed)) continue;
             const std::size_t d0 = out.dpos.size(), q0 = out.quad.size();
             block.run(blocks[b], out);
+            if (++mine == check) {
+                out.reserve_for(share, mine);
+                check *= 4;
+            }
             blk_thread[b] = omp_get_thread_num();
             blk_start[b] = d0;
             blk_count[b] = out.dpos.size() - d0;
@@ -2437,6 +2464,7 @@ Mesh Surfacer::run(SurfaceReport* report) {
         r.seconds_total = now() - t0;
         *report = std::move(r);
     }
+    stamp("report");
     check_cancel(1.0, "surface: done");
     return mesh;
 }
