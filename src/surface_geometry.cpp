@@ -425,14 +425,15 @@ void UnionOfBalls::find_exposed_caps(int threads) {
     }
 }
 
-double UnionOfBalls::exposed_gap(std::uint32_t i, const Vec3& x, double d2, double gap) const {
+double UnionOfBalls::exposed_gap(std::uint32_t i, const Vec3& x, double d2, double d) const {
+    const double gap = std::abs(d - r_[i]);
     const ExposedCap& e = exposed_cap_[i];
     if (e.sin < 0.0) return gap;
     // x at angle alpha from the axis, beyond the half-angle theta: the nearest point of the
     // cap is on its rim, in the plane of x and the axis, at distance
     // sqrt(d^2 + R^2 - 2 d R cos(alpha - theta)).
     const double ca = e.axis.dot(x - c_[i]);  // d cos(alpha)
-    if (ca >= e.cos * std::sqrt(d2)) return gap;
+    if (ca >= e.cos * d) return gap;
     const double sa = std::sqrt(std::max(0.0, d2 - ca * ca));  // d sin(alpha)
     const double R = r_[i];
     const double rim2 = d2 + R * R - 2.0 * R * (ca * e.cos + sa * e.sin);
@@ -621,9 +622,9 @@ NearestPoint UnionOfBalls::nearest(const Vec3& x, const NearestQuery& query) con
         if (!exposed_[i]) return;
         const double hi = R + query.dmax, lo = R - query.dmax;
         if (d2 >= hi * hi || (lo > 0.0 && d2 <= lo * lo)) return;
-        const double gap = std::abs(std::sqrt(d2) - R);
-        if (gap >= query.dmax) return;
-        const double bound = exposed_gap(i, x, d2, gap);
+        const double d = std::sqrt(d2);
+        if (std::abs(d - R) >= query.dmax) return;
+        const double bound = exposed_gap(i, x, d2, d);
         if (bound < query.dmax) cand.emplace_back(bound, i);
     });
     r.inside = in;

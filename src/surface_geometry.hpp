@@ -207,8 +207,8 @@ private:
     std::vector<ExposedCap> exposed_cap_;
     void find_exposed_caps(int threads);
     // Lower bound of the distance from x to the exposed region of ball i's sphere, given
-    // d2 = |x - c_i|^2 and gap = | |x - c_i| - R_i |.
-    double exposed_gap(std::uint32_t i, const Vec3& x, double d2, double gap) const;
+    // d2 = |x - c_i|^2 and its square root d.
+    double exposed_gap(std::uint32_t i, const Vec3& x, double d2, double d) const;
 };
 
 }  // namespace molmra::detail
