@@ -5,6 +5,7 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 
 namespace molmra::detail {
@@ -28,6 +29,17 @@ std::size_t wrap_cover(std::vector<std::pair<double, double>>& merged) {
 }
 bool covers_turn(const std::pair<double, double>& interval) {
     return interval.second - interval.first >= kTurn;
+}
+// The 64 sectors of a turn (16 per pseudo-angle unit) that lie wholly in the interval
+// [a, b] (0 <= a < kTurn, a <= b), as a bit mask. A full union of such masks proves the
+// union of the intervals covers the turn (each sector lies in one of them), with no sort.
+std::uint64_t sector_mask(double a, double b) {
+    constexpr double kPerUnit = 64.0 / kTurn;  // a power of two: the products are exact
+    const double s0 = std::ceil(a * kPerUnit), s1 = std::floor(b * kPerUnit);
+    if (s1 - s0 >= 64.0) return ~std::uint64_t{0};
+    if (s1 <= s0) return 0;
+    const int count = static_cast<int>(s1 - s0);
+    return std::rotl((std::uint64_t{1} << count) - 1, static_cast<int>(s0) & 63);
 }
 double pseudo_angle(double x, double y) {
     if (y >= 0.0) return x >= 0.0 ? y / (x + y) : 1.0 - x / (y - x);
@@ -143,29 +155,24 @@ UnionOfBalls::UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii,
     FillVector<std::uint32_t> by_cap(nbr_start_[n]);
 #pragma omp parallel num_threads(threads)
     {
-        struct Ordered {
-            double plane;
-            Cap cap;
-            std::uint32_t k;
-        };
-        std::vector<Ordered> order;
+        // (distance of the cap's plane from c_i, ball): smaller distance, larger cap, first;
+        // ties in ball order.
+        std::vector<std::pair<double, std::uint32_t>> order;
 #pragma omp for schedule(dynamic, 256)
         for (std::size_t i = 0; i < n; ++i) {
             order.clear();
             for (std::uint32_t s = nbr_start_[i]; s < nbr_start_[i + 1]; ++s) {
                 const std::uint32_t k = nbr_[s];
-                const Vec3 w = c_[k] - c_[i];
-                const double w2 = w.squaredNorm();
-                const double t = 0.5 * (w2 - r_[k] * r_[k] * (1.0 - 1e-12));
-                // Distance of the cap's plane from c_i (smaller: larger cap, tested first).
-                const double plane = (0.5 * (w2 + r_[i] * r_[i] - r_[k] * r_[k])) / std::sqrt(w2);
-                order.push_back({plane, Cap{w.x(), w.y(), w.z(), t}, k});
+                const double w2 = (c_[k] - c_[i]).squaredNorm();
+                order.emplace_back((0.5 * (w2 + r_[i] * r_[i] - r_[k] * r_[k])) / std::sqrt(w2), k);
             }
-            std::stable_sort(order.begin(), order.end(),
-                             [](const auto& a, const auto& b) { return a.plane < b.plane; });
+            std::sort(order.begin(), order.end());
             for (std::size_t q = 0; q < order.size(); ++q) {
-                caps_[nbr_start_[i] + q] = order[q].cap;
-                by_cap[nbr_start_[i] + q] = order[q].k;
+                const std::uint32_t k = order[q].second;
+                const Vec3 w = c_[k] - c_[i];
+                caps_[nbr_start_[i] + q] = Cap{
+                    w.x(), w.y(), w.z(), 0.5 * (w.squaredNorm() - r_[k] * r_[k] * (1.0 - 1e-12))};
+                by_cap[nbr_start_[i] + q] = k;
             }
         }
     }
@@ -217,7 +224,7 @@ UnionOfBalls::UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii,
                 C.j = j;
                 cover.clear();
                 bool buried = false;
-                std::size_t check_at = 4;
+                std::uint64_t sectors = 0;  // covered whole so far (sector_mask)
                 for (std::uint32_t t = nbr_start_[i]; t < nbr_start_[i + 1] && !buried; ++t) {
                     const std::uint32_t k = by_cap[t];
                     if (k == j) continue;
@@ -249,12 +256,8 @@ UnionOfBalls::UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii,
                     if (sc >= 0.0 && len > 0.75 * kTurn) len = 0.0;
                     if (sc < 0.0 && len < 0.25 * kTurn) len = kTurn;
                     cover.emplace_back(st, st + len);
-                    if (cover.size() == check_at) {  // covered whole already?
-                        check_at *= 2;
-                        std::vector<std::pair<double, double>>& mc = merge_cover();
-                        wrap_cover(mc);
-                        if (covers_turn(mc.back())) buried = true;
-                    }
+                    sectors |= sector_mask(st, st + len);
+                    buried = sectors == ~std::uint64_t{0};  // covered whole already
                 }
                 if (buried) continue;
                 const std::uint32_t first_arc = static_cast<std::uint32_t>(arcs[i].size());
