@@ -6,6 +6,7 @@
 #include <numeric>
 #include <sstream>
 
+#include "csr.hpp"
 #include "edge_map.hpp"
 #include "threads.hpp"
 #include "union_find.hpp"
@@ -298,18 +299,25 @@ bool certify_closed_manifold(const Mesh& mesh, bool require_no_isolated, int thr
     const Index nv = mesh.num_vertices();
     const std::vector<Face>& faces = mesh.faces();
     if (faces.empty()) return false;
-    std::vector<Index> start(static_cast<std::size_t>(nv) + 1, 0);
     for (const Face& f : faces)
-        for (int e = 0; e < 3; ++e) {
-            if (f[e] >= nv) return false;
-            ++start[f[e] + 1];
-        }
+        if (f[0] >= nv || f[1] >= nv || f[2] >= nv) return false;
+    // Per vertex, its outgoing half-edges (target, the face's third vertex).
+    std::vector<Index> start;
+    std::vector<std::array<Index, 2>> out;
+    detail::build_rows(
+        nv,
+        [&](auto&& emit) {
+            for (const Face& f : faces)
+                for (int e = 0; e < 3; ++e)
+                    emit(f[e], std::array<Index, 2>{f[(e + 1) % 3], f[(e + 2) % 3]});
+        },
+        start, out);
     // The checks scan each vertex's half-edges pairwise: high-valence vertices (rare on
     // meshes that pass) go to the full analysis instead.
     constexpr Index kMaxValence = 64;
     for (Index v = 0; v < nv; ++v) {
-        if ((start[v + 1] == 0 && require_no_isolated) || start[v + 1] > kMaxValence) return false;
-        start[v + 1] += start[v];
+        const Index valence = start[v + 1] - start[v];
+        if ((valence == 0 && require_no_isolated) || valence > kMaxValence) return false;
     }
     const int nt = detail::thread_count(threads);
     bool ok = true;
@@ -327,13 +335,7 @@ bool certify_closed_manifold(const Mesh& mesh, bool require_no_isolated, int thr
             ok = false;
     }
     if (!ok) return false;
-    std::vector<std::array<Index, 2>> out(start[nv]);  // (target, third vertex)
-    {
-        std::vector<Index> fill(start.begin(), start.end() - 1);
-        for (const Face& f : faces)
-            for (int e = 0; e < 3; ++e) out[fill[f[e]]++] = {f[(e + 1) % 3], f[(e + 2) % 3]};
-    }
-    // Each vertex's half-edges and link, independently of the others.
+        // Each vertex's half-edges and link, independently of the others.
 #pragma omp parallel for schedule(static, 4096) num_threads(nt) reduction(&& : ok)
     for (Index v = 0; v < nv; ++v)
         if (ok && !vertex_link_ok(mesh, start, out, v)) ok = false;

@@ -31,6 +31,7 @@
 #include <utility>
 #include <vector>
 
+#include "csr.hpp"
 #include "fill_vector.hpp"
 #include "surface_geometry.hpp"
 #include "surface_mesh_edit.hpp"
@@ -40,7 +41,9 @@ namespace molmra {
 
 namespace {
 
+using detail::build_rows;
 using detail::CellList;
+using detail::even_cuts;
 using detail::Feature;
 using detail::MeshEditor;
 using detail::NearestPoint;
@@ -74,10 +77,7 @@ void parallel_sort(std::vector<T>& v, int threads) {
         std::sort(v.begin(), v.end());
         return;
     }
-    std::vector<std::size_t> cut(static_cast<std::size_t>(parts) + 1);
-    for (int c = 0; c <= parts; ++c)
-        cut[static_cast<std::size_t>(c)] =
-            n * static_cast<std::size_t>(c) / static_cast<std::size_t>(parts);
+    const std::vector<std::size_t> cut = even_cuts(n, parts);
     const auto at = [&](int c) {
         return v.begin() +
                static_cast<std::ptrdiff_t>(cut[static_cast<std::size_t>(std::min(c, parts))]);
@@ -1236,17 +1236,14 @@ Vec3 Surfacer::project(const Vec3& x0, Feature& feat, double& err, const Vec3* e
 double Surfacer::relax(MeshEditor& ed, std::vector<Feature>& feat, int iterations) const {
     ed.ensure_built();
     const std::size_t nv = ed.P.size();
-    std::vector<std::uint32_t> start(nv + 1, 0), nb;
-    {
-        std::vector<std::vector<Index>> tmp(nv);
-        for (const Face& t : ed.F)
-            for (int e = 0; e < 3; ++e) tmp[t[e]].push_back(t[(e + 1) % 3]);
-        for (std::size_t v = 0; v < nv; ++v)
-            start[v + 1] = start[v] + static_cast<std::uint32_t>(tmp[v].size());
-        nb.resize(start[nv]);
-        for (std::size_t v = 0; v < nv; ++v)
-            std::copy(tmp[v].begin(), tmp[v].end(), nb.begin() + start[v]);
-    }
+    std::vector<std::uint32_t> start, nb;  // each vertex's neighbours, in face order
+    build_rows(
+        nv,
+        [&](auto&& emit) {
+            for (const Face& t : ed.F)
+                for (int e = 0; e < 3; ++e) emit(t[e], t[(e + 1) % 3]);
+        },
+        start, nb);
     std::vector<Vec3> np(nv);
     std::vector<char> moved(nv), active(nv, 0);
     const double sin25 = std::sin(25.0 * kPi / 180.0), sin_keep = std::sin(0.15);

@@ -8,6 +8,9 @@
 #include <bit>
 #include <cmath>
 
+#include "csr.hpp"
+#include "threads.hpp"
+
 namespace molmra::detail {
 
 namespace {
@@ -91,20 +94,20 @@ void CellList::build(const std::vector<Vec3>& points, double cell) {
     origin_ = lo;
     for (int a = 0; a < 3; ++a) n_[a] = static_cast<int>(std::floor((hi[a] - lo[a]) / cell_)) + 1;
     const std::size_t ncell = static_cast<std::size_t>(n_[0]) * n_[1] * n_[2];
-    start_.assign(ncell + 1, 0);
     std::vector<std::size_t> idx(points.size());
     for (std::size_t p = 0; p < points.size(); ++p) {
         int c[3];
         for (int a = 0; a < 3; ++a)
             c[a] = clampi(static_cast<int>(std::floor((points[p][a] - origin_[a]) / cell_)), n_[a]);
         idx[p] = cell_index(c[0], c[1], c[2]);
-        ++start_[idx[p] + 1];
     }
-    for (std::size_t c = 0; c < ncell; ++c) start_[c + 1] += start_[c];
-    items_.resize(points.size());
-    std::vector<std::uint32_t> fill(start_.begin(), start_.end() - 1);
-    for (std::size_t p = 0; p < points.size(); ++p)
-        items_[fill[idx[p]]++] = static_cast<std::uint32_t>(p);
+    build_rows(
+        ncell,
+        [&](auto&& emit) {
+            for (std::size_t p = 0; p < points.size(); ++p)
+                emit(idx[p], static_cast<std::uint32_t>(p));
+        },
+        start_, items_);
 }
 
 UnionOfBalls::UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii, int threads)
@@ -119,10 +122,7 @@ UnionOfBalls::UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii,
     // its own array (no array per ball), then the runs are copied into place.
     const int parts = std::max(1, threads);
     std::vector<std::vector<std::uint32_t>> part(static_cast<std::size_t>(parts));
-    std::vector<std::size_t> first(static_cast<std::size_t>(parts) + 1);
-    for (int t = 0; t <= parts; ++t)
-        first[static_cast<std::size_t>(t)] =
-            n * static_cast<std::size_t>(t) / static_cast<std::size_t>(parts);
+    const std::vector<std::size_t> first = even_cuts(n, parts);
     nbr_start_.assign(n + 1, 0);
 #pragma omp parallel for schedule(static, 1) num_threads(parts)
     for (int t = 0; t < parts; ++t) {
@@ -374,20 +374,16 @@ void UnionOfBalls::find_exposed_caps(int threads) {
     // by their lengths; the half-angle: the largest angle of an arc point from it.
     const std::size_t n = c_.size();
     exposed_cap_.assign(n, ExposedCap{});
-    std::vector<std::uint32_t> start(n + 1, 0), on;  // circles on each sphere (CSR)
-    for (const Circle& C : circles_) {
-        ++start[C.i + 1];
-        ++start[C.j + 1];
-    }
-    for (std::size_t i = 0; i < n; ++i) start[i + 1] += start[i];
-    on.resize(start[n]);
-    {
-        std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
-        for (std::uint32_t k = 0; k < circles_.size(); ++k) {
-            on[fill[circles_[k].i]++] = k;
-            on[fill[circles_[k].j]++] = k;
-        }
-    }
+    std::vector<std::uint32_t> start, on;  // the circles on each sphere
+    build_rows(
+        n,
+        [&](auto&& emit) {
+            for (std::uint32_t k = 0; k < circles_.size(); ++k) {
+                emit(circles_[k].i, k);
+                emit(circles_[k].j, k);
+            }
+        },
+        start, on);
 #pragma omp parallel for schedule(dynamic, 256) num_threads(threads)
     for (std::size_t i = 0; i < n; ++i) {
         if (!exposed_[i] || start[i] == start[i + 1]) continue;

@@ -1,12 +1,17 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdint>
 #include <molmra/error.hpp>
 #include <molmra/mesh.hpp>
 #include <molmra/shapes.hpp>
+#include <random>
 #include <string>
 #include <utility>
 #include <vector>
+
+#include "../src/csr.hpp"
+#include "../src/threads.hpp"
 
 using namespace molmra;
 
@@ -369,4 +374,46 @@ TEST(Validate, ClosedCertificateAgreesWithAnalysis) {
         damaged_invalid += !valid_by_analysis(cases[c].second, true);
     EXPECT_GT(damaged_invalid, 40u);
     EXPECT_FALSE(valid_by_analysis(cases[5].second, true));
+}
+
+// The internal CSR build: every row holds its items in the order they were given, empty rows
+// included; and the even split of a range into runs.
+TEST(InternalHelpers, RowsKeepOrderAndCutsAreEven) {
+    std::mt19937 rng(7);
+    for (std::size_t rows : {std::size_t{1}, std::size_t{5}, std::size_t{300}}) {
+        std::vector<std::pair<std::size_t, int>> pairs;
+        for (int q = 0; q < 2000; ++q)
+            pairs.emplace_back(std::uniform_int_distribution<std::size_t>(0, rows - 1)(rng), q);
+        std::vector<std::uint32_t> start;
+        std::vector<int> items;
+        detail::build_rows(
+            rows,
+            [&](auto&& emit) {
+                for (const auto& [r, x] : pairs) emit(r, x);
+            },
+            start, items);
+        ASSERT_EQ(start.size(), rows + 1);
+        ASSERT_EQ(items.size(), pairs.size());
+        for (std::size_t r = 0; r < rows; ++r) {
+            std::vector<int> want;
+            for (const auto& [row, x] : pairs)
+                if (row == r) want.push_back(x);
+            EXPECT_EQ(std::vector<int>(items.begin() + start[r], items.begin() + start[r + 1]),
+                      want)
+                << "row " << r;
+        }
+    }
+    for (std::size_t n : {std::size_t{0}, std::size_t{7}, std::size_t{1000003}})
+        for (int parts : {1, 2, 3, 16}) {
+            const std::vector<std::size_t> cut = detail::even_cuts(n, parts);
+            ASSERT_EQ(cut.size(), static_cast<std::size_t>(parts) + 1);
+            EXPECT_EQ(cut.front(), 0u);
+            EXPECT_EQ(cut.back(), n);
+            for (int t = 0; t < parts; ++t) {
+                const std::size_t len =
+                    cut[static_cast<std::size_t>(t) + 1] - cut[static_cast<std::size_t>(t)];
+                EXPECT_LE(len, n / static_cast<std::size_t>(parts) + 1);
+                EXPECT_GE(len, n / static_cast<std::size_t>(parts));
+            }
+        }
 }
