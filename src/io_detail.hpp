@@ -53,21 +53,39 @@ Mesh read_off(const std::string& path, std::string_view data, const Logger& log)
 
 /// Receives a file's bytes in order, piece by piece.
 using ByteSink = std::function<void(const char* data, std::size_t n)>;
-/// The PLY file of @p mesh, given to @p sink in pieces (binary files: of at most a few MiB,
-/// so that no buffer of the whole file is needed).
+/// The PLY, OBJ or OFF file of @p mesh, given to @p sink in pieces of a few MiB (no buffer
+/// of the whole file).
 void write_ply(const std::string& path, const Mesh& mesh, const WriteMeshOptions& options,
                const ByteSink& sink);
-std::string write_ply(const std::string& path, const Mesh& mesh, const WriteMeshOptions& options);
-std::string write_obj(const std::string& path, const Mesh& mesh);
-std::string write_off(const std::string& path, const Mesh& mesh);
+void write_obj(const std::string& path, const Mesh& mesh, const ByteSink& sink);
+void write_off(const std::string& path, const Mesh& mesh, const ByteSink& sink);
 
 /// Throws IoError (prefixed by @p path) unless @p mesh satisfies the array invariants a
 /// writer relies on: attribute 0 is "position" of width 3, every attribute holds
 /// num_vertices() * width values and every face index is below num_vertices().
 void check_writable(const std::string& path, const Mesh& mesh);
 
-/// @p in as one gzip stream at zlib compression @p level (1..9, or Z_DEFAULT_COMPRESSION =
-/// -1), any size (fed to zlib in 1 GiB chunks). Throws IoError prefixed by @p path.
+/// One gzip stream at zlib compression @p level (1..9, or Z_DEFAULT_COMPRESSION = -1) of the
+/// bytes given to write(), passed on compressed to @p out in pieces of at most 1 MiB;
+/// finish() ends the stream. Throws IoError prefixed by @p path.
+class GzipStream {
+public:
+    GzipStream(const std::string& path, ByteSink out, int level = -1);
+    ~GzipStream();
+    GzipStream(const GzipStream&) = delete;
+    GzipStream& operator=(const GzipStream&) = delete;
+    void write(const char* data, std::size_t n);
+    void finish();
+
+private:
+    void run(const char* data, std::size_t n, bool last);
+    std::string path_;
+    ByteSink out_;
+    struct State;
+    std::unique_ptr<State> z_;
+};
+
+/// @p in as one gzip stream (GzipStream), any size.
 std::string gzip_compress(const std::string& path, std::string_view in, int level = -1);
 
 // ---- Text scanning --------------------------------------------------------------------
@@ -236,15 +254,30 @@ public:
     /// Largest text a double, float or 64-bit integer can take.
     static constexpr std::size_t kMaxNumber = 32;
 
+    /// Appends to @p out, made room for @p expected more bytes first (it grows as needed).
     TextWriter(std::string& out, std::size_t expected) : out_(out) {
         const std::size_t used = out_.size();
         out_.resize(used + expected + 1024);
         p_ = out_.data() + used;
         end_ = out_.data() + out_.size();
     }
+    /// Gives the text to @p sink in pieces of about 4 MiB, through one reused buffer.
+    explicit TextWriter(const ByteSink& sink) : out_(own_), sink_(&sink) {
+        own_.resize(kPiece + 1024);
+        p_ = own_.data();
+        end_ = own_.data() + own_.size();
+    }
+    /// Makes room for @p n more bytes.
     void room(std::size_t n) {
         if (static_cast<std::size_t>(end_ - p_) >= n) return;
         const auto used = static_cast<std::size_t>(p_ - out_.data());
+        if (sink_) {
+            (*sink_)(out_.data(), used);
+            if (out_.size() < n) out_.resize(n);
+            p_ = out_.data();
+            end_ = out_.data() + out_.size();
+            return;
+        }
         out_.resize(std::max(out_.size() * 2, used + n + 1024));
         p_ = out_.data() + used;
         end_ = out_.data() + out_.size();
@@ -264,10 +297,22 @@ public:
     void put_int(Int v) {
         p_ = std::to_chars(p_, end_, v).ptr;
     }
-    void finish() { out_.resize(static_cast<std::size_t>(p_ - out_.data())); }
+    /// Ends the text: trims the string, or gives the rest to the sink.
+    void finish() {
+        const auto used = static_cast<std::size_t>(p_ - out_.data());
+        if (!sink_) {
+            out_.resize(used);
+            return;
+        }
+        if (used) (*sink_)(out_.data(), used);
+        p_ = out_.data();
+    }
 
 private:
+    static constexpr std::size_t kPiece = std::size_t{4} << 20;
+    std::string own_;
     std::string& out_;
+    const ByteSink* sink_ = nullptr;
     char* p_ = nullptr;
     char* end_ = nullptr;
 };

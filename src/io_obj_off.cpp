@@ -46,11 +46,9 @@ Mesh assemble(std::vector<double>&& positions, std::vector<Face>&& faces) {
 
 /// Writes "<prefix>x y z\n" lines for all vertices, then "<face_prefix>a b c\n" lines with
 /// indices shifted by @p base (1 for OBJ).
-void write_lines(std::string& out, const Mesh& mesh, std::string_view prefix,
+void write_lines(TextWriter& w, const Mesh& mesh, std::string_view prefix,
                  std::string_view face_prefix, std::uint64_t base) {
     const Index nv = mesh.num_vertices();
-    TextWriter w(out, static_cast<std::size_t>(nv) * (prefix.size() + 72) +
-                          mesh.faces().size() * (face_prefix.size() + 24));
     const double* p = mesh.positions().data();
     for (Index v = 0; v < nv; ++v, p += 3) {
         w.room(prefix.size() + 3 * (TextWriter::kMaxNumber + 1));
@@ -188,11 +186,10 @@ Mesh read_obj(const std::string& path, std::string_view data, const Logger& log)
     return assemble(std::move(pos), std::move(faces));
 }
 
-std::string write_obj(const std::string& path, const Mesh& mesh) {
+void write_obj(const std::string& path, const Mesh& mesh, const ByteSink& sink) {
     check_writable(path, mesh);
-    std::string out;
-    write_lines(out, mesh, "v ", "f ", 1);
-    return out;
+    TextWriter w(sink);
+    write_lines(w, mesh, "v ", "f ", 1);
 }
 
 // ---- OFF ---------------------------------------------------------------------------------
@@ -372,12 +369,13 @@ Mesh read_off(const std::string& path, std::string_view data, const Logger& log)
     return m;
 }
 
-std::string write_off(const std::string& path, const Mesh& mesh) {
+void write_off(const std::string& path, const Mesh& mesh, const ByteSink& sink) {
     check_writable(path, mesh);
-    std::string out = "OFF\n" + std::to_string(mesh.num_vertices()) + " " +
-                      std::to_string(mesh.faces().size()) + " 0\n";
-    write_lines(out, mesh, "", "3 ", 0);
-    return out;
+    const std::string header = "OFF\n" + std::to_string(mesh.num_vertices()) + " " +
+                               std::to_string(mesh.faces().size()) + " 0\n";
+    sink(header.data(), header.size());
+    TextWriter w(sink);
+    write_lines(w, mesh, "", "3 ", 0);
 }
 
 }  // namespace molmra::io_detail

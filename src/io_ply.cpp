@@ -1079,13 +1079,6 @@ Mesh read_ply(const std::string& path, std::string_view data, const Logger& log)
     return read_body(src, path, h, log);
 }
 
-std::string write_ply(const std::string& path, const Mesh& mesh, const WriteMeshOptions& options) {
-    std::string out;
-    write_ply(path, mesh, options,
-              [&out](const char* data, std::size_t n) { out.append(data, n); });
-    return out;
-}
-
 void write_ply(const std::string& path, const Mesh& mesh, const WriteMeshOptions& options,
                const ByteSink& sink) {
     check_writable(path, mesh);
@@ -1146,11 +1139,9 @@ void write_ply(const std::string& path, const Mesh& mesh, const WriteMeshOptions
                         : "property list uchar int vertex_indices\n";
     out += "end_header\n";
 
+    sink(out.data(), out.size());
     if (enc == PlyEncoding::Ascii) {
-        std::size_t expected = 1;  // typical text of a vertex record
-        for (const OutProp& p : props)
-            expected += p.type == ScalarType::Float64 ? 24 : p.type == ScalarType::Float32 ? 13 : 6;
-        TextWriter w(out, nv * expected + faces.size() * 26);
+        TextWriter w(sink);
         const std::size_t record_room = props.size() * (TextWriter::kMaxNumber + 1) + 1;
         for (std::size_t v = 0; v < nv; ++v) {
             w.room(record_room);
@@ -1175,7 +1166,6 @@ void write_ply(const std::string& path, const Mesh& mesh, const WriteMeshOptions
             w.put('\n');
         }
         w.finish();
-        sink(out.data(), out.size());
         return;
     }
 
@@ -1183,7 +1173,6 @@ void write_ply(const std::string& path, const Mesh& mesh, const WriteMeshOptions
         (enc == PlyEncoding::BinaryBigEndian) != (std::endian::native == std::endian::big);
     std::size_t record = 0;
     for (const OutProp& p : props) record += type_size(p.type);
-    sink(out.data(), out.size());
     // The records, through one reused buffer of 4 MiB: a buffer of the whole file would be
     // hundreds of megabytes of fresh memory for a large surface, touched once.
     constexpr std::size_t kChunk = std::size_t{4} << 20;

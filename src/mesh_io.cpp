@@ -417,72 +417,94 @@ Mesh read_mesh(const std::string& path, const ReadMeshOptions& options) {
 void write_mesh(const std::string& path, const Mesh& mesh, const WriteMeshOptions& options) {
     MeshFormat format = options.format;
     if (format == MeshFormat::Auto) format = format_from_extension(path);
-    if (format == MeshFormat::Ply && !ends_with_ci(path, ".gz")) {
-        // Straight into the temporary file, piece by piece (no copy of the whole file in
-        // memory); an exception leaves no file behind.
-        try {
-            AtomicFile file(path);
-            io_detail::write_ply(path, mesh, options, [&file](const char* data, std::size_t n) {
-                file.append(data, n);
-            });
-            file.commit();
-        } catch (const std::bad_alloc&) {
-            fail<IoError>(path, ": out of memory while writing");
-        }
-        return;
-    }
-    std::string bytes;
+    if (format == MeshFormat::Auto)
+        fail<IoError>(path,
+                      ": unknown mesh format (use the extension .ply, .obj or .off, or set the "
+                      "format)");
+    // Straight into the temporary file, piece by piece (through gzip for a .gz name): no copy
+    // of the whole file in memory. An exception leaves no file behind.
     try {
-        switch (format) {
-            case MeshFormat::Ply:
-                bytes = io_detail::write_ply(path, mesh, options);
-                break;
-            case MeshFormat::Obj:
-                bytes = io_detail::write_obj(path, mesh);
-                break;
-            case MeshFormat::Off:
-                bytes = io_detail::write_off(path, mesh);
-                break;
-            case MeshFormat::Auto:
-                fail<IoError>(path,
-                              ": unknown mesh format (use the extension .ply, .obj or .off, or set "
-                              "the format)");
+        AtomicFile file(path);
+        const io_detail::ByteSink to_file = [&file](const char* data, std::size_t n) {
+            file.append(data, n);
+        };
+        std::unique_ptr<io_detail::GzipStream> gz;
+        io_detail::ByteSink sink = to_file;
+        if (ends_with_ci(path, ".gz")) {
+            gz = std::make_unique<io_detail::GzipStream>(path, to_file);
+            sink = [&gz](const char* data, std::size_t n) { gz->write(data, n); };
         }
-        if (ends_with_ci(path, ".gz")) bytes = io_detail::gzip_compress(path, bytes);
+        if (format == MeshFormat::Ply)
+            io_detail::write_ply(path, mesh, options, sink);
+        else if (format == MeshFormat::Obj)
+            io_detail::write_obj(path, mesh, sink);
+        else
+            io_detail::write_off(path, mesh, sink);
+        if (gz) gz->finish();
+        file.commit();
     } catch (const std::bad_alloc&) {
         fail<IoError>(path, ": out of memory while writing");
     }
-    write_file_atomic(path, bytes);
 }
 
 namespace io_detail {
 
-std::string gzip_compress(const std::string& path, std::string_view in, int level) {
+struct GzipStream::State {
     z_stream zs{};
-    if (deflateInit2(&zs, level, Z_DEFLATED, 15 + 16, 8, Z_DEFAULT_STRATEGY) != Z_OK)
+    std::vector<char> out = std::vector<char>(std::size_t{1} << 20);
+};
+
+GzipStream::GzipStream(const std::string& path, ByteSink out, int level)
+    : path_(path), out_(std::move(out)), z_(std::make_unique<State>()) {
+    if (deflateInit2(&z_->zs, level, Z_DEFLATED, 15 + 16, 8, Z_DEFAULT_STRATEGY) != Z_OK) {
+        z_.reset();
         fail<IoError>(path, ": cannot initialize zlib");
-    struct DeflateEnd {
-        z_stream* z;
-        ~DeflateEnd() { deflateEnd(z); }
-    } guard{&zs};
-    std::string out(in.size() / 3 + 1024, '\0');
-    std::size_t in_pos = 0, out_len = 0;
-    for (;;) {
-        if (out_len == out.size()) out.resize(out.size() * 2);
-        const std::size_t in_avail = std::min(in.size() - in_pos, kZlibChunk);
-        const std::size_t out_avail = std::min(out.size() - out_len, kZlibChunk);
-        zs.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(in.data() + in_pos));
-        zs.avail_in = static_cast<uInt>(in_avail);
-        zs.next_out = reinterpret_cast<Bytef*>(out.data() + out_len);
-        zs.avail_out = static_cast<uInt>(out_avail);
-        const bool last = in_pos + in_avail == in.size();
-        const int rc = deflate(&zs, last ? Z_FINISH : Z_NO_FLUSH);
-        in_pos += in_avail - zs.avail_in;
-        out_len += out_avail - zs.avail_out;
-        if (rc == Z_STREAM_END) break;
-        if (rc != Z_OK && rc != Z_BUF_ERROR) fail<IoError>(path, ": gzip compression failed");
     }
-    out.resize(out_len);
+}
+
+GzipStream::~GzipStream() {
+    if (z_) deflateEnd(&z_->zs);
+}
+
+void GzipStream::write(const char* data, std::size_t n) {
+    run(data, n, false);
+}
+
+void GzipStream::finish() {
+    run(nullptr, 0, true);
+}
+
+// Feeds @p n bytes (in chunks that zlib's counters hold) and passes on every full output
+// buffer; with @p last, until the end of the stream.
+void GzipStream::run(const char* data, std::size_t n, bool last) {
+    z_stream& zs = z_->zs;
+    std::size_t pos = 0;
+    for (;;) {
+        const std::size_t in_avail = std::min(n - pos, kZlibChunk);
+        zs.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(data + pos));
+        zs.avail_in = static_cast<uInt>(in_avail);
+        const bool final = last && pos + in_avail == n;
+        int rc;
+        do {
+            zs.next_out = reinterpret_cast<Bytef*>(z_->out.data());
+            zs.avail_out = static_cast<uInt>(z_->out.size());
+            rc = deflate(&zs, final ? Z_FINISH : Z_NO_FLUSH);
+            if (rc != Z_OK && rc != Z_BUF_ERROR && rc != Z_STREAM_END)
+                fail<IoError>(path_, ": gzip compression failed");
+            const std::size_t have = z_->out.size() - zs.avail_out;
+            if (have) out_(z_->out.data(), have);
+        } while (zs.avail_out == 0 || (final && rc != Z_STREAM_END));
+        pos += in_avail - zs.avail_in;
+        if (pos == n) return;
+    }
+}
+
+std::string gzip_compress(const std::string& path, std::string_view in, int level) {
+    std::string out;
+    GzipStream gz(
+        path, [&out](const char* data, std::size_t n) { out.append(data, n); }, level);
+    gz.write(in.data(), in.size());
+    gz.finish();
     return out;
 }
 

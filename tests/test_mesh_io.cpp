@@ -351,6 +351,43 @@ TEST(MeshIoFile, PlyStreamsInPiecesAndLeavesNothingOnError) {
     EXPECT_EQ(read_mesh(p).num_vertices(), m.num_vertices());
 }
 
+// Every text format, plain and gzip, goes to the file in pieces of a few MiB: a mesh whose
+// text is several pieces long reads back exactly, and a gzip stream of many output buffers
+// is one valid stream. An error before the end (a PLY name it cannot hold) leaves the old
+// file of that name as it was and no temporary file.
+TEST(MeshIoFile, TextAndGzipFilesStreamInPieces) {
+    TempDir dir;
+    Mesh m = make_icosphere(6);  // 40,962 vertices: about 3.4 MB of OBJ text, 2 pieces in PLY
+    Attribute& label = m.add_attribute("label", 1, ScalarType::Int32);
+    for (std::size_t v = 0; v < label.data.size(); ++v)
+        label.data[v] = static_cast<double>(v % 977);
+    WriteMeshOptions ascii;
+    ascii.ply_encoding = PlyEncoding::Ascii;
+    for (const char* name : {"a.obj", "a.off", "a.ply", "a.obj.gz", "a.off.gz", "a.ply.gz"}) {
+        const std::string p = dir.file(name);
+        write_mesh(p, m, ascii);
+        EXPECT_GT(fs::file_size(p), std::size_t{100} << 10) << name;
+        const Mesh r = read_mesh(p);
+        ASSERT_EQ(r.faces(), m.faces()) << name;
+        EXPECT_EQ(r.attribute("position").data, m.attribute("position").data) << name;
+        if (std::string(name).find(".ply") != std::string::npos) {
+            EXPECT_EQ(r.attribute("label").data, label.data) << name;
+        }
+    }
+    // A text PLY over 4 MiB: the writer hands it on in several pieces.
+    Mesh big = make_icosphere(7);
+    const std::string pb = dir.file("big.ply.gz");
+    write_mesh(pb, big, ascii);
+    EXPECT_EQ(read_mesh(pb).attribute("position").data, big.attribute("position").data);
+    Mesh bad = make_icosphere(1);
+    bad.add_attribute("two words", 1, ScalarType::Float32);
+    EXPECT_THROW(write_mesh(pb, bad, ascii), IoError);
+    int files = 0;
+    for ([[maybe_unused]] const auto& e : fs::directory_iterator(dir.path())) ++files;
+    EXPECT_EQ(files, 7);
+    EXPECT_EQ(read_mesh(pb).num_vertices(), big.num_vertices());
+}
+
 TEST(MeshIoFile, AtomicFileStreamsPatchesAndCleansUp) {
     TempDir dir;
     const std::string p = dir.file("out.bin");
