@@ -5,6 +5,7 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <array>
 #include <bit>
 #include <cmath>
 
@@ -124,17 +125,27 @@ UnionOfBalls::UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii,
     std::vector<std::vector<std::uint32_t>> part(static_cast<std::size_t>(parts));
     const std::vector<std::size_t> first = even_cuts(n, parts);
     nbr_start_.assign(n + 1, 0);
+    // The balls in cell-list order, packed (centre, radius): the scans below read them in
+    // runs rather than one by one from all over the arrays.
+    std::vector<std::array<double, 4>> packed(cells_.size());
+    for (std::size_t s = 0; s < packed.size(); ++s) {
+        const std::uint32_t j = cells_.item(s);
+        packed[s] = {c_[j].x(), c_[j].y(), c_[j].z(), r_[j]};
+    }
 #pragma omp parallel for schedule(static, 1) num_threads(parts)
     for (int t = 0; t < parts; ++t) {
         std::vector<std::uint32_t>& list = part[static_cast<std::size_t>(t)];
         for (std::size_t i = first[static_cast<std::size_t>(t)];
              i < first[static_cast<std::size_t>(t) + 1]; ++i) {
             const std::size_t b = list.size();
-            cells_.query(c_[i], r_[i] + rmax_, [&](std::uint32_t j) {
-                if (j == i) return;
-                const double d2 = (c_[j] - c_[i]).squaredNorm();
-                const double s = r_[i] + r_[j];
-                if (d2 < s * s) list.push_back(j);
+            const double x = c_[i].x(), y = c_[i].y(), z = c_[i].z(), ri = r_[i];
+            cells_.query_slots(c_[i], ri + rmax_, [&](std::size_t slot) {
+                const std::array<double, 4>& q = packed[slot];
+                const double dx = q[0] - x, dy = q[1] - y, dz = q[2] - z, s = ri + q[3];
+                if (dx * dx + dy * dy + dz * dz < s * s) {
+                    const std::uint32_t j = cells_.item(slot);
+                    if (j != i) list.push_back(j);
+                }
             });
             std::sort(list.begin() + static_cast<std::ptrdiff_t>(b), list.end());
             nbr_start_[i + 1] = static_cast<std::uint32_t>(list.size() - b);  // count for now

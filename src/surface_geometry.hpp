@@ -18,6 +18,12 @@ public:
     void build(const std::vector<Vec3>& points, double cell);
     template <class F>
     void query(const Vec3& x, double radius, F&& f) const {
+        query_slots(x, radius, [&](std::size_t s) { f(items_[s]); });
+    }
+    /// Like query(), but gives the slot s of each point (its place in cell order, below
+    /// size()); item(s) is the point.
+    template <class F>
+    void query_slots(const Vec3& x, double radius, F&& f) const {
         int lo[3], hi[3];
         for (int a = 0; a < 3; ++a) {
             lo[a] =
@@ -34,11 +40,14 @@ public:
                 for (int i = lo[0]; i <= hi[0]; ++i) {
                     if (dz + dy + axis_gap(x[0], i, 0) > r2) continue;  // cell outside the ball
                     const std::size_t c = cell_index(i, j, k);
-                    for (std::uint32_t s = start_[c]; s < start_[c + 1]; ++s) f(items_[s]);
+                    for (std::size_t s = start_[c]; s < start_[c + 1]; ++s) f(s);
                 }
             }
         }
     }
+
+    std::size_t size() const { return items_.size(); }
+    std::uint32_t item(std::size_t s) const { return items_[s]; }
 
 private:
     // Squared distance along axis a from coordinate v to cell slab c (0 inside). The first and
