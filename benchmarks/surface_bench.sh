@@ -100,10 +100,13 @@ for f in "${structures[@]}" "${big[@]}"; do
   q0=$(pymol_time "$f" 0); q1="- -"
   [ "$(field "$j1" atoms)" -lt 20000 ] && q1=$(pymol_time "$f" 1)
   echo "| $(basename "$f") | $(field "$j1" atoms) | $(field "$j1" surface_seconds) s | $(field "$j2" surface_seconds) s | $(field "$j2" vertices) | $(field "$j2" faces) | $(( $(field "$j2" peak_kb) / 1024 )) | ${q0% *} s, ${q0#* } | ${q1% *} s, ${q1#* } |" >>"$RES"
-  # Same triangle count as PyMOL: faces grow as 1 / spacing^2.
+  # Same triangle count as PyMOL: faces grow about as 1 / spacing^2.
   for q in "$q0" "$q1"; do
     [ "${q% *}" = "-" ] && continue
     h=$(awk -v f="$(field "$j2" faces)" -v p="${q#* }" 'BEGIN {printf "%.3f", 0.5 * sqrt(f / p)}')
+    # One correction from a first run at that spacing (the count is not exactly 1 / h^2).
+    jh=$(run_molmra "$r" ses "$h" 2)
+    h=$(awk -v h="$h" -v f="$(field "$jh" faces)" -v p="${q#* }" 'BEGIN {printf "%.3f", h * sqrt(f / p)}')
     # molmra's time: the median of three runs (a tenth of a second is at the mercy of the
     # machine's noise; PyMOL's runs take seconds).
     secs=()
