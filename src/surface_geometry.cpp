@@ -34,9 +34,9 @@ std::size_t wrap_cover(std::vector<std::pair<double, double>>& merged) {
 bool covers_turn(const std::pair<double, double>& interval) {
     return interval.second - interval.first >= kTurn;
 }
-// The 64 sectors of a turn (16 per pseudo-angle unit) that lie wholly in the interval
-// [a, b] (0 <= a < kTurn, a <= b), as a bit mask. A full union of such masks proves the
-// union of the intervals covers the turn (each sector lies in one of them), with no sort.
+// The 64 sectors of a turn (16 per pseudo-angle unit, taken modulo a turn) that lie wholly in
+// the interval [a, b] (0 <= a <= b), as a bit mask. A full union of such masks proves that
+// the union of the intervals covers the turn (each sector lies in one of them), with no sort.
 std::uint64_t sector_mask(double a, double b) {
     constexpr double kPerUnit = 64.0 / kTurn;  // a power of two: the products are exact
     const double s0 = std::ceil(a * kPerUnit), s1 = std::floor(b * kPerUnit);
