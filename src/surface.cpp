@@ -102,6 +102,19 @@ int cell_values(const std::vector<double>& vals, int i, int j, int k, double cv[
     return neg;
 }
 
+// Calls f(i, j, k, cv) for each cell (i, j, k) of a block of n cells per axis whose corner
+// values cv (cell_values()) change sign.
+template <class F>
+void for_each_crossing_cell(const int n[3], const std::vector<double>& vals, F&& f) {
+    for (int k = 0; k < n[2]; ++k)
+        for (int j = 0; j < n[1]; ++j)
+            for (int i = 0; i < n[0]; ++i) {
+                double cv[8];
+                const int neg = cell_values(vals, i, j, k, cv);
+                if (neg != 0 && neg != 8) f(i, j, k, cv);
+            }
+}
+
 // The resident and peak resident memory of the process (debug output; empty where
 // /proc/self/status is not there).
 std::string memory_status() {
@@ -842,62 +855,57 @@ void Surfacer::BlockContour::marching_tetrahedra(BlockOut& out) {
         lmap[slot] = static_cast<std::int32_t>(id);
         return id;
     };
-    for (int k = 0; k < n[2]; ++k)
-        for (int j = 0; j < n[1]; ++j)
-            for (int i = 0; i < n[0]; ++i) {
-                double cv[8];
-                const int neg = cell_values(vals, i, j, k, cv);
-                if (neg == 0 || neg == 8) continue;
-                for (int t = 0; t < 6; ++t) {
-                    const int a = kPerm[t][0], ab = kPerm[t][0] | kPerm[t][1];
-                    int m[4] = {0, a, ab, 7};
-                    if (t >= 3) std::swap(m[2], m[3]);
-                    int mask = 0, cnt = 0;
-                    for (int q = 0; q < 4; ++q)
-                        if (cv[m[q]] < 0) {
-                            mask |= 1 << q;
-                            ++cnt;
-                        }
-                    if (cnt == 0 || cnt == 4) continue;
-                    auto E = [&](int qa, int qb) {
-                        const int ma = m[qa], mb = m[qb];
-                        return (ma & mb) == ma ? vertex(i, j, k, ma, mb) : vertex(i, j, k, mb, ma);
-                    };
-                    if (cnt == 1 || cnt == 3) {
-                        int lone = 0;
-                        for (int q = 0; q < 4; ++q)
-                            if (((mask >> q) & 1) == (cnt == 1 ? 1 : 0)) lone = q;
-                        const int* pr = kFirst[lone];
-                        const std::uint32_t e1 = E(pr[0], pr[1]), e2 = E(pr[0], pr[2]),
-                                            e3 = E(pr[0], pr[3]);
-                        if (cnt == 1)
-                            out.tri.push_back({e1, e2, e3});
-                        else
-                            out.tri.push_back({e1, e3, e2});
-                    } else {
-                        int qa = -1, qb = -1;
-                        for (int q = 0; q < 4; ++q)
-                            if ((mask >> q) & 1) (qa < 0 ? qa : qb) = q;
-                        static constexpr int kPair[4][4][4] = {
-                            {{0, 0, 0, 0}, {0, 1, 2, 3}, {0, 2, 3, 1}, {0, 3, 1, 2}},
-                            {{0, 0, 0, 0}, {0, 0, 0, 0}, {1, 2, 0, 3}, {1, 3, 2, 0}},
-                            {{0, 0, 0, 0}, {0, 0, 0, 0}, {0, 0, 0, 0}, {2, 3, 0, 1}},
-                            {{0, 0, 0, 0}, {0, 0, 0, 0}, {0, 0, 0, 0}, {0, 0, 0, 0}}};
-                        const int* pr = kPair[qa][qb];
-                        const std::uint32_t eac = E(pr[0], pr[2]), ead = E(pr[0], pr[3]),
-                                            ebd = E(pr[1], pr[3]), ebc = E(pr[1], pr[2]);
-                        const double d1 = (out.pos[eac] - out.pos[ebd]).squaredNorm();
-                        const double d2 = (out.pos[ead] - out.pos[ebc]).squaredNorm();
-                        if (d1 <= d2) {
-                            out.tri.push_back({eac, ead, ebd});
-                            out.tri.push_back({eac, ebd, ebc});
-                        } else {
-                            out.tri.push_back({eac, ead, ebc});
-                            out.tri.push_back({ead, ebd, ebc});
-                        }
-                    }
+    for_each_crossing_cell(n, vals, [&](int i, int j, int k, const double cv[8]) {
+        for (int t = 0; t < 6; ++t) {
+            const int a = kPerm[t][0], ab = kPerm[t][0] | kPerm[t][1];
+            int m[4] = {0, a, ab, 7};
+            if (t >= 3) std::swap(m[2], m[3]);
+            int mask = 0, cnt = 0;
+            for (int q = 0; q < 4; ++q)
+                if (cv[m[q]] < 0) {
+                    mask |= 1 << q;
+                    ++cnt;
+                }
+            if (cnt == 0 || cnt == 4) continue;
+            auto E = [&](int qa, int qb) {
+                const int ma = m[qa], mb = m[qb];
+                return (ma & mb) == ma ? vertex(i, j, k, ma, mb) : vertex(i, j, k, mb, ma);
+            };
+            if (cnt == 1 || cnt == 3) {
+                int lone = 0;
+                for (int q = 0; q < 4; ++q)
+                    if (((mask >> q) & 1) == (cnt == 1 ? 1 : 0)) lone = q;
+                const int* pr = kFirst[lone];
+                const std::uint32_t e1 = E(pr[0], pr[1]), e2 = E(pr[0], pr[2]),
+                                    e3 = E(pr[0], pr[3]);
+                if (cnt == 1)
+                    out.tri.push_back({e1, e2, e3});
+                else
+                    out.tri.push_back({e1, e3, e2});
+            } else {
+                int qa = -1, qb = -1;
+                for (int q = 0; q < 4; ++q)
+                    if ((mask >> q) & 1) (qa < 0 ? qa : qb) = q;
+                static constexpr int kPair[4][4][4] = {
+                    {{0, 0, 0, 0}, {0, 1, 2, 3}, {0, 2, 3, 1}, {0, 3, 1, 2}},
+                    {{0, 0, 0, 0}, {0, 0, 0, 0}, {1, 2, 0, 3}, {1, 3, 2, 0}},
+                    {{0, 0, 0, 0}, {0, 0, 0, 0}, {0, 0, 0, 0}, {2, 3, 0, 1}},
+                    {{0, 0, 0, 0}, {0, 0, 0, 0}, {0, 0, 0, 0}, {0, 0, 0, 0}}};
+                const int* pr = kPair[qa][qb];
+                const std::uint32_t eac = E(pr[0], pr[2]), ead = E(pr[0], pr[3]),
+                                    ebd = E(pr[1], pr[3]), ebc = E(pr[1], pr[2]);
+                const double d1 = (out.pos[eac] - out.pos[ebd]).squaredNorm();
+                const double d2 = (out.pos[ead] - out.pos[ebc]).squaredNorm();
+                if (d1 <= d2) {
+                    out.tri.push_back({eac, ead, ebd});
+                    out.tri.push_back({eac, ebd, ebc});
+                } else {
+                    out.tri.push_back({eac, ead, ebc});
+                    out.tri.push_back({ead, ebd, ebc});
                 }
             }
+        }
+    });
 }
 
 // Dual contouring (docs/surfaces.md): the marching-cubes polygons of a cell are found from
@@ -956,111 +964,105 @@ void Surfacer::dual_cells(const std::int64_t o[3], const int n[3], const std::ve
     auto cidx = [](int i, int j, int k) { return i + kB * (j + kB * k); };
     thread_local std::vector<std::int32_t> cev;
     cev.assign(static_cast<std::size_t>(kB) * kB * kB * 12, -1);
-    for (int k = 0; k < n[2]; ++k)
-        for (int j = 0; j < n[1]; ++j)
-            for (int i = 0; i < n[0]; ++i) {
-                double cv[8];
-                const int neg = cell_values(vals, i, j, k, cv);
-                if (neg == 0 || neg == 8) continue;
-                int par[12];
-                bool cross[12];
-                for (int e = 0; e < 12; ++e) {
-                    par[e] = e;
-                    cross[e] = (cv[kEdges[e].lo] < 0) != (cv[kEdges[e].hi] < 0);
+    for_each_crossing_cell(n, vals, [&](int i, int j, int k, const double cv[8]) {
+        int par[12];
+        bool cross[12];
+        for (int e = 0; e < 12; ++e) {
+            par[e] = e;
+            cross[e] = (cv[kEdges[e].lo] < 0) != (cv[kEdges[e].hi] < 0);
+        }
+        auto find = [&](int x) {
+            while (par[x] != x) x = par[x];
+            return x;
+        };
+        auto unite = [&](int x, int y) {
+            x = find(x);
+            y = find(y);
+            if (x != y) par[std::max(x, y)] = std::min(x, y);
+        };
+        int ambiguous = 0;  // bit mask of faces with four crossings
+        for (int fi = 0; fi < 6; ++fi) {
+            const FaceDef& f = kFaces[static_cast<std::size_t>(fi)];
+            int cnt = 0, first = -1, second = -1;
+            for (int q = 0; q < 4; ++q)
+                if (cross[f.edge[q]]) {
+                    (first < 0 ? first : second) = f.edge[q];
+                    ++cnt;
                 }
-                auto find = [&](int x) {
-                    while (par[x] != x) x = par[x];
-                    return x;
-                };
-                auto unite = [&](int x, int y) {
-                    x = find(x);
-                    y = find(y);
-                    if (x != y) par[std::max(x, y)] = std::min(x, y);
-                };
-                int ambiguous = 0;  // bit mask of faces with four crossings
-                for (int fi = 0; fi < 6; ++fi) {
-                    const FaceDef& f = kFaces[static_cast<std::size_t>(fi)];
-                    int cnt = 0, first = -1, second = -1;
-                    for (int q = 0; q < 4; ++q)
-                        if (cross[f.edge[q]]) {
-                            (first < 0 ? first : second) = f.edge[q];
-                            ++cnt;
-                        }
-                    if (cnt == 2) {
-                        unite(first, second);
-                    } else if (cnt == 4) {
-                        ambiguous |= 1 << fi;
-                        // Each inside corner gets its own segment (its two face edges).
-                        const int c0 = cv[f.corner[0]] < 0 ? 0 : 1;
-                        unite(f.edge[(c0 + 3) % 4], f.edge[c0]);
-                        unite(f.edge[(c0 + 1) % 4], f.edge[(c0 + 2) % 4]);
-                    }
-                }
-                int local[12];  // dual vertex (block-local) of each crossing edge's polygon
-                int nlocal = static_cast<int>(out.dpos.size());
-                Vec3 sum[12];
-                int cnt[12];
-                for (int e = 0; e < 12; ++e) {
-                    if (!cross[e]) continue;
-                    const int r = find(e);
-                    if (r == e) {
-                        local[e] = nlocal++;
-                        sum[e] = Vec3::Zero();
-                        cnt[e] = 0;
-                    } else {
-                        local[e] = local[r];
-                    }
-                    // Crossing point by linear interpolation of the lattice values.
-                    const EdgeDef& ed = kEdges[static_cast<std::size_t>(e)];
-                    const double va = cv[ed.lo], vb = cv[ed.hi];
-                    const double t = va / (va - vb);
-                    const std::int64_t p0 = o[0] + i + (ed.lo & 1),
-                                       p1 = o[1] + j + ((ed.lo >> 1) & 1),
-                                       p2 = o[2] + k + ((ed.lo >> 2) & 1);
-                    Vec3 pa = lo_ + h_ * Vec3(static_cast<double>(p0), static_cast<double>(p1),
-                                              static_cast<double>(p2));
-                    pa[ed.a] += t * h_;
-                    sum[r] += pa;
-                    ++cnt[r];
-                    const std::uint64_t g =
-                        static_cast<std::uint64_t>(p0) +
-                        NX * (static_cast<std::uint64_t>(p1) + NY * static_cast<std::uint64_t>(p2));
-                    const std::uint64_t ekey = g * 8 + (std::uint64_t{1} << ed.a);
-                    if (r == e) out.dedge.push_back(ekey);
-                    // Position of the cell around the edge: (bit b, bit c) of the edge's lower
-                    // corner (1,1) -> 0, (0,1) -> 1, (0,0) -> 2, (1,0) -> 3 (counter-clockwise
-                    // about +a).
-                    const int b = (ed.a + 1) % 3, c = (ed.a + 2) % 3;
-                    const int bb = (ed.lo >> b) & 1, bc = (ed.lo >> c) & 1;
-                    const int q = bb ? (bc ? 0 : 3) : (bc ? 1 : 2);
-                    cev[static_cast<std::size_t>(cidx(i, j, k) * 12 + e)] = local[e];
-                    // The cell at position 0 around the edge, and whether all four cells
-                    // are in this block (then the block makes the quad itself).
-                    const int cc[3] = {i, j, k};
-                    const int ob = cc[b] - (1 - bb), oc = cc[c] - (1 - bc);
-                    if (ob >= 0 && ob + 1 < n[b] && oc >= 0 && oc + 1 < n[c]) continue;
-                    out.rec.emplace_back(
-                        ((ekey * 4 + static_cast<std::uint64_t>(q)) << 1) | (va < 0 ? 1u : 0u),
-                        static_cast<std::uint32_t>(local[e]));
-                }
-                for (int e = 0; e < 12; ++e)
-                    if (cross[e] && find(e) == e) {
-                        out.dpos.push_back(sum[e] / static_cast<double>(cnt[e]));
-                        cells.push_back(lattice_index(i, j, k));
-                    }
-                // A face whose two segments belong to one polygon: if the cell across it says
-                // the same, the two dual vertices would be joined by two edges (mended later).
-                for (int fi = 0; fi < 6; ++fi) {
-                    if (!((ambiguous >> fi) & 1)) continue;
-                    const FaceDef& f = kFaces[static_cast<std::size_t>(fi)];
-                    if (find(f.edge[0]) != find(f.edge[2])) continue;
-                    const std::uint64_t g =
-                        static_cast<std::uint64_t>(o[0] + i + (f.corner[0] & 1)) +
-                        NX * (static_cast<std::uint64_t>(o[1] + j + ((f.corner[0] >> 1) & 1)) +
-                              NY * static_cast<std::uint64_t>(o[2] + k + ((f.corner[0] >> 2) & 1)));
-                    out.dface.push_back(g * 3 + static_cast<std::uint64_t>(f.a));
-                }
+            if (cnt == 2) {
+                unite(first, second);
+            } else if (cnt == 4) {
+                ambiguous |= 1 << fi;
+                // Each inside corner gets its own segment (its two face edges).
+                const int c0 = cv[f.corner[0]] < 0 ? 0 : 1;
+                unite(f.edge[(c0 + 3) % 4], f.edge[c0]);
+                unite(f.edge[(c0 + 1) % 4], f.edge[(c0 + 2) % 4]);
             }
+        }
+        int local[12];  // dual vertex (block-local) of each crossing edge's polygon
+        int nlocal = static_cast<int>(out.dpos.size());
+        Vec3 sum[12];
+        int cnt[12];
+        for (int e = 0; e < 12; ++e) {
+            if (!cross[e]) continue;
+            const int r = find(e);
+            if (r == e) {
+                local[e] = nlocal++;
+                sum[e] = Vec3::Zero();
+                cnt[e] = 0;
+            } else {
+                local[e] = local[r];
+            }
+            // Crossing point by linear interpolation of the lattice values.
+            const EdgeDef& ed = kEdges[static_cast<std::size_t>(e)];
+            const double va = cv[ed.lo], vb = cv[ed.hi];
+            const double t = va / (va - vb);
+            const std::int64_t p0 = o[0] + i + (ed.lo & 1), p1 = o[1] + j + ((ed.lo >> 1) & 1),
+                               p2 = o[2] + k + ((ed.lo >> 2) & 1);
+            Vec3 pa = lo_ + h_ * Vec3(static_cast<double>(p0), static_cast<double>(p1),
+                                      static_cast<double>(p2));
+            pa[ed.a] += t * h_;
+            sum[r] += pa;
+            ++cnt[r];
+            const std::uint64_t g =
+                static_cast<std::uint64_t>(p0) +
+                NX * (static_cast<std::uint64_t>(p1) + NY * static_cast<std::uint64_t>(p2));
+            const std::uint64_t ekey = g * 8 + (std::uint64_t{1} << ed.a);
+            if (r == e) out.dedge.push_back(ekey);
+            // Position of the cell around the edge: (bit b, bit c) of the edge's lower
+            // corner (1,1) -> 0, (0,1) -> 1, (0,0) -> 2, (1,0) -> 3 (counter-clockwise
+            // about +a).
+            const int b = (ed.a + 1) % 3, c = (ed.a + 2) % 3;
+            const int bb = (ed.lo >> b) & 1, bc = (ed.lo >> c) & 1;
+            const int q = bb ? (bc ? 0 : 3) : (bc ? 1 : 2);
+            cev[static_cast<std::size_t>(cidx(i, j, k) * 12 + e)] = local[e];
+            // The cell at position 0 around the edge, and whether all four cells
+            // are in this block (then the block makes the quad itself).
+            const int cc[3] = {i, j, k};
+            const int ob = cc[b] - (1 - bb), oc = cc[c] - (1 - bc);
+            if (ob >= 0 && ob + 1 < n[b] && oc >= 0 && oc + 1 < n[c]) continue;
+            out.rec.emplace_back(
+                ((ekey * 4 + static_cast<std::uint64_t>(q)) << 1) | (va < 0 ? 1u : 0u),
+                static_cast<std::uint32_t>(local[e]));
+        }
+        for (int e = 0; e < 12; ++e)
+            if (cross[e] && find(e) == e) {
+                out.dpos.push_back(sum[e] / static_cast<double>(cnt[e]));
+                cells.push_back(lattice_index(i, j, k));
+            }
+        // A face whose two segments belong to one polygon: if the cell across it says
+        // the same, the two dual vertices would be joined by two edges (mended later).
+        for (int fi = 0; fi < 6; ++fi) {
+            if (!((ambiguous >> fi) & 1)) continue;
+            const FaceDef& f = kFaces[static_cast<std::size_t>(fi)];
+            if (find(f.edge[0]) != find(f.edge[2])) continue;
+            const std::uint64_t g =
+                static_cast<std::uint64_t>(o[0] + i + (f.corner[0] & 1)) +
+                NX * (static_cast<std::uint64_t>(o[1] + j + ((f.corner[0] >> 1) & 1)) +
+                      NY * static_cast<std::uint64_t>(o[2] + k + ((f.corner[0] >> 2) & 1)));
+            out.dface.push_back(g * 3 + static_cast<std::uint64_t>(f.a));
+        }
+    });
     // Quads of the lattice edges inside the block, from the cell at position 0 (the edge at
     // its corner with bits b and c set: cube edge 4 a + 3); the other three cells are at +b
     // (cube edge 4 a + 2), +b +c (4 a) and +c (4 a + 1).
