@@ -20,6 +20,7 @@
 #include <string>
 #include <string_view>
 #include <system_error>
+#include <vector>
 
 namespace molmra::io_detail {
 
@@ -87,6 +88,13 @@ private:
 
 /// @p in as one gzip stream (GzipStream), any size.
 std::string gzip_compress(const std::string& path, std::string_view in, int level = -1);
+
+/// Writes the file @p path from @p produce, which gives its bytes to the sink it is handed, in
+/// pieces; through gzip at @p gzip_level when the name ends in ".gz". The file appears whole
+/// or not at all (AtomicFile): an exception leaves no file behind, and running out of memory
+/// is an IoError naming the file.
+void write_streamed(const std::string& path, const std::function<void(const ByteSink&)>& produce,
+                    int gzip_level = -1);
 
 // ---- Text scanning --------------------------------------------------------------------
 
@@ -247,40 +255,26 @@ inline NumStatus parse_int(std::string_view tok, long long& out) {
 
 // ---- Number formatting ----------------------------------------------------------------
 
-/// Appends text to a std::string through a raw pointer: callers reserve room for a record
-/// with room(), then write its pieces without further checks. finish() trims the string.
+/// Writes text through a raw pointer into a reused buffer that goes to a sink when full:
+/// callers reserve room for a record with room(), then write its pieces without further
+/// checks. finish() passes on the rest.
 class TextWriter {
 public:
     /// Largest text a double, float or 64-bit integer can take.
     static constexpr std::size_t kMaxNumber = 32;
 
-    /// Appends to @p out, made room for @p expected more bytes first (it grows as needed).
-    TextWriter(std::string& out, std::size_t expected) : out_(out) {
-        const std::size_t used = out_.size();
-        out_.resize(used + expected + 1024);
-        p_ = out_.data() + used;
-        end_ = out_.data() + out_.size();
-    }
     /// Gives the text to @p sink in pieces of about 4 MiB, through one reused buffer.
-    explicit TextWriter(const ByteSink& sink) : out_(own_), sink_(&sink) {
-        own_.resize(kPiece + 1024);
-        p_ = own_.data();
-        end_ = own_.data() + own_.size();
+    explicit TextWriter(const ByteSink& sink) : buf_(kPiece + 1024), sink_(sink) {
+        p_ = buf_.data();
+        end_ = buf_.data() + buf_.size();
     }
     /// Makes room for @p n more bytes.
     void room(std::size_t n) {
         if (static_cast<std::size_t>(end_ - p_) >= n) return;
-        const auto used = static_cast<std::size_t>(p_ - out_.data());
-        if (sink_) {
-            (*sink_)(out_.data(), used);
-            if (out_.size() < n) out_.resize(n);
-            p_ = out_.data();
-            end_ = out_.data() + out_.size();
-            return;
-        }
-        out_.resize(std::max(out_.size() * 2, used + n + 1024));
-        p_ = out_.data() + used;
-        end_ = out_.data() + out_.size();
+        sink_(buf_.data(), static_cast<std::size_t>(p_ - buf_.data()));
+        if (buf_.size() < n) buf_.resize(n);
+        p_ = buf_.data();
+        end_ = buf_.data() + buf_.size();
     }
     void put(char c) { *p_++ = c; }
     void put(std::string_view s) {
@@ -297,22 +291,17 @@ public:
     void put_int(Int v) {
         p_ = std::to_chars(p_, end_, v).ptr;
     }
-    /// Ends the text: trims the string, or gives the rest to the sink.
+    /// Gives the rest of the text to the sink.
     void finish() {
-        const auto used = static_cast<std::size_t>(p_ - out_.data());
-        if (!sink_) {
-            out_.resize(used);
-            return;
-        }
-        if (used) (*sink_)(out_.data(), used);
-        p_ = out_.data();
+        const auto used = static_cast<std::size_t>(p_ - buf_.data());
+        if (used) sink_(buf_.data(), used);
+        p_ = buf_.data();
     }
 
 private:
     static constexpr std::size_t kPiece = std::size_t{4} << 20;
-    std::string own_;
-    std::string& out_;
-    const ByteSink* sink_ = nullptr;
+    std::vector<char> buf_;
+    const ByteSink& sink_;
     char* p_ = nullptr;
     char* end_ = nullptr;
 };

@@ -421,30 +421,15 @@ void write_mesh(const std::string& path, const Mesh& mesh, const WriteMeshOption
         fail<IoError>(path,
                       ": unknown mesh format (use the extension .ply, .obj or .off, or set the "
                       "format)");
-    // Straight into the temporary file, piece by piece (through gzip for a .gz name): no copy
-    // of the whole file in memory. An exception leaves no file behind.
-    try {
-        AtomicFile file(path);
-        const io_detail::ByteSink to_file = [&file](const char* data, std::size_t n) {
-            file.append(data, n);
-        };
-        std::unique_ptr<io_detail::GzipStream> gz;
-        io_detail::ByteSink sink = to_file;
-        if (ends_with_ci(path, ".gz")) {
-            gz = std::make_unique<io_detail::GzipStream>(path, to_file);
-            sink = [&gz](const char* data, std::size_t n) { gz->write(data, n); };
-        }
+    // No copy of the whole file in memory.
+    io_detail::write_streamed(path, [&](const io_detail::ByteSink& sink) {
         if (format == MeshFormat::Ply)
             io_detail::write_ply(path, mesh, options, sink);
         else if (format == MeshFormat::Obj)
             io_detail::write_obj(path, mesh, sink);
         else
             io_detail::write_off(path, mesh, sink);
-        if (gz) gz->finish();
-        file.commit();
-    } catch (const std::bad_alloc&) {
-        fail<IoError>(path, ": out of memory while writing");
-    }
+    });
 }
 
 namespace io_detail {
@@ -496,6 +481,24 @@ void GzipStream::run(const char* data, std::size_t n, bool last) {
         } while (zs.avail_out == 0 || (final && rc != Z_STREAM_END));
         pos += in_avail - zs.avail_in;
         if (pos == n) return;
+    }
+}
+
+void write_streamed(const std::string& path, const std::function<void(const ByteSink&)>& produce,
+                    int gzip_level) {
+    try {
+        AtomicFile file(path);
+        const ByteSink to_file = [&file](const char* data, std::size_t n) { file.append(data, n); };
+        if (ends_with_ci(path, ".gz")) {
+            GzipStream gz(path, to_file, gzip_level);
+            produce([&gz](const char* data, std::size_t n) { gz.write(data, n); });
+            gz.finish();
+        } else {
+            produce(to_file);
+        }
+        file.commit();
+    } catch (const std::bad_alloc&) {
+        fail<IoError>(path, ": out of memory while writing");
     }
 }
 

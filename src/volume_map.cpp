@@ -691,10 +691,11 @@ VolumeMap read_volume_map(const std::string& path, const ReadMapOptions& options
     return fmt == MapFormat::Ccp4 ? read_ccp4(path, bytes, options) : read_dx(path, bytes, options);
 }
 
-void write_dx(const std::string& path, const VolumeMap& map) {
-    map.check();
-    std::string out;
-    io_detail::TextWriter w(out, map.values.size() * 25 + 1024);
+namespace {
+
+// The DX text of @p map, given to @p sink in pieces.
+void dx_text(const VolumeMap& map, const io_detail::ByteSink& sink) {
+    io_detail::TextWriter w(sink);
     const auto line = [&](std::string_view s) {
         w.room(s.size() + 1);
         w.put(s);
@@ -749,8 +750,15 @@ void write_dx(const std::string& path, const VolumeMap& map) {
     line("component \"positions\" value 1\ncomponent \"connections\" value 2\n");
     line("component \"data\" value 3\n");
     w.finish();
-    if (ends_with_ci(path, ".gz")) out = io_detail::gzip_compress(path, out, 6);
-    write_file_atomic(path, out);
+}
+
+}  // namespace
+
+void write_dx(const std::string& path, const VolumeMap& map) {
+    map.check();
+    // Straight into the file, in pieces (no copy of the whole text in memory).
+    io_detail::write_streamed(
+        path, [&](const io_detail::ByteSink& sink) { dx_text(map, sink); }, 6);
 }
 
 // ---- Sampling -------------------------------------------------------------------------
