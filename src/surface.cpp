@@ -20,11 +20,11 @@
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <limits>
 #include <memory>
 #include <molmra/error.hpp>
 #include <molmra/surface.hpp>
-#include <numeric>
 #include <string>
 #include <tuple>
 #include <unordered_map>
@@ -36,6 +36,7 @@
 #include "surface_geometry.hpp"
 #include "surface_mesh_edit.hpp"
 #include "threads.hpp"
+#include "union_find.hpp"
 
 namespace molmra {
 
@@ -160,6 +161,64 @@ double cpu_seconds() {
 double now() {
     return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch())
         .count();
+}
+
+// Triangles by minimum angle in bins of 10 degrees (SurfaceReport::min_angle_histogram).
+using AngleBins = std::array<std::size_t, 6>;
+
+// Faces, area, enclosed volume and minimum-angle bins of each component (comp_of: per
+// vertex), in parallel: summed per run of kRun faces, then over the runs in order, so that the
+// sums do not depend on the number of threads.
+void add_face_sums(const MeshEditor& ed, const std::vector<Index>& comp_of,
+                   std::vector<SurfaceComponent>& comps, std::vector<AngleBins>& bins,
+                   int threads) {
+    constexpr std::size_t kRun = std::size_t{1} << 16;
+    struct Sum {
+        Index comp;
+        std::size_t faces;
+        double area, volume;
+        AngleBins bins;
+    };
+    // Bins by the sine of the minimum angle (at most 60 degrees, where the sine increases).
+    double bound[5];
+    for (int b = 0; b < 5; ++b) bound[b] = std::sin((b + 1) * 10.0 * kPi / 180.0);
+    const std::size_t runs = (ed.F.size() + kRun - 1) / kRun;
+    std::vector<std::vector<Sum>> sums(runs);
+#pragma omp parallel num_threads(threads)
+    {
+        std::vector<std::int32_t> slot(comps.size(), -1);  // a component's place in the run
+#pragma omp for schedule(dynamic, 4)
+        for (std::size_t r = 0; r < runs; ++r) {
+            std::vector<Sum>& mine = sums[r];
+            const std::size_t end = std::min(ed.F.size(), (r + 1) * kRun);
+            for (std::size_t f = r * kRun; f < end; ++f) {
+                const Face& t = ed.F[f];
+                const Index c = comp_of[t[0]];
+                if (slot[c] < 0) {
+                    slot[c] = static_cast<std::int32_t>(mine.size());
+                    mine.push_back({c, 0, 0.0, 0.0, {}});
+                }
+                Sum& s = mine[static_cast<std::size_t>(slot[c])];
+                const Vec3 &a = ed.P[t[0]], &b = ed.P[t[1]], &d = ed.P[t[2]];
+                s.faces++;
+                s.area += 0.5 * (b - a).cross(d - a).norm();
+                s.volume += a.dot(b.cross(d)) / 6.0;
+                const double sn = detail::triangle_min_sine(a, b, d);
+                std::size_t bin = 0;
+                while (bin < 5 && sn >= bound[bin]) ++bin;
+                s.bins[bin]++;
+            }
+            for (const Sum& s : mine) slot[s.comp] = -1;
+        }
+    }
+    bins.assign(comps.size(), AngleBins{});
+    for (const std::vector<Sum>& run : sums)
+        for (const Sum& s : run) {
+            for (std::size_t b = 0; b < 6; ++b) bins[s.comp][b] += s.bins[b];
+            comps[s.comp].faces += s.faces;
+            comps[s.comp].area += s.area;
+            comps[s.comp].volume += s.volume;
+        }
 }
 
 struct BlockOut {
@@ -1677,22 +1736,29 @@ Mesh Surfacer::run(SurfaceReport* report) {
         }
         stamp("merge: vertices and records");
         parallel_sort(recs, threads_);
-        for (std::size_t q = 0; q < recs.size();) {
+        // Every lattice edge crossing a block face has the records of its four cells: one
+        // quad per run of four (checked, in parallel).
+        const std::size_t nq0 = polys.size(), nrq = recs.size() / 4;
+        std::size_t bad_edges = recs.size() % 4;
+        polys.resize(nq0 + nrq);
+#pragma omp parallel for schedule(static) num_threads(threads_) reduction(+ : bad_edges)
+        for (std::size_t g = 0; g < nrq; ++g) {
+            const std::size_t q = 4 * g;
             const std::uint64_t ekey = recs[q].first >> 3;
-            std::size_t e = q;
-            while (e < recs.size() && (recs[e].first >> 3) == ekey) ++e;
-            if (e - q != 4)
-                fail<Error>("surface: internal error: lattice edge with ", e - q,
-                            " cells instead of 4; please report this structure");
-            Poly pl{};
+            bool ok = (recs[q + 3].first >> 3) == ekey &&
+                      (q + 4 == recs.size() || (recs[q + 4].first >> 3) != ekey);
+            Poly& pl = polys[nq0 + g];
+            pl = Poly{};
             pl.n = 4;
             pl.ekey = ekey;
             pl.low_inside = (recs[q].first & 1) != 0;
             for (int c = 0; c < 4; ++c)
                 pl.v[pl.low_inside ? c : 3 - c] = recs[q + static_cast<std::size_t>(c)].second;
-            polys.push_back(pl);
-            q = e;
+            bad_edges += ok ? 0 : 1;
         }
+        if (bad_edges)
+            fail<Error>("surface: internal error: ", bad_edges,
+                        " lattice edges without exactly 4 cells; please report this structure");
         std::sort(doubled.begin(), doubled.end());
         std::vector<std::uint64_t> both;
         for (std::size_t q = 0; q + 1 < doubled.size(); ++q)
@@ -1849,6 +1915,7 @@ Mesh Surfacer::run(SurfaceReport* report) {
     }
 
     MeshEditor ed;
+    ed.threads = threads_;
     ed.P = std::move(P);
     ed.F = std::move(F);
     ed.prio.assign(ed.P.size(), 0);
@@ -2087,6 +2154,22 @@ Mesh Surfacer::run(SurfaceReport* report) {
             return ed.alive_face(f) ? decide(f) : kClear;
         };
         std::vector<signed char> plan(ed.F.size(), 0);
+        // The first face from f on whose dirty byte has the bit (0xff has all), or the end:
+        // after the first sweeps few faces are dirty, and whole words of clean ones are
+        // skipped.
+        auto next_dirty = [&](Index f, unsigned char bit) -> Index {
+            const Index n = static_cast<Index>(dirty.size());
+            const std::uint64_t mask = 0x0101010101010101ull * bit;
+            while (f < n && (f & 7) != 0 && !(dirty[f] & bit)) ++f;
+            if (f >= n || (dirty[f] & bit)) return f;
+            for (; f + 8 <= n; f += 8) {
+                std::uint64_t w;
+                std::memcpy(&w, dirty.data() + f, 8);
+                if (w & mask) break;
+            }
+            while (f < n && !(dirty[f] & bit)) ++f;
+            return f;
+        };
         auto make_plan = [&](unsigned char bit, auto&& decide) {
 #pragma omp parallel for schedule(dynamic, 65536) num_threads(threads_)
             for (std::size_t f = 0; f < ed.F.size(); ++f) {
@@ -2119,7 +2202,7 @@ Mesh Surfacer::run(SurfaceReport* report) {
         for (int iter = 0; iter < iterations; ++iter) {
             std::size_t changes = 0;
             make_plan(1, decide_edit);
-            for (Index f = 0; f < ed.F.size(); ++f) {
+            for (Index f = 0; f < ed.F.size(); f = next_dirty(f + 1, 1)) {
                 if (!(dirty[f] & 1)) continue;
                 const signed char d = decision(f, decide_edit);
                 if (d == kClear) {
@@ -2166,7 +2249,7 @@ Mesh Surfacer::run(SurfaceReport* report) {
             }
             // Flips that raise the minimum angle of poor triangles.
             make_plan(2, decide_flip);
-            for (Index f = 0; f < ed.F.size(); ++f) {
+            for (Index f = 0; f < ed.F.size(); f = next_dirty(f + 1, 2)) {
                 if (!(dirty[f] & 2)) continue;
                 const signed char d = decision(f, decide_flip);
                 if (d == kClear) {
@@ -2281,37 +2364,34 @@ Mesh Surfacer::run(SurfaceReport* report) {
     check_cancel(0.9, "surface: components");
     stamp("surface: components");
 
-    // Components (union-find over faces), cavities.
+    // Components (union-find over faces, in parallel), cavities.
     const std::size_t nv2 = ed.P.size();
-    std::vector<Index> parent(nv2);
-    std::iota(parent.begin(), parent.end(), Index{0});
-    auto find = [&](Index x) {
-        while (parent[x] != x) x = parent[x] = parent[parent[x]];
-        return x;
-    };
-    for (const Face& t : ed.F) {
-        const Index a = find(t[0]), b = find(t[1]), c = find(t[2]);
-        parent[b] = a;
-        parent[find(c)] = a;
-    }
-    std::vector<Index> comp_of(nv2, kInvalid);
+    std::vector<Index> comp_of(nv2);
     std::vector<SurfaceComponent> comps;
-    for (std::size_t v = 0; v < nv2; ++v) {
-        const Index r = find(static_cast<Index>(v));
-        if (comp_of[r] == kInvalid) {
-            comp_of[r] = static_cast<Index>(comps.size());
-            comps.emplace_back();
+    {
+        detail::UnionFind sets(nv2);
+#pragma omp parallel for schedule(static) num_threads(threads_)
+        for (std::size_t f = 0; f < ed.F.size(); ++f) {
+            sets.unite_concurrent(ed.F[f][0], ed.F[f][1]);
+            sets.unite_concurrent(ed.F[f][0], ed.F[f][2]);
         }
-        comp_of[v] = comp_of[r];
-        comps[comp_of[v]].vertices++;
+#pragma omp parallel for schedule(static) num_threads(threads_)
+        for (std::size_t v = 0; v < nv2; ++v)
+            comp_of[v] = sets.find_concurrent(static_cast<Index>(v));
+        // A set's representative is its smallest vertex: components in order of their first
+        // vertex.
+        for (std::size_t v = 0; v < nv2; ++v) {
+            if (comp_of[v] == v) {
+                comp_of[v] = static_cast<Index>(comps.size());
+                comps.emplace_back();
+            } else {
+                comp_of[v] = comp_of[comp_of[v]];
+            }
+            comps[comp_of[v]].vertices++;
+        }
     }
-    for (const Face& t : ed.F) {
-        SurfaceComponent& c = comps[comp_of[t[0]]];
-        const Vec3 &a = ed.P[t[0]], &b = ed.P[t[1]], &d = ed.P[t[2]];
-        c.faces++;
-        c.area += 0.5 * (b - a).cross(d - a).norm();
-        c.volume += a.dot(b.cross(d)) / 6.0;
-    }
+    std::vector<AngleBins> comp_bins;
+    add_face_sums(ed, comp_of, comps, comp_bins, threads_);
     std::size_t dropped = 0;
     std::vector<char> keep_comp(comps.size(), 1);
     for (std::size_t c = 0; c < comps.size(); ++c) {
@@ -2437,28 +2517,9 @@ Mesh Surfacer::run(SurfaceReport* report) {
                              if (a.cavity != b.cavity) return !a.cavity;
                              return a.area > b.area;
                          });
-        // Bins of 10 degrees by the sine of the minimum angle (at most 60 degrees, where the
-        // sine is increasing), in parallel.
-        double bound[5];
-        for (int b = 0; b < 5; ++b) bound[b] = std::sin((b + 1) * 10.0 * kPi / 180.0);
-        const auto& faces = mesh.faces();
-        std::vector<std::array<std::size_t, 6>> part(static_cast<std::size_t>(threads_));
-#pragma omp parallel num_threads(threads_)
-        {
-            std::array<std::size_t, 6>& mine = part[static_cast<std::size_t>(omp_get_thread_num())];
-            mine.fill(0);
-#pragma omp for schedule(static)
-            for (std::size_t f = 0; f < faces.size(); ++f) {
-                const Face& t = faces[f];
-                const double sn = detail::triangle_min_sine(
-                    mesh.position(t[0]), mesh.position(t[1]), mesh.position(t[2]));
-                int bin = 0;
-                while (bin < 5 && sn >= bound[bin]) ++bin;
-                mine[static_cast<std::size_t>(bin)]++;
-            }
-        }
-        for (const auto& mine : part)
-            for (std::size_t b = 0; b < 6; ++b) r.min_angle_histogram[b] += mine[b];
+        for (std::size_t c = 0; c < comps.size(); ++c)
+            if (keep_comp[c])
+                for (std::size_t b = 0; b < 6; ++b) r.min_angle_histogram[b] += comp_bins[c][b];
         r.seconds_field = tf1 - tf0;
         r.seconds_total = now() - t0;
         *report = std::move(r);

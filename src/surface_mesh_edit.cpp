@@ -4,29 +4,16 @@
 #include <algorithm>
 #include <cmath>
 
-namespace molmra::detail {
+#include "threads.hpp"
 
-double triangle_min_sine(const Vec3& a, const Vec3& b, const Vec3& c) {
-    const double l0 = (b - a).squaredNorm(), l1 = (c - b).squaredNorm(), l2 = (a - c).squaredNorm();
-    const double area2 = (b - a).cross(c - a).norm();  // twice the area
-    if (area2 <= 0.0) return 0.0;
-    // The smallest angle is opposite the shortest edge: sin = 2A / (product of the others).
-    double prod;
-    if (l0 <= l1 && l0 <= l2)
-        prod = l1 * l2;
-    else if (l1 <= l2)
-        prod = l0 * l2;
-    else
-        prod = l0 * l1;
-    return std::min(1.0, area2 / std::sqrt(prod));
-}
+namespace molmra::detail {
 
 void MeshEditor::build() {
     fdead_.assign(F.size(), 0);
     vdead_.assign(P.size(), 0);
     if (prio.size() != P.size()) prio.assign(P.size(), 0);
     if (tag.size() != P.size()) tag.assign(P.size(), {kInvalid, kInvalid});
-    vf_.build(F, P.size(), 2);  // room for a few edits
+    vf_.build(F, P.size(), 2, threads);  // room for a few edits
     built_ = true;
 }
 
@@ -51,22 +38,40 @@ Index MeshEditor::other_face(Index f, Index u, Index v) const {
     return kInvalid;
 }
 
-void FaceLists::build(const std::vector<Face>& faces, std::size_t nv, std::uint32_t spare) {
-    n_.assign(nv, 0);
-    for (const Face& t : faces)
-        for (Index v : t) ++n_[v];
+void FaceLists::build(const std::vector<Face>& faces, std::size_t nv, std::uint32_t spare,
+                      int threads) {
+    n_.resize(nv);
     off_.resize(nv);
     cap_.resize(nv);
-    std::size_t total = 0;
-    for (std::size_t v = 0; v < nv; ++v) {
-        off_[v] = total;
-        cap_[v] = n_[v] + spare;
-        total += cap_[v];
-        n_[v] = 0;
+    // Each thread owns a run of vertices and scans all faces for them: every list is in face
+    // order, as one thread would build it.
+    const std::vector<std::size_t> cut = even_cuts(nv, threads);
+#pragma omp parallel num_threads(threads)
+    {
+        const std::size_t t = static_cast<std::size_t>(omp_get_thread_num());
+        const std::size_t lo = cut[t], hi = cut[t + 1];
+        std::fill(n_.begin() + static_cast<std::ptrdiff_t>(lo),
+                  n_.begin() + static_cast<std::ptrdiff_t>(hi), 0u);
+        for (const Face& f : faces)
+            for (Index v : f)
+                if (v >= lo && v < hi) ++n_[v];
+#pragma omp barrier
+#pragma omp single
+        {
+            std::size_t total = 0;
+            for (std::size_t v = 0; v < nv; ++v) {
+                off_[v] = total;
+                cap_[v] = n_[v] + spare;
+                total += cap_[v];
+            }
+            pool_.resize(total);
+        }
+        std::fill(n_.begin() + static_cast<std::ptrdiff_t>(lo),
+                  n_.begin() + static_cast<std::ptrdiff_t>(hi), 0u);
+        for (Index f = 0; f < faces.size(); ++f)
+            for (Index v : faces[f])
+                if (v >= lo && v < hi) pool_[off_[v] + n_[v]++] = f;
     }
-    pool_.assign(total, kInvalid);
-    for (Index f = 0; f < faces.size(); ++f)
-        for (Index v : faces[f]) pool_[off_[v] + n_[v]++] = f;
 }
 
 void FaceLists::reserve(Index v, std::uint32_t n) {

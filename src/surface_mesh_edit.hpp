@@ -3,11 +3,14 @@
 // surface) and face/vertex adjacency lists.
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <functional>
 #include <molmra/mesh.hpp>
 #include <vector>
+
+#include "fill_vector.hpp"
 
 namespace molmra::detail {
 
@@ -21,8 +24,9 @@ public:
         const Index* end() const { return e; }
         std::size_t size() const { return static_cast<std::size_t>(e - b); }
     };
-    /// Lists of the faces around each of @p nv vertices, each with room for @p spare more.
-    void build(const std::vector<Face>& faces, std::size_t nv, std::uint32_t spare);
+    /// Lists of the faces around each of @p nv vertices (in face order), each with room for
+    /// @p spare more; built by @p threads threads.
+    void build(const std::vector<Face>& faces, std::size_t nv, std::uint32_t spare, int threads);
     Range operator[](Index v) const {
         const Index* b = pool_.data() + off_[v];
         return {b, b + n_[v]};
@@ -41,9 +45,10 @@ public:
     void release() { *this = FaceLists{}; }
 
 private:
-    std::vector<std::size_t> off_;
-    std::vector<std::uint32_t> n_, cap_;
-    std::vector<Index> pool_;
+    // Filled completely by build(), in parallel (no zeroing pass before).
+    FillVector<std::size_t> off_;
+    FillVector<std::uint32_t> n_, cap_;
+    FillVector<Index> pool_;
 };
 
 class MeshEditor {
@@ -67,6 +72,8 @@ public:
     /// shape, or whose neighbourhood (on which a collapse or flip of theirs depends),
     /// changed. A sweep can then skip faces that failed before and are unchanged since.
     std::vector<unsigned char>* touched = nullptr;
+    /// Threads of build() (the edits themselves are sequential).
+    int threads = 1;
 
     /// Builds the vertex-face adjacency (all faces and vertices alive).
     void build();
@@ -116,6 +123,20 @@ private:
 /// Sine of the minimum angle of the triangle (a, b, c); 0 for a degenerate one. The minimum
 /// angle is at most 60 degrees, so the sine orders triangles as the angle does (comparisons
 /// with thresholds take the threshold's sine: no inverse trigonometry per face).
-double triangle_min_sine(const Vec3& a, const Vec3& b, const Vec3& c);
+/// (Inline: it is called about ten times per face of a surface.)
+inline double triangle_min_sine(const Vec3& a, const Vec3& b, const Vec3& c) {
+    const double l0 = (b - a).squaredNorm(), l1 = (c - b).squaredNorm(), l2 = (a - c).squaredNorm();
+    const double area2 = (b - a).cross(c - a).norm();  // twice the area
+    if (area2 <= 0.0) return 0.0;
+    // The smallest angle is opposite the shortest edge: sin = 2A / (product of the others).
+    double prod;
+    if (l0 <= l1 && l0 <= l2)
+        prod = l1 * l2;
+    else if (l1 <= l2)
+        prod = l0 * l2;
+    else
+        prod = l0 * l1;
+    return std::min(1.0, area2 / std::sqrt(prod));
+}
 
 }  // namespace molmra::detail

@@ -7,11 +7,13 @@
 #include <molmra/shapes.hpp>
 #include <random>
 #include <string>
+#include <thread>
 #include <utility>
 #include <vector>
 
 #include "../src/csr.hpp"
 #include "../src/threads.hpp"
+#include "../src/union_find.hpp"
 
 using namespace molmra;
 
@@ -416,4 +418,32 @@ TEST(InternalHelpers, RowsKeepOrderAndCutsAreEven) {
                 EXPECT_GE(len, n / static_cast<std::size_t>(parts));
             }
         }
+}
+
+// Unions made by several threads at once give the sets (and representatives, the smallest
+// elements) of the same unions made one by one.
+TEST(InternalHelpers, ConcurrentUnionsGiveTheSameSets) {
+    std::mt19937 rng(3);
+    const std::size_t n = 200000;
+    std::vector<std::pair<Index, Index>> edges;
+    std::uniform_int_distribution<Index> any(0, static_cast<Index>(n - 1));
+    for (std::size_t e = 0; e < 150000; ++e) edges.emplace_back(any(rng), any(rng));
+    for (std::size_t e = 0; e + 1 < 5000; ++e)  // one long chain too
+        edges.emplace_back(static_cast<Index>(e), static_cast<Index>(e + 1));
+    detail::UnionFind one(n), many(n);
+    for (const auto& [a, b] : edges) one.unite(a, b);
+    std::vector<std::thread> threads;
+    for (std::size_t t = 0; t < 4; ++t)
+        threads.emplace_back([&, t] {
+            for (std::size_t e = t; e < edges.size(); e += 4)
+                many.unite_concurrent(edges[e].first, edges[e].second);
+        });
+    for (std::thread& th : threads) th.join();
+    std::size_t sets = 0;
+    for (Index v = 0; v < n; ++v) {
+        ASSERT_EQ(one.find(v), many.find(v)) << v;
+        sets += one.find(v) == v;
+    }
+    EXPECT_GT(sets, 1000u);  // many sets of several sizes, not one
+    EXPECT_LT(sets, n / 2);
 }

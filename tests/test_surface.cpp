@@ -495,7 +495,15 @@ TEST(Surface, ThreadsGiveTheSameMesh) {
             ASSERT_EQ(m1.num_vertices(), m2.num_vertices()) << static_cast<int>(type);
             EXPECT_EQ(m1.faces(), m2.faces()) << static_cast<int>(type);
             EXPECT_TRUE(m1.positions() == m2.positions()) << static_cast<int>(type);
+            // The report's sums do not depend on the threads either.
             EXPECT_EQ(r1.area, r2.area) << static_cast<int>(type);
+            EXPECT_EQ(r1.volume, r2.volume) << static_cast<int>(type);
+            EXPECT_EQ(r1.min_angle_histogram, r2.min_angle_histogram) << static_cast<int>(type);
+            ASSERT_EQ(r1.components.size(), r2.components.size()) << static_cast<int>(type);
+            for (std::size_t c = 0; c < r1.components.size(); ++c) {
+                EXPECT_EQ(r1.components[c].faces, r2.components[c].faces);
+                EXPECT_EQ(r1.components[c].volume, r2.components[c].volume);
+            }
         }
     }
 }
@@ -647,6 +655,31 @@ TEST(Surface, CanFlipAgreesWithFlip) {
     EXPECT_GT(flips, 10);  // both answers occur
     EXPECT_GT(refusals, 10);
     EXPECT_FALSE(detail::MeshEditor{}.can_flip(0, 0, min_dot));  // not built
+}
+
+// The editor's vertex-face lists, built by several threads, are those of one thread: each
+// vertex's faces in increasing order.
+TEST(Surface, EditorAdjacencyIsTheSameWithThreads) {
+    const Mesh m = make_noisy_sphere(3, 0.3, 11);
+    detail::MeshEditor one;
+    for (Index v = 0; v < m.num_vertices(); ++v) one.P.push_back(m.position(v));
+    one.F = m.faces();
+    one.prio.assign(one.P.size(), 0);
+    one.tag.assign(one.P.size(), {kInvalid, kInvalid});
+    detail::MeshEditor three = one;
+    three.threads = 3;
+    one.build();
+    three.build();
+    std::size_t total = 0;
+    for (Index v = 0; v < one.P.size(); ++v) {
+        const auto a = one.faces_of(v), b = three.faces_of(v);
+        const std::vector<Index> fa(a.begin(), a.end()), fb(b.begin(), b.end());
+        EXPECT_EQ(fa, fb) << v;
+        EXPECT_TRUE(std::is_sorted(fa.begin(), fa.end())) << v;
+        for (Index f : fa) EXPECT_TRUE(one.F[f][0] == v || one.F[f][1] == v || one.F[f][2] == v);
+        total += fa.size();
+    }
+    EXPECT_EQ(total, 3 * one.F.size());
 }
 
 // Several vertices projected onto one point (a corner where three vdW spheres meet) form a
