@@ -340,6 +340,29 @@ private:
                 ed.tag[v] = {kInvalid, kInvalid};
         }
     }
+    // The point y of the intersection circle of balls i and j where segment a-b crosses its
+    // plane, moved radially onto the circle; false if the segment does not cross the plane or
+    // y is inside a third ball.
+    bool crease_under_edge(std::uint32_t i, std::uint32_t j, const Vec3& a, const Vec3& b,
+                           Vec3& y) const {
+        const Vec3 ci = U_->centre(i), d = U_->centre(j) - ci;
+        const double dist = d.norm(), Ri = U_->radius(i), Rj = U_->radius(j);
+        if (!(dist > 0.0)) return false;
+        const Vec3 n = d / dist;
+        const double off = (dist * dist + Ri * Ri - Rj * Rj) / (2.0 * dist);
+        const double rho2 = Ri * Ri - off * off;
+        if (!(rho2 > 0.0)) return false;
+        const Vec3 c = ci + off * n;
+        const double sa = (a - c).dot(n), sb = (b - c).dot(n);
+        if (!(sa * sb < 0.0)) return false;
+        const Vec3 q = a + (sa / (sa - sb)) * (b - a);
+        Vec3 r = q - c;
+        r -= n * n.dot(r);
+        const double rn = r.norm();
+        if (!(rn > 0.0)) return false;
+        y = c + (std::sqrt(rho2) / rn) * r;
+        return !U_->buried(y, i);
+    }
     double gaussian(const Vec3& x, Vec3* grad) const;
 
     const Structure& s_;
@@ -1925,6 +1948,9 @@ Mesh Surfacer::run(SurfaceReport* report) {
     if (o_.creases && (type_ == SurfaceType::SAS || type_ == SurfaceType::VdW)) {
         for (std::size_t v = 0; v < feat.size(); ++v)
             if (feat[v].kind == Feature::Circle || feat[v].kind == Feature::Corner) ed.prio[v] = 1;
+        // Edges whose split the previous pass dropped (it would fold a face): their nearer end
+        // point is moved onto the crease instead, where that folds nothing.
+        std::vector<std::uint64_t> dropped;
         for (int pass = 0; pass < 4; ++pass) {
             auto balls = [&](Index v, std::uint32_t& a, std::uint32_t& b) {
                 const Feature& f = feat[v];
@@ -1971,7 +1997,12 @@ Mesh Surfacer::run(SurfaceReport* report) {
                         if (k < 0) continue;
                         Vec3 yk;
                         bool corner = false;
-                        if (!U_->nearest_on_circle(static_cast<std::uint32_t>(k), m, yk, corner))
+                        // The crease point under the edge: where the edge crosses the plane
+                        // of the circle, moved radially onto it (the nearest point of the
+                        // circle to the midpoint can lie beside the edge, and the split
+                        // would fold); the nearest point if that one is buried.
+                        if (!crease_under_edge(su[x], sw[z], ed.P[u], ed.P[w], yk) &&
+                            !U_->nearest_on_circle(static_cast<std::uint32_t>(k), m, yk, corner))
                             continue;
                         const double dk = (yk - m).norm();
                         if (dk < bestd) {
@@ -1981,12 +2012,14 @@ Mesh Surfacer::run(SurfaceReport* report) {
                                  static_cast<std::uint32_t>(k)};
                         }
                     }
-                if (f.kind != Feature::Circle) continue;
+                if (f.kind != Feature::Circle && f.kind != Feature::Corner) continue;
                 sp[c] = y;
                 sf[c] = f;
                 const double du = (y - ed.P[u]).norm(), dw = (y - ed.P[w]).norm();
                 // Close to an end point: move that end point onto the crease instead.
-                ok[c] = std::min(du, dw) < 0.3 * len ? (du < dw ? 2 : 3) : 1;
+                const bool was_dropped =
+                    std::binary_search(dropped.begin(), dropped.end(), cand[c]);
+                ok[c] = std::min(du, dw) < 0.3 * len || was_dropped ? (du < dw ? 2 : 3) : 1;
             }
             {
                 // Snap end points onto the crease where no face around them would flip.
@@ -2031,6 +2064,7 @@ Mesh Surfacer::run(SurfaceReport* report) {
                 ed.prio.push_back(1);
             }
             if (split.empty()) break;
+            dropped.clear();
             // Drop splits that would fold a face (crease point beside the edge).
             for (const Face& t : ed.F) {
                 const Vec3 n0 = (ed.P[t[1]] - ed.P[t[0]]).cross(ed.P[t[2]] - ed.P[t[0]]);
@@ -2044,10 +2078,13 @@ Mesh Surfacer::run(SurfaceReport* report) {
                     const Vec3 n1 = (y - ed.P[u]).cross(ed.P[o] - ed.P[u]);
                     const Vec3 n2 = (ed.P[w] - y).cross(ed.P[o] - y);
                     if (n1.dot(n0) <= 0.2 * n1.norm() * n0.norm() ||
-                        n2.dot(n0) <= 0.2 * n2.norm() * n0.norm())
+                        n2.dot(n0) <= 0.2 * n2.norm() * n0.norm()) {
+                        dropped.push_back(k);
                         split.erase(it);
+                    }
                 }
             }
+            std::sort(dropped.begin(), dropped.end());
             auto mid = [&](Index u, Index w) -> Index {
                 const std::uint64_t k = u < w ? ((static_cast<std::uint64_t>(u) << 32) | w)
                                               : ((static_cast<std::uint64_t>(w) << 32) | u);

@@ -9,6 +9,7 @@
 #include <molmra/error.hpp>
 #include <molmra/shapes.hpp>
 #include <molmra/surface.hpp>
+#include <random>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -609,6 +610,46 @@ TEST_P(SurfaceFreeSasa, SasAndVdwAreaWithinHalfPercent) {
             << GetParam() << " type " << static_cast<int>(t);
         EXPECT_LE(rep.max_surface_error, 0.01 * rep.spacing);
     }
+}
+
+// A dense cluster of 30 atoms (random, at least 2 A apart): its SAS is mostly creases and
+// corners, where the flat faces of a contour bridge the valleys between spheres (an area
+// error that shrinks only linearly with the spacing). The crease refinement puts vertices on
+// them: at the default spacing the area is within 0.45 % of FreeSASA's (it was 0.59 % short
+// before edges whose split would fold had their end point moved onto the crease instead).
+TEST(SurfaceCreases, DenseClusterSasAgreesWithFreeSasa) {
+    if (!have_freesasa()) GTEST_SKIP() << "freesasa CLI not installed";
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<double> coord(-5.0, 5.0);
+    std::vector<Vec3> pts;
+    while (pts.size() < 30) {
+        const Vec3 p(coord(rng), coord(rng), coord(rng));
+        bool apart = true;
+        for (const Vec3& q : pts) apart = apart && (p - q).norm() > 2.0;
+        if (apart) pts.push_back(p);
+    }
+    const std::string pdb = ::testing::TempDir() + "/molmra_cluster30.pdb";
+    {
+        std::ofstream out(pdb);
+        char line[1100];
+        for (std::size_t i = 0; i < pts.size(); ++i) {
+            std::snprintf(line, sizeof line,
+                          "ATOM  %5zu  CA  ALA A%4zu    %8.3f%8.3f%8.3f  1.00  0.00           C\n",
+                          i + 1, i + 1, pts[i].x(), pts[i].y(), pts[i].z());
+            out << line;
+        }
+        out << "END\n";
+    }
+    const Structure s = freesasa_atoms(pdb);
+    ASSERT_EQ(s.atoms.size(), 30u);
+    const double ref = freesasa_total(pdb, 1.4);
+    ASSERT_TRUE(std::isfinite(ref));
+    SurfaceReport rep;
+    const Mesh m = run(s, SurfaceType::SAS, 1.4, rep, 0.0, true);
+    EXPECT_LT(rel(rep.area, ref), 0.0045) << "mesh " << rep.area << " FreeSASA " << ref;
+    EXPECT_LT(static_cast<double>(rep.min_angle_histogram[0]),
+              0.01 * static_cast<double>(m.num_faces()));
+    std::remove(pdb.c_str());
 }
 
 TEST_P(SurfaceFreeSasa, SesManifoldAndQuality) {
