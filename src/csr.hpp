@@ -1,25 +1,57 @@
 // Internal: compressed rows (CSR), the one build of "items grouped by row" in the library.
 #pragma once
 
+#include <omp.h>
+
+#include <algorithm>
 #include <cstddef>
 #include <cstdint>
 #include <vector>
 
+#include "fill_vector.hpp"
+#include "threads.hpp"
+
 namespace molmra::detail {
 
 /// Groups items by row: row r's items end up in items[start[r] .. start[r + 1]), in the
-/// order in which they were given. @p pairs is called twice (to count, then to fill) with an
-/// `emit(row, item)` callback, and must emit the same pairs in the same order both times;
+/// order in which they were given. @p pairs is called to count, then to fill, with an
+/// `emit(row, item)` callback, and must emit the same pairs in the same order every time;
 /// every row must be below @p rows. @p start gets rows + 1 entries.
-template <class Item, class Pairs>
+///
+/// With @p threads > 1 each thread owns a run of rows and calls @p pairs itself (twice),
+/// keeping the pairs of its rows: @p pairs must then be safe to call from several threads at
+/// once (read-only). The result is the same for any number of threads.
+template <class Item, class Pairs, class ItemAlloc>
 void build_rows(std::size_t rows, Pairs&& pairs, std::vector<std::uint32_t>& start,
-                std::vector<Item>& items) {
-    start.assign(rows + 1, 0);
-    pairs([&](std::size_t row, const Item&) { ++start[row + 1]; });
-    for (std::size_t r = 0; r < rows; ++r) start[r + 1] += start[r];
-    items.resize(start[rows]);
-    std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
-    pairs([&](std::size_t row, const Item& item) { items[fill[row]++] = item; });
+                std::vector<Item, ItemAlloc>& items, int threads = 1) {
+    start.resize(rows + 1);
+    start[0] = 0;
+    const int nt = rows < 4096 ? 1 : std::max(threads, 1);
+    const std::vector<std::size_t> cut = even_cuts(rows, nt);
+    FillVector<std::uint32_t> fill(rows);
+#pragma omp parallel num_threads(nt)
+    {
+        const std::size_t t = static_cast<std::size_t>(omp_get_thread_num());
+        const std::size_t lo = cut[t], hi = cut[t + 1];
+        std::fill(start.begin() + static_cast<std::ptrdiff_t>(lo) + 1,
+                  start.begin() + static_cast<std::ptrdiff_t>(hi) + 1, 0u);
+#pragma omp barrier
+        pairs([&](std::size_t row, const Item&) {
+            if (row >= lo && row < hi) ++start[row + 1];
+        });
+#pragma omp barrier
+#pragma omp single
+        {
+            for (std::size_t r = 0; r < rows; ++r) start[r + 1] += start[r];
+            items.resize(start[rows]);
+        }
+        std::copy(start.begin() + static_cast<std::ptrdiff_t>(lo),
+                  start.begin() + static_cast<std::ptrdiff_t>(hi),
+                  fill.begin() + static_cast<std::ptrdiff_t>(lo));
+        pairs([&](std::size_t row, const Item& item) {
+            if (row >= lo && row < hi) items[fill[row]++] = item;
+        });
+    }
 }
 
 }  // namespace molmra::detail

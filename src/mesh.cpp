@@ -264,7 +264,7 @@ namespace {
 // occurs once among v's faces, and every face with the edge b -> v holds v. So every half-edge
 // at v has exactly one twin, and v's faces form one fan.
 bool vertex_link_ok(const Mesh& mesh, const std::vector<Index>& start,
-                    const std::vector<std::array<Index, 2>>& out, Index v) {
+                    const detail::FillVector<std::array<Index, 2>>& out, Index v) {
     if (!mesh.position(v).allFinite()) return false;
     const Index s = start[v], n = start[v + 1] - s;
     if (n == 0) return true;
@@ -302,8 +302,9 @@ bool certify_closed_manifold(const Mesh& mesh, bool require_no_isolated, int thr
     for (const Face& f : faces)
         if (f[0] >= nv || f[1] >= nv || f[2] >= nv) return false;
     // Per vertex, its outgoing half-edges (target, the face's third vertex).
+    const int nt = detail::thread_count(threads);
     std::vector<Index> start;
-    std::vector<std::array<Index, 2>> out;
+    detail::FillVector<std::array<Index, 2>> out;
     detail::build_rows(
         nv,
         [&](auto&& emit) {
@@ -311,7 +312,7 @@ bool certify_closed_manifold(const Mesh& mesh, bool require_no_isolated, int thr
                 for (int e = 0; e < 3; ++e)
                     emit(f[e], std::array<Index, 2>{f[(e + 1) % 3], f[(e + 2) % 3]});
         },
-        start, out);
+        start, out, nt);
     // The checks scan each vertex's half-edges pairwise: high-valence vertices (rare on
     // meshes that pass) go to the full analysis instead.
     constexpr Index kMaxValence = 64;
@@ -319,7 +320,6 @@ bool certify_closed_manifold(const Mesh& mesh, bool require_no_isolated, int thr
         const Index valence = start[v + 1] - start[v];
         if ((valence == 0 && require_no_isolated) || valence > kMaxValence) return false;
     }
-    const int nt = detail::thread_count(threads);
     bool ok = true;
     // Faces with repeated corners, non-finite corners or zero area.
 #pragma omp parallel for schedule(static) num_threads(nt) reduction(&& : ok)

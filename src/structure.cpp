@@ -330,6 +330,10 @@ Structure read_structure(const std::string& path, const ReadStructureOptions& op
             kept.push_back(i);
         }
     }
+    // Alternates of an atom have the same name and different location letters: the letter of
+    // the highest occupancy (then the first) is kept, with every atom of the group that has
+    // it (atoms that share name and letter are not alternates of each other: misaligned
+    // columns give every atom of a residue the same letter).
     using Key = std::tuple<std::string, int, char, std::string>;
     std::map<Key, std::size_t> best;  // key -> index into model->atoms
     for (std::size_t i : kept) {
@@ -337,7 +341,9 @@ Structure read_structure(const std::string& path, const ReadStructureOptions& op
         if (a.altloc == ' ') continue;
         const Key k{a.chain, a.residue_number, a.insertion_code, upper_trim(a.atom_name)};
         auto [it, inserted] = best.emplace(k, i);
-        if (!inserted && a.occupancy > model->atoms[it->second].occupancy) it->second = i;
+        if (!inserted && a.altloc != model->atoms[it->second].altloc &&
+            a.occupancy > model->atoms[it->second].occupancy)
+            it->second = i;
     }
 
     std::unordered_map<std::string, Index> chain_index;
@@ -347,7 +353,7 @@ Structure read_structure(const std::string& path, const ReadStructureOptions& op
         const auto& a = model->atoms[i];
         if (a.altloc != ' ') {
             const Key k{a.chain, a.residue_number, a.insertion_code, upper_trim(a.atom_name)};
-            if (best.at(k) != i) {
+            if (model->atoms[best.at(k)].altloc != a.altloc) {
                 ++sum.altlocs;
                 continue;
             }

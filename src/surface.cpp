@@ -1327,7 +1327,7 @@ double Surfacer::relax(MeshEditor& ed, std::vector<Feature>& feat, int iteration
             for (const Face& t : ed.F)
                 for (int e = 0; e < 3; ++e) emit(t[e], t[(e + 1) % 3]);
         },
-        start, nb);
+        start, nb, threads_);
     std::vector<Vec3> np(nv);
     std::vector<char> moved(nv), active(nv, 0);
     const double sin25 = std::sin(25.0 * kPi / 180.0), sin_keep = std::sin(0.15);

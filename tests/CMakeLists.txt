@@ -24,7 +24,7 @@ add_executable(molmra_tests
   test_huge_pages.cpp
 )
 # The programs' allocation policy too (tested in test_huge_pages.cpp).
-target_link_libraries(molmra_tests PRIVATE molmra::molmra GTest::gtest molmra_build_flags
+target_link_libraries(molmra_tests PRIVATE molmra::molmra GTest::gtest OpenMP::OpenMP_CXX molmra_build_flags
   molmra_huge_pages)
 target_compile_definitions(molmra_tests PRIVATE MOLMRA_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
   MOLMRA_EXAMPLES="${PROJECT_SOURCE_DIR}/examples")

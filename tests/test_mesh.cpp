@@ -382,28 +382,28 @@ TEST(Validate, ClosedCertificateAgreesWithAnalysis) {
 // included; and the even split of a range into runs.
 TEST(InternalHelpers, RowsKeepOrderAndCutsAreEven) {
     std::mt19937 rng(7);
-    for (std::size_t rows : {std::size_t{1}, std::size_t{5}, std::size_t{300}}) {
+    for (std::size_t rows : {std::size_t{1}, std::size_t{5}, std::size_t{300}, std::size_t{9000}}) {
         std::vector<std::pair<std::size_t, int>> pairs;
-        for (int q = 0; q < 2000; ++q)
+        for (int q = 0; q < 20000; ++q)
             pairs.emplace_back(std::uniform_int_distribution<std::size_t>(0, rows - 1)(rng), q);
-        std::vector<std::uint32_t> start;
-        std::vector<int> items;
-        detail::build_rows(
-            rows,
-            [&](auto&& emit) {
-                for (const auto& [r, x] : pairs) emit(r, x);
-            },
-            start, items);
+        std::vector<std::uint32_t> start, start3;
+        std::vector<int> items, items3;
+        auto all_pairs = [&](auto&& emit) {
+            for (const auto& [r, x] : pairs) emit(r, x);
+        };
+        detail::build_rows(rows, all_pairs, start, items);
+        // Three threads (each owning a run of rows) build the same rows.
+        detail::build_rows(rows, all_pairs, start3, items3, 3);
+        EXPECT_EQ(start3, start);
+        EXPECT_EQ(items3, items);
         ASSERT_EQ(start.size(), rows + 1);
         ASSERT_EQ(items.size(), pairs.size());
-        for (std::size_t r = 0; r < rows; ++r) {
-            std::vector<int> want;
-            for (const auto& [row, x] : pairs)
-                if (row == r) want.push_back(x);
+        std::vector<std::vector<int>> want(rows);
+        for (const auto& [row, x] : pairs) want[row].push_back(x);
+        for (std::size_t r = 0; r < rows; ++r)
             EXPECT_EQ(std::vector<int>(items.begin() + start[r], items.begin() + start[r + 1]),
-                      want)
+                      want[r])
                 << "row " << r;
-        }
     }
     for (std::size_t n : {std::size_t{0}, std::size_t{7}, std::size_t{1000003}})
         for (int parts : {1, 2, 3, 16}) {

@@ -290,12 +290,30 @@ TEST(StructureSelection, AltlocHighestOccupancyThenFirst) {
     EXPECT_EQ(s.summary.line(), "4 of 9 atoms used (dropped: 1 hydrogen, 4 alternate locations)");
 }
 
+// Atoms that share name and location letter are not alternates of one another (found in an
+// APBS example whose residue name is shifted into the location column: every atom has 'A').
+// All are kept; only a different letter is an alternate.
+TEST(StructureSelection, SameLetterIsNotAnAlternate) {
+    TempDir dir;
+    std::string pdb;
+    pdb += pdb_line("ATOM", 1, " C  ", 'A', "LK ", ' ', 1, 0, 0, 0, 0.0, "C");
+    pdb += pdb_line("ATOM", 2, " C  ", 'A', "LK ", ' ', 1, 1.5, 0, 0, 0.0, "C");
+    pdb += pdb_line("ATOM", 3, " C  ", 'A', "LK ", ' ', 1, 3, 0, 0, 0.0, "C");
+    pdb += pdb_line("ATOM", 4, " O  ", 'A', "LK ", ' ', 1, 4, 0, 0, 0.4, "O");
+    pdb += pdb_line("ATOM", 5, " O  ", 'B', "LK ", ' ', 1, 4, 1, 0, 0.6, "O");
+    const Structure s = read_structure(write_file(dir, "same.pdb", pdb));
+    std::vector<int> serials;
+    for (const Atom& a : s.atoms) serials.push_back(a.serial);
+    EXPECT_EQ(serials, (std::vector<int>{1, 2, 3, 5}));
+    EXPECT_EQ(s.summary.altlocs, 1u);
+}
+
 TEST(StructureSelection, DuplicateAtomsDroppedCountedAndWarned) {
     TempDir dir;
     std::string pdb;
     pdb += pdb_line("ATOM", 1, " N  ", ' ', "SER", 'A', 1, 0, 0, 0, 1.0, "N");
     pdb += pdb_line("ATOM", 2, " CA ", ' ', "SER", 'A', 1, 1.5, 0, 0, 1.0, "C");
-    pdb += pdb_line("ATOM", 3, " N  ", ' ', "SER", 'A', 1, 0, 0, 0, 1.0, "N");  // copy of 1
+    pdb += pdb_line("ATOM", 3, " N  ", ' ', "SER", 'A', 1, 0, 0, 0, 1.0, "N");    // copy of 1
     pdb += pdb_line("ATOM", 4, " CA ", ' ', "SER", 'A', 1, 1.5, 0, 0, 1.0, "C");  // copy of 2
     pdb += pdb_line("ATOM", 5, " C  ", ' ', "SER", 'A', 1, 2.5, 1, 0, 1.0, "C");
     std::vector<std::string> warnings;
