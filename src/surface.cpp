@@ -168,10 +168,12 @@ using AngleBins = std::array<std::size_t, 6>;
 
 // Faces, area, enclosed volume and minimum-angle bins of each component (comp_of: per
 // vertex), in parallel: summed per run of kRun faces, then over the runs in order, so that the
-// sums do not depend on the number of threads.
+// sums do not depend on the number of threads. In the same pass, the crossings of @p rays
+// (one per component) with the faces of the other components, in @p hits and @p doubt.
 void add_face_sums(const MeshEditor& ed, const std::vector<Index>& comp_of,
-                   std::vector<SurfaceComponent>& comps, std::vector<AngleBins>& bins,
-                   int threads) {
+                   const detail::RayParity& rays, std::vector<SurfaceComponent>& comps,
+                   std::vector<AngleBins>& bins, std::vector<std::uint32_t>& hits,
+                   std::vector<char>& doubt, int threads) {
     constexpr std::size_t kRun = std::size_t{1} << 16;
     struct Sum {
         Index comp;
@@ -184,9 +186,16 @@ void add_face_sums(const MeshEditor& ed, const std::vector<Index>& comp_of,
     for (int b = 0; b < 5; ++b) bound[b] = std::sin((b + 1) * 10.0 * kPi / 180.0);
     const std::size_t runs = (ed.F.size() + kRun - 1) / kRun;
     std::vector<std::vector<Sum>> sums(runs);
+    std::vector<std::vector<std::uint32_t>> thread_hits(static_cast<std::size_t>(threads));
+    std::vector<std::vector<char>> thread_doubt(static_cast<std::size_t>(threads));
 #pragma omp parallel num_threads(threads)
     {
         std::vector<std::int32_t> slot(comps.size(), -1);  // a component's place in the run
+        std::vector<std::uint32_t>& my_hits =
+            thread_hits[static_cast<std::size_t>(omp_get_thread_num())];
+        std::vector<char>& my_doubt = thread_doubt[static_cast<std::size_t>(omp_get_thread_num())];
+        my_hits.assign(rays.size(), 0);
+        my_doubt.assign(rays.size(), 0);
 #pragma omp for schedule(dynamic, 4)
         for (std::size_t r = 0; r < runs; ++r) {
             std::vector<Sum>& mine = sums[r];
@@ -207,6 +216,7 @@ void add_face_sums(const MeshEditor& ed, const std::vector<Index>& comp_of,
                 std::size_t bin = 0;
                 while (bin < 5 && sn >= bound[bin]) ++bin;
                 s.bins[bin]++;
+                rays.face(a, b, d, c, my_hits.data(), my_doubt.data());
             }
             for (const Sum& s : mine) slot[s.comp] = -1;
         }
@@ -218,6 +228,13 @@ void add_face_sums(const MeshEditor& ed, const std::vector<Index>& comp_of,
             comps[s.comp].faces += s.faces;
             comps[s.comp].area += s.area;
             comps[s.comp].volume += s.volume;
+        }
+    hits.assign(rays.size(), 0);
+    doubt.assign(rays.size(), 0);
+    for (std::size_t t = 0; t < thread_hits.size(); ++t)
+        for (std::size_t r = 0; r < rays.size(); ++r) {
+            hits[r] += thread_hits[t][r];
+            doubt[r] = static_cast<char>(doubt[r] | thread_doubt[t][r]);
         }
 }
 
@@ -2403,7 +2420,7 @@ Mesh Surfacer::run(SurfaceReport* report) {
 
     // Components (union-find over faces, in parallel), cavities.
     const std::size_t nv2 = ed.P.size();
-    std::vector<Index> comp_of(nv2);
+    std::vector<Index> comp_of(nv2), comp_first;  // component of each vertex; first vertex
     std::vector<SurfaceComponent> comps;
     {
         detail::UnionFind sets(nv2);
@@ -2421,6 +2438,7 @@ Mesh Surfacer::run(SurfaceReport* report) {
             if (comp_of[v] == v) {
                 comp_of[v] = static_cast<Index>(comps.size());
                 comps.emplace_back();
+                comp_first.push_back(static_cast<Index>(v));
             } else {
                 comp_of[v] = comp_of[comp_of[v]];
             }
@@ -2428,13 +2446,21 @@ Mesh Surfacer::run(SurfaceReport* report) {
         }
     }
     std::vector<AngleBins> comp_bins;
-    add_face_sums(ed, comp_of, comps, comp_bins, threads_);
+    // One ray per component (from its first vertex), for the enclosed ones (mark_enclosed()).
+    std::vector<Vec3> ray_origins;
+    for (Index v : comp_first) ray_origins.push_back(ed.P[v]);
+    const detail::RayParity rays(comps.size() > 1 ? ray_origins : std::vector<Vec3>{}, h_);
+    std::vector<std::uint32_t> ray_hits;
+    std::vector<char> ray_doubt;
+    add_face_sums(ed, comp_of, rays, comps, comp_bins, ray_hits, ray_doubt, threads_);
     std::size_t dropped = 0;
     std::vector<char> keep_comp(comps.size(), 1);
+    // Inner walls have negative volume; components flatter than 1/1000 of the spacing (tiny
+    // voids between spheres, flattened by the projection) count as cavities too, and so do
+    // those inside the others (mark_enclosed()).
+    for (SurfaceComponent& c : comps) c.cavity = c.volume < 1e-3 * h_ * c.area;
+    if (comps.size() > 1) detail::mark_enclosed(ray_hits, ray_doubt, comps);
     for (std::size_t c = 0; c < comps.size(); ++c) {
-        // Inner walls have negative volume; components flatter than 1/1000 of the spacing
-        // (tiny voids between spheres, flattened by the projection) count as cavities too.
-        comps[c].cavity = comps[c].volume < 1e-3 * h_ * comps[c].area;
         comps[c].euler = static_cast<long long>(comps[c].vertices) -
                          static_cast<long long>(comps[c].faces) * 3 / 2 +
                          static_cast<long long>(comps[c].faces);

@@ -1,9 +1,14 @@
 // Edge collapse / flip on a closed oriented manifold for the surface clean-up.
 #include "surface_mesh_edit.hpp"
 
+#include <omp.h>
+
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <unordered_map>
 
+#include "csr.hpp"
 #include "threads.hpp"
 
 namespace molmra::detail {
@@ -263,6 +268,90 @@ void MeshEditor::compact(std::vector<Index>& keep) {
     vdead_.assign(P.size(), 0);
     vf_.release();
     built_ = false;
+}
+
+RayParity::RayParity(const std::vector<Vec3>& origins, double scale)
+    : d_(Vec3(0.5773, 0.5779, 0.5770).normalized()),
+      e1_(d_.cross(Vec3(0.0, 0.0, 1.0)).normalized()),
+      e2_(d_.cross(e1_)),
+      cell_(std::max(2.0 * scale, 1e-6)) {
+    o_.resize(origins.size());
+    for (std::size_t r = 0; r < origins.size(); ++r) {
+        o_[r] = {origins[r].dot(e1_), origins[r].dot(e2_), origins[r].dot(d_)};
+        for (std::size_t a = 0; a < 2; ++a) {
+            lo_[a] = std::min(lo_[a], o_[r][a]);
+            hi_[a] = std::max(hi_[a], o_[r][a]);
+        }
+    }
+    if (o_.empty()) return;
+    while ((hi_[0] - lo_[0]) / cell_ * (hi_[1] - lo_[1]) / cell_ > 4e6) cell_ *= 2.0;
+    nu_ = static_cast<std::int64_t>((hi_[0] - lo_[0]) / cell_) + 1;
+    nv_ = static_cast<std::int64_t>((hi_[1] - lo_[1]) / cell_) + 1;
+    build_rows(
+        static_cast<std::size_t>(nu_ * nv_),
+        [&](auto&& emit) {
+            for (std::size_t r = 0; r < o_.size(); ++r)
+                emit(static_cast<std::size_t>(cell_of(o_[r][0], 0) + nu_ * cell_of(o_[r][1], 1)),
+                     static_cast<std::uint32_t>(r));
+        },
+        start_, ray_);
+}
+
+void RayParity::face(const Vec3& pa, const Vec3& pb, const Vec3& pc, std::uint32_t skip,
+                     std::uint32_t* hits, char* doubt) const {
+    if (o_.empty()) return;
+    // Across the ray direction first; the depths only for a hit.
+    const double a[2] = {pa.dot(e1_), pa.dot(e2_)}, b[2] = {pb.dot(e1_), pb.dot(e2_)},
+                 c[2] = {pc.dot(e1_), pc.dot(e2_)};
+    const double ulo = std::min({a[0], b[0], c[0]}), uhi = std::max({a[0], b[0], c[0]});
+    const double vlo = std::min({a[1], b[1], c[1]}), vhi = std::max({a[1], b[1], c[1]});
+    const std::int64_t iu0 = std::max<std::int64_t>(cell_of(ulo, 0), 0),
+                       iu1 = std::min<std::int64_t>(cell_of(uhi, 0), nu_ - 1),
+                       iv0 = std::max<std::int64_t>(cell_of(vlo, 1), 0),
+                       iv1 = std::min<std::int64_t>(cell_of(vhi, 1), nv_ - 1);
+    for (std::int64_t iv = iv0; iv <= iv1; ++iv)
+        for (std::int64_t iu = iu0; iu <= iu1; ++iu) {
+            const std::size_t g = static_cast<std::size_t>(iu + nu_ * iv);
+            for (std::uint32_t q = start_[g]; q < start_[g + 1]; ++q) {
+                const std::uint32_t r = ray_[q];
+                if (r == skip) continue;
+                const double u = o_[r][0], v = o_[r][1];
+                if (u < ulo || u > uhi || v < vlo || v > vhi) continue;
+                // Signed areas of (origin, edge) across the ray.
+                const double w0 = (b[0] - u) * (c[1] - v) - (b[1] - v) * (c[0] - u);
+                const double w1 = (c[0] - u) * (a[1] - v) - (c[1] - v) * (a[0] - u);
+                const double w2 = (a[0] - u) * (b[1] - v) - (a[1] - v) * (b[0] - u);
+                const double sum = w0 + w1 + w2;
+                const double eps = 1e-12 * (std::abs(w0) + std::abs(w1) + std::abs(w2));
+                const bool inside =
+                    (w0 > eps && w1 > eps && w2 > eps) || (w0 < -eps && w1 < -eps && w2 < -eps);
+                const bool near_edge =
+                    !inside && std::min({std::abs(w0), std::abs(w1), std::abs(w2)}) <= eps &&
+                    ((w0 >= -eps && w1 >= -eps && w2 >= -eps) ||
+                     (w0 <= eps && w1 <= eps && w2 <= eps));
+                if (!inside && !near_edge) continue;
+                if (!(std::abs(sum) > 0.0)) {
+                    doubt[r] = 1;
+                    continue;
+                }
+                const double depth = (w0 * pa.dot(d_) + w1 * pb.dot(d_) + w2 * pc.dot(d_)) / sum;
+                if (depth <= o_[r][2]) continue;  // behind the origin
+                if (near_edge)
+                    doubt[r] = 1;
+                else
+                    ++hits[r];
+            }
+        }
+}
+
+void mark_enclosed(const std::vector<std::uint32_t>& hits, const std::vector<char>& doubt,
+                   std::vector<SurfaceComponent>& comps) {
+    std::size_t largest = 0;
+    for (std::size_t c = 1; c < comps.size(); ++c)
+        if (comps[c].area > comps[largest].area) largest = c;
+    for (std::size_t c = 0; c < comps.size(); ++c)
+        if (c != largest && !comps[c].cavity && !doubt[c] && hits[c] % 2 == 1)
+            comps[c].cavity = true;
 }
 
 }  // namespace molmra::detail

@@ -4,10 +4,12 @@
 #pragma once
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <functional>
 #include <molmra/mesh.hpp>
+#include <molmra/surface.hpp>
 #include <vector>
 
 #include "fill_vector.hpp"
@@ -138,5 +140,45 @@ inline double triangle_min_sine(const Vec3& a, const Vec3& b, const Vec3& c) {
         prod = l0 * l1;
     return std::min(1.0, area2 / std::sqrt(prod));
 }
+
+/// Rays from given origins along one fixed oblique direction (no lattice or coordinate plane
+/// holds it), and their crossings with faces, for mark_enclosed(). The origins are binned in a
+/// grid across the direction (cells of twice @p scale, the mesh's edge length, at most about
+/// 4M), so that a face meets only the rays in the cells of its shadow.
+class RayParity {
+public:
+    RayParity(const std::vector<Vec3>& origins, double scale);
+    /// Adds face (a, b, c)'s crossings to @p hits (per ray) and marks in @p doubt the rays
+    /// that pass within rounding of one of its edges; ray @p skip is left out (the face's own
+    /// component's). Safe to call from several threads with their own arrays.
+    void face(const Vec3& a, const Vec3& b, const Vec3& c, std::uint32_t skip, std::uint32_t* hits,
+              char* doubt) const;
+    std::size_t size() const { return o_.size(); }
+
+private:
+    std::int64_t cell_of(double x, std::size_t a) const {  // -1 and n: outside the grid
+        const double n = static_cast<double>(a == 0 ? nu_ : nv_);
+        const double i = std::floor((x - lo_[a]) / cell_);
+        return static_cast<std::int64_t>(std::clamp(i, -1.0, n));
+    }
+    Vec3 d_, e1_, e2_;
+    double cell_;
+    double lo_[2] = {1e300, 1e300}, hi_[2] = {-1e300, -1e300};
+    std::int64_t nu_ = 0, nv_ = 0;
+    std::vector<std::array<double, 3>> o_;    // origins across the ray and along it
+    std::vector<std::uint32_t> start_, ray_;  // rays per grid cell (CSR)
+};
+
+/// Components that are not cavities by their volume but lie inside the others: tiny voids
+/// between atoms whose mesh came out with a positive volume (found on 1ubq's vdW surface, a
+/// piece of 0.04 A^2 between two atoms, 0.25 A under the outer surface), which would otherwise
+/// count as outer parts. A ray from a vertex of component c crosses the faces of all the other
+/// components an odd number of times exactly when c lies inside the solid they bound; a
+/// ligand's surface in a closed pocket crosses the pocket's wall and the outer surface (even)
+/// and stays outer. The largest component is outer by definition; a ray that passed within
+/// rounding of an edge leaves its component as it was. @p hits and @p doubt: per component,
+/// of the ray from one of its vertices (RayParity, component c's ray skipping c's faces).
+void mark_enclosed(const std::vector<std::uint32_t>& hits, const std::vector<char>& doubt,
+                   std::vector<SurfaceComponent>& comps);
 
 }  // namespace molmra::detail

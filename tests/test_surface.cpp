@@ -723,6 +723,73 @@ TEST(Surface, EditorAdjacencyIsTheSameWithThreads) {
     EXPECT_EQ(total, 3 * one.F.size());
 }
 
+// mark_enclosed(): a positive piece inside the outer surface is a cavity; one outside, or a
+// ligand inside a closed pocket (its ray crosses the pocket's wall and the outer surface),
+// stays outer.
+TEST(Surface, EnclosedPiecesAreCavities) {
+    struct Piece {
+        double radius;
+        Vec3 centre;
+        bool inward;
+    };
+    auto classify = [](const std::vector<Piece>& pieces) {
+        std::vector<Vec3> P;
+        std::vector<Face> F;
+        std::vector<Index> comp_of, first;
+        std::vector<SurfaceComponent> comps;
+        for (std::size_t c = 0; c < pieces.size(); ++c) {
+            const Mesh m = make_icosphere(3, pieces[c].radius);
+            const Index base = static_cast<Index>(P.size());
+            first.push_back(base);
+            for (Index v = 0; v < m.num_vertices(); ++v) {
+                P.push_back(m.position(v) + pieces[c].centre);
+                comp_of.push_back(static_cast<Index>(c));
+            }
+            for (Face t : m.faces()) {
+                if (pieces[c].inward) std::swap(t[1], t[2]);
+                F.push_back({t[0] + base, t[1] + base, t[2] + base});
+            }
+            SurfaceComponent sc;
+            sc.area = 4.0 * kPi * pieces[c].radius * pieces[c].radius;
+            sc.cavity = pieces[c].inward;  // as by the sign of the volume
+            comps.push_back(sc);
+        }
+        const detail::RayParity rays(
+            [&] {
+                std::vector<Vec3> o;
+                for (Index v : first) o.push_back(P[v]);
+                return o;
+            }(),
+            0.5);
+        std::vector<std::uint32_t> hits(rays.size(), 0);
+        std::vector<char> doubt(rays.size(), 0);
+        for (const Face& t : F)
+            rays.face(P[t[0]], P[t[1]], P[t[2]], comp_of[t[0]], hits.data(), doubt.data());
+        detail::mark_enclosed(hits, doubt, comps);
+        std::vector<bool> cavity;
+        for (const SurfaceComponent& c : comps) cavity.push_back(c.cavity);
+        return cavity;
+    };
+    // Outer sphere; a bubble inside it; a piece outside; a closed pocket with a ligand in it.
+    EXPECT_EQ(classify({{10, Vec3(0, 0, 0), false},
+                        {1, Vec3(3, 0.5, 0.2), false},
+                        {1, Vec3(20, 0, 0), false}}),
+              (std::vector<bool>{false, true, false}));
+    EXPECT_EQ(classify({{10, Vec3(0, 0, 0), false},
+                        {5, Vec3(0.3, 0.1, 0), true},
+                        {1, Vec3(0.5, 0.2, 0.1), false}}),
+              (std::vector<bool>{false, true, false}));
+    // Real pieces: 1ubq's vdW surface has one outer component (it had a second of 0.04 A^2).
+    if (have_freesasa()) {
+        const Structure s = freesasa_atoms(std::string(kTestData) + "/1ubq.pdb");
+        SurfaceReport rep;
+        run(s, SurfaceType::VdW, 1.4, rep);
+        std::size_t outer = 0;
+        for (const SurfaceComponent& c : rep.components) outer += !c.cavity;
+        EXPECT_EQ(outer, 1u);
+    }
+}
+
 // Several vertices projected onto one point (a corner where three vdW spheres meet) form a
 // patch of zero-area faces. Collapses must be able to merge them one at a time: a collapse
 // may leave a face of zero area as it was (before the fix every such collapse was refused
