@@ -237,6 +237,20 @@ Structure read_structure(const std::string& path, const ReadStructureOptions& op
                         ++element_repairs[m];
                     }
                 }
+    // A single-atom residue named as its ion ("CA" in residue "CA", CHARMM's "CLA", "SOD",
+    // ...) whose name is aligned as an atom of carbon or another one-letter element (APBS and
+    // UHBD examples): the ion.
+    std::vector<std::size_t> ion_repairs(models.size(), 0);
+    for (std::size_t m = 0; m < models.size() && format != StructureFormat::Mmcif; ++m)
+        for (auto& a : models[m].atoms)
+            if (a.element.size() <= 1 && !is_polymer_residue(a.residue_name) &&
+                upper_trim(a.atom_name) == upper_trim(a.residue_name)) {
+                const std::string e = detail::element_from_name(a.atom_name, a.residue_name);
+                if (e.size() == 2 || (e == "K" && a.element != "K")) {
+                    if (e != a.element) ++ion_repairs[m];
+                    a.element = e;
+                }
+            }
     const bool any_atom =
         std::any_of(models.begin(), models.end(), [](const auto& m) { return !m.atoms.empty(); });
     if (!any_atom)
@@ -271,6 +285,13 @@ Structure read_structure(const std::string& path, const ReadStructureOptions& op
                                    "(atom name from column 13, no element column): using the "
                                    "first letter of the name instead"));
 
+    if (const std::size_t n = ion_repairs[static_cast<std::size_t>(model - models.data())])
+        log_message(
+            options.log, LogLevel::Warning,
+            detail::concat(path, ": ", n, n == 1 ? " single-atom residue" : " single-atom residues",
+                           " named as an ion (e.g. CA in residue CA, CHARMM's CLA) "
+                           "read as that ion, not as the element that the columns of "
+                           "the atom name give"));
     const bool pqr = format == StructureFormat::Pqr;
     for (const auto& a : model->atoms) {
         const Vec3& p = a.position;

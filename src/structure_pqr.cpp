@@ -91,9 +91,15 @@ std::string element_from_name(const std::string& atom_name, const std::string& r
     static const char* const kIons[] = {"ZN", "MG", "CA", "NA", "CL",  "FE", "MN", "CU", "CO", "NI",
                                         "CD", "HG", "BR", "SR", "BA",  "CS", "LI", "RB", "AL", "PT",
                                         "AU", "AG", "PB", "SE", "IOD", "K",  "F",  "I"};
+    // CHARMM names of ions (atom and residue alike).
+    static const char* const kCharmm[][2] = {{"CLA", "CL"}, {"SOD", "NA"}, {"POT", "K"},
+                                             {"CAL", "CA"}, {"CES", "CS"}, {"LIT", "LI"},
+                                             {"RUB", "RB"}, {"BAR", "BA"}, {"ZN2", "ZN"}};
     if (name == res) {
         for (const char* ion : kIons)
             if (name == ion) return name == "IOD" ? "I" : name;
+        for (const auto& c : kCharmm)
+            if (name == c[0]) return c[1];
     }
     std::size_t i = 0;
     while (i < name.size() && std::isdigit(static_cast<unsigned char>(name[i]))) ++i;

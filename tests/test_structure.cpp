@@ -290,6 +290,33 @@ TEST(StructureSelection, AltlocHighestOccupancyThenFirst) {
     EXPECT_EQ(s.summary.line(), "4 of 9 atoms used (dropped: 1 hydrogen, 4 alternate locations)");
 }
 
+// Ions named as their residue, with the name aligned as carbon and no element column (APBS
+// and UHBD examples: " CA " in residue " CA"; CHARMM's CLA, SOD): read as the ion, with a
+// warning; the C-alpha of an amino acid stays carbon.
+TEST(StructureSelection, IonsNamedAsTheirResidue) {
+    TempDir dir;
+    std::string pdb;
+    pdb += pdb_line("ATOM", 1, " CA ", ' ', "ALA", 'A', 1, 0, 0, 0, 1.0, "");
+    pdb += pdb_line("ATOM", 2, " CA ", ' ', " CA", 'A', 2, 5, 0, 0, 1.0, "");
+    pdb += pdb_line("ATOM", 3, " CLA", ' ', "CLA", 'A', 3, 10, 0, 0, 1.0, "");
+    pdb += pdb_line("ATOM", 4, " SOD", ' ', "SOD", 'A', 4, 15, 0, 0, 1.0, "");
+    std::vector<std::string> warnings;
+    ReadStructureOptions ro;
+    ro.log = [&](LogLevel level, std::string_view m) {
+        if (level == LogLevel::Warning) warnings.emplace_back(m);
+    };
+    const Structure s = read_structure(write_file(dir, "ions.pdb", pdb), ro);
+    ASSERT_EQ(s.atoms.size(), 4u);
+    EXPECT_EQ(s.atoms[0].element, "C");
+    EXPECT_EQ(s.atoms[1].element, "CA");
+    EXPECT_EQ(s.atoms[2].element, "CL");
+    EXPECT_EQ(s.atoms[3].element, "NA");
+    bool told = false;
+    for (const std::string& w : warnings)
+        told = told || w.find("3 single-atom residues") != std::string::npos;
+    EXPECT_TRUE(told);
+}
+
 // Atoms that share name and location letter are not alternates of one another (found in an
 // APBS example whose residue name is shifted into the location column: every atom has 'A').
 // All are kept; only a different letter is an alternate.
