@@ -110,6 +110,12 @@ std::string pdb_line(const char* record, int serial, const char* name, char altl
     return buf;
 }
 
+std::vector<int> serials_of(const Structure& s) {
+    std::vector<int> serials;
+    for (const Atom& a : s.atoms) serials.push_back(a.serial);
+    return serials;
+}
+
 template <class E>
 std::string error_of(const std::string& path, const ReadStructureOptions& o = {}) {
     try {
@@ -280,8 +286,7 @@ TEST(StructureSelection, AltlocHighestOccupancyThenFirst) {
     pdb += pdb_line("ATOM", 8, " CB ", 'C', "SER", 'A', 1, 3, 2, 0, 0.40, "C");
     pdb += pdb_line("ATOM", 9, " H  ", ' ', "SER", 'A', 1, 4, 0, 0, 1.0, "H");
     const Structure s = read_structure(write_file(dir, "alt.pdb", pdb));
-    std::vector<int> serials;
-    for (const Atom& a : s.atoms) serials.push_back(a.serial);
+    const std::vector<int> serials = serials_of(s);
     EXPECT_EQ(serials, (std::vector<int>{1, 3, 4, 8}));
     EXPECT_EQ(s.summary.altlocs, 4u);
     EXPECT_EQ(s.summary.hydrogens, 1u);
@@ -329,8 +334,7 @@ TEST(StructureSelection, SameLetterIsNotAnAlternate) {
     pdb += pdb_line("ATOM", 4, " O  ", 'A', "LK ", ' ', 1, 4, 0, 0, 0.4, "O");
     pdb += pdb_line("ATOM", 5, " O  ", 'B', "LK ", ' ', 1, 4, 1, 0, 0.6, "O");
     const Structure s = read_structure(write_file(dir, "same.pdb", pdb));
-    std::vector<int> serials;
-    for (const Atom& a : s.atoms) serials.push_back(a.serial);
+    const std::vector<int> serials = serials_of(s);
     EXPECT_EQ(serials, (std::vector<int>{1, 2, 3, 5}));
     EXPECT_EQ(s.summary.altlocs, 1u);
 }
@@ -349,8 +353,7 @@ TEST(StructureSelection, DuplicateAtomsDroppedCountedAndWarned) {
         if (l == LogLevel::Warning) warnings.emplace_back(m);
     };
     const Structure s = read_structure(write_file(dir, "dup.pdb", pdb), o);
-    std::vector<int> serials;
-    for (const Atom& a : s.atoms) serials.push_back(a.serial);
+    const std::vector<int> serials = serials_of(s);
     EXPECT_EQ(serials, (std::vector<int>{1, 2, 5}));
     EXPECT_EQ(s.summary.duplicates, 2u);
     EXPECT_EQ(s.summary.read, s.summary.used + s.summary.duplicates);

@@ -675,13 +675,20 @@ INSTANTIATE_TEST_SUITE_P(Proteins, SurfaceFreeSasa,
 
 // can_flip() answers as flip() would, without changing the mesh: the clean-up plans its
 // flips in parallel with it.
+namespace {
+// An editor holding mesh m (no priorities, no sphere tags), not built.
+detail::MeshEditor editor_of(const Mesh& m) {
+    detail::MeshEditor ed;
+    for (Index v = 0; v < m.num_vertices(); ++v) ed.P.push_back(m.position(v));
+    ed.F = m.faces();
+    ed.prio.assign(ed.P.size(), 0);
+    ed.tag.assign(ed.P.size(), {kInvalid, kInvalid});
+    return ed;
+}
+}  // namespace
+
 TEST(Surface, CanFlipAgreesWithFlip) {
-    const Mesh m = make_noisy_sphere(2, 0.3, 7);
-    detail::MeshEditor base;
-    for (Index v = 0; v < m.num_vertices(); ++v) base.P.push_back(m.position(v));
-    base.F = m.faces();
-    base.prio.assign(base.P.size(), 0);
-    base.tag.assign(base.P.size(), {kInvalid, kInvalid});
+    detail::MeshEditor base = editor_of(make_noisy_sphere(2, 0.3, 7));
     base.build();
     const double min_dot = std::cos(30.0 * kPi / 180.0);
     int flips = 0, refusals = 0;
@@ -701,12 +708,7 @@ TEST(Surface, CanFlipAgreesWithFlip) {
 // The editor's vertex-face lists, built by several threads, are those of one thread: each
 // vertex's faces in increasing order.
 TEST(Surface, EditorAdjacencyIsTheSameWithThreads) {
-    const Mesh m = make_noisy_sphere(3, 0.3, 11);
-    detail::MeshEditor one;
-    for (Index v = 0; v < m.num_vertices(); ++v) one.P.push_back(m.position(v));
-    one.F = m.faces();
-    one.prio.assign(one.P.size(), 0);
-    one.tag.assign(one.P.size(), {kInvalid, kInvalid});
+    detail::MeshEditor one = editor_of(make_noisy_sphere(3, 0.3, 11));
     detail::MeshEditor three = one;
     three.threads = 3;
     one.build();
