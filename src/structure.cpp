@@ -202,9 +202,16 @@ Structure read_structure(const std::string& path, const ReadStructureOptions& op
 
     std::vector<detail::RawModel> models;
     switch (format) {
-        case StructureFormat::Pqr:
-            models = detail::read_pqr_text(path, bytes);
+        case StructureFormat::Pqr: {
+            std::size_t fused = 0;
+            models = detail::read_pqr_text(path, bytes, &fused);
+            if (fused)
+                log_message(options.log, LogLevel::Warning,
+                            detail::concat(path, ": ", fused, fused == 1 ? " record" : " records",
+                                           " with the chain glued to the residue number (e.g. "
+                                           "'A0'): read as chain and number"));
             break;
+        }
         case StructureFormat::Mmcif:
             models = detail::read_with_gemmi(path, bytes, true);
             break;

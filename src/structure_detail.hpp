@@ -42,7 +42,10 @@ std::vector<RawModel> read_with_gemmi(const std::string& path, const std::string
 bool is_standard_amino_acid(std::string_view name);
 
 /// PQR text: whitespace-separated fields. Throws IoError naming @p path and the line.
-std::vector<RawModel> read_pqr_text(const std::string& path, std::string_view bytes);
+/// @p fused (if given) counts the records whose chain letter is glued to the residue number
+/// ("A0"), read as chain and number.
+std::vector<RawModel> read_pqr_text(const std::string& path, std::string_view bytes,
+                                    std::size_t* fused = nullptr);
 
 /// Checks every ATOM/HETATM line of PDB text: long enough and with numeric coordinates in
 /// columns 31-54. Throws IoError naming @p path and the line.

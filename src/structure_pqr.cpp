@@ -159,7 +159,8 @@ std::string blank_invalid_pdb_charges(std::string_view bytes, std::size_t* count
     return out;
 }
 
-std::vector<RawModel> read_pqr_text(const std::string& path, std::string_view bytes) {
+std::vector<RawModel> read_pqr_text(const std::string& path, std::string_view bytes,
+                                    std::size_t* fused) {
     std::vector<RawModel> models;
     for_each_line(bytes, [&](std::string_view line, std::size_t number) {
         if (starts_with_ci(line, "MODEL")) {
@@ -206,6 +207,17 @@ std::vector<RawModel> read_pqr_text(const std::string& path, std::string_view by
             resnum.remove_suffix(1);
         }
         long long rn = 0;
+        if (!has_chain && !parse_int(resnum, &rn)) {
+            // A chain letter glued to the residue number ("A0": the number left-justified in
+            // the column after the chain's, as in APBS's pbsam examples).
+            std::size_t p = 0;
+            while (p < resnum.size() && std::isalpha(static_cast<unsigned char>(resnum[p]))) ++p;
+            if (p > 0 && p < resnum.size() && parse_int(resnum.substr(p), &rn)) {
+                a.chain = std::string(resnum.substr(0, p));
+                resnum.remove_prefix(p);
+                if (fused) ++*fused;
+            }
+        }
         if (!parse_int(resnum, &rn) || rn < -2147483647LL || rn > 2147483647LL)
             fail<IoError>(path, ":", number, ": PQR record with a bad residue number '",
                           std::string(t[has_chain ? 5 : 4]), "'");

@@ -507,6 +507,33 @@ TEST(StructureFormats, GzipAndContentSniffing) {
     EXPECT_EQ(structure_format_from_path("dir.pdb/x"), StructureFormat::Auto);
 }
 
+// A chain letter glued to the residue number ("CHG A0", APBS's pbsam-gly examples) is read as
+// chain and number, with a warning; a number that is not one after its letters stays an error.
+TEST(StructureFormats, PqrChainGluedToResidueNumber) {
+    TempDir dir;
+    const std::string pqr =
+        "ATOM      0  C   CHG A0          -3.743   1.181  -1.978 -0.1550  1.8700\n"
+        "ATOM      1  C   CHG A0          -2.243   1.181  -1.978  0.6500  1.8700\n"
+        "ATOM      2  C   CHG B12          0.000   3.000   0.000  0.1000  1.5000\n";
+    std::vector<std::string> warnings;
+    ReadStructureOptions o;
+    o.log = [&](LogLevel level, std::string_view m) {
+        if (level == LogLevel::Warning) warnings.emplace_back(m);
+    };
+    const Structure s = read_structure(write_file(dir, "glued.pqr", pqr), o);
+    ASSERT_EQ(s.atoms.size(), 3u);
+    EXPECT_EQ(s.chains[s.atoms[0].chain], "A");
+    EXPECT_EQ(s.atoms[0].residue_number, 0);
+    EXPECT_EQ(s.chains[s.atoms[2].chain], "B");
+    EXPECT_EQ(s.atoms[2].residue_number, 12);
+    EXPECT_DOUBLE_EQ(s.atoms[2].radius, 1.5);
+    ASSERT_FALSE(warnings.empty());
+    EXPECT_NE(warnings[0].find("3 records with the chain glued"), std::string::npos) << warnings[0];
+    const std::string e =
+        error_of<IoError>(write_file(dir, "bad.pqr", "ATOM 2 CA MET A1x2 1.0 2.0 3.0 0.1 1.9\n"));
+    EXPECT_NE(e.find("bad residue number"), std::string::npos) << e;
+}
+
 TEST(StructureFormats, PqrChargesAndRadii) {
     // tests/data/structures/1ubq.pqr.gz: pdb2pqr --ff=PARSE --keep-chain of examples/1ubq.pdb
     // (hydrogens added): 1231 ATOM records, 174 HETATM records (58 waters with their hydrogens).
