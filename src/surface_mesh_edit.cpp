@@ -69,6 +69,10 @@ void FaceLists::build(const std::vector<Face>& faces, std::size_t nv, std::uint3
                 cap_[v] = n_[v] + spare;
                 total += cap_[v];
             }
+            // Room for the lists that edits move to the end (reserve()): the pool is not
+            // copied to a fresh block of twice its size at the first move (pages of the
+            // room are touched only when used).
+            pool_.reserve(total + total / 4);
             pool_.resize(total);
         }
         std::fill(n_.begin() + static_cast<std::ptrdiff_t>(lo),
