@@ -16,14 +16,15 @@ namespace molmra::detail {
 /// Groups items by row: row r's items end up in items[start[r] .. start[r + 1]), in the
 /// order in which they were given. @p pairs is called to count, then to fill, with an
 /// `emit(row, item)` callback, and must emit the same pairs in the same order every time;
-/// every row must be below @p rows. @p start gets rows + 1 entries.
+/// every row must be below @p rows. @p start gets rows + 1 entries. With @p spare > 0 each row
+/// also gets that many unfilled slots after its items (room to grow in place).
 ///
 /// With @p threads > 1 each thread owns a run of rows and calls @p pairs itself (twice),
 /// keeping the pairs of its rows: @p pairs must then be safe to call from several threads at
 /// once (read-only). The result is the same for any number of threads.
 template <class Item, class Pairs, class ItemAlloc>
 void build_rows(std::size_t rows, Pairs&& pairs, std::vector<std::uint32_t>& start,
-                std::vector<Item, ItemAlloc>& items, int threads = 1) {
+                std::vector<Item, ItemAlloc>& items, int threads = 1, std::uint32_t spare = 0) {
     start.resize(rows + 1);
     start[0] = 0;
     const int nt = rows < 4096 ? 1 : std::max(threads, 1);
@@ -42,7 +43,7 @@ void build_rows(std::size_t rows, Pairs&& pairs, std::vector<std::uint32_t>& sta
 #pragma omp barrier
 #pragma omp single
         {
-            for (std::size_t r = 0; r < rows; ++r) start[r + 1] += start[r];
+            for (std::size_t r = 0; r < rows; ++r) start[r + 1] += start[r] + spare;
             items.resize(start[rows]);
         }
         std::copy(start.begin() + static_cast<std::ptrdiff_t>(lo),

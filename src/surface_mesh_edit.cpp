@@ -9,7 +9,6 @@
 #include <unordered_map>
 
 #include "csr.hpp"
-#include "threads.hpp"
 
 namespace molmra::detail {
 
@@ -45,41 +44,28 @@ Index MeshEditor::other_face(Index f, Index u, Index v) const {
 
 void FaceLists::build(const std::vector<Face>& faces, std::size_t nv, std::uint32_t spare,
                       int threads) {
+    // Room for the lists that edits move to the end (reserve()): the pool is not copied to a
+    // fresh block of twice its size at the first move (pages of the room are touched only
+    // when used).
+    const std::size_t total = 3 * faces.size() + spare * nv;
+    pool_.clear();
+    pool_.reserve(total + total / 4);
+    std::vector<std::uint32_t> start;
+    build_rows(
+        nv,
+        [&](auto&& emit) {
+            for (Index f = 0; f < faces.size(); ++f)
+                for (Index v : faces[f]) emit(v, f);
+        },
+        start, pool_, threads, spare);
     n_.resize(nv);
     off_.resize(nv);
     cap_.resize(nv);
-    // Each thread owns a run of vertices and scans all faces for them: every list is in face
-    // order, as one thread would build it.
-    const std::vector<std::size_t> cut = even_cuts(nv, threads);
-#pragma omp parallel num_threads(threads)
-    {
-        const std::size_t t = static_cast<std::size_t>(omp_get_thread_num());
-        const std::size_t lo = cut[t], hi = cut[t + 1];
-        std::fill(n_.begin() + static_cast<std::ptrdiff_t>(lo),
-                  n_.begin() + static_cast<std::ptrdiff_t>(hi), 0u);
-        for (const Face& f : faces)
-            for (Index v : f)
-                if (v >= lo && v < hi) ++n_[v];
-#pragma omp barrier
-#pragma omp single
-        {
-            std::size_t total = 0;
-            for (std::size_t v = 0; v < nv; ++v) {
-                off_[v] = total;
-                cap_[v] = n_[v] + spare;
-                total += cap_[v];
-            }
-            // Room for the lists that edits move to the end (reserve()): the pool is not
-            // copied to a fresh block of twice its size at the first move (pages of the
-            // room are touched only when used).
-            pool_.reserve(total + total / 4);
-            pool_.resize(total);
-        }
-        std::fill(n_.begin() + static_cast<std::ptrdiff_t>(lo),
-                  n_.begin() + static_cast<std::ptrdiff_t>(hi), 0u);
-        for (Index f = 0; f < faces.size(); ++f)
-            for (Index v : faces[f])
-                if (v >= lo && v < hi) pool_[off_[v] + n_[v]++] = f;
+#pragma omp parallel for schedule(static) num_threads(threads)
+    for (std::size_t v = 0; v < nv; ++v) {
+        off_[v] = start[v];
+        cap_[v] = start[v + 1] - start[v];
+        n_[v] = cap_[v] - spare;
     }
 }
 
