@@ -21,6 +21,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <deque>
 #include <limits>
 #include <memory>
 #include <molmra/error.hpp>
@@ -506,6 +507,9 @@ private:
         double centre_value;
         std::int32_t witness;  // SES: index into bwit of the centre's witness, or -1
         Feature feature;       // SES: feature of the boundary point the centre's query found
+        // SES: the balls its points' queries look at (index into `sublists`, -1: the
+        // block's `shell`), see split().
+        std::int32_t balls = -1;
     };
     // A lattice point from its global index, so that blocks sharing it compute the same
     // bits (corner + h (i, j, k) would differ in the last bit between neighbouring blocks,
@@ -525,6 +529,11 @@ private:
     }
     bool start(std::uint64_t block);
     void set_sign(const Box& b, signed char sg);
+    int children(const Box& box, Box out[8]) const;
+    double reach_needed(const Box& box) const;
+    const std::vector<std::uint32_t>& balls_of(std::int32_t id) const {
+        return id < 0 ? shell : sublists[static_cast<std::size_t>(id)];
+    }
     void split(const Box& box);
     void box_lists();
     template <class Pred>
@@ -546,6 +555,10 @@ private:
     bool ses = false, lazy = false, witnesses = false;
     // Ball lists (see start()), and those of the box whose points are being evaluated.
     std::vector<std::uint32_t> near, shell, boxlist, boxnear;
+    // SES: the balls of the boxes that are split further (split()); a deque keeps the lists
+    // in place as more are added.
+    std::deque<std::vector<std::uint32_t>> sublists;
+    std::size_t nsub = 0;
     const std::vector<std::uint32_t>* bnear = nullptr;  // value()'s balls for the box
     const std::vector<std::uint32_t>* list = nullptr;   // SES: its exposed balls
     const Box* pending = nullptr;                       // the box whose lists are not made yet
@@ -641,7 +654,9 @@ void Surfacer::BlockContour::run(std::uint64_t block, BlockOut& out) {
     sign.assign(static_cast<std::size_t>(kBP) * kBP * kBP, 0);
     mixed.clear();
     // Without a Lipschitz bound every point is evaluated (all signs stay 0).
-    if (S.type_ != SurfaceType::Gaussian) split(Box{{0, 0, 0}, {n[0], n[1], n[2]}, 0.0, -1, {}});
+    nsub = 0;
+    if (S.type_ != SurfaceType::Gaussian)
+        split(Box{{0, 0, 0}, {n[0], n[1], n[2]}, 0.0, -1, {}, -1});
     evaluate_boxes();
     if (!finish_values()) return;
     if (S.dual_) {
@@ -662,10 +677,8 @@ void Surfacer::BlockContour::set_sign(const Box& b, signed char sg) {
                 sign[static_cast<std::size_t>(lattice_index(i, j, k))] = sg;
 }
 
-// Halves a box along every axis of at least two cells; a half whose sign the centre value
-// proves gets it, the others are halved again down to kLeaf cells.
-void Surfacer::BlockContour::split(const Box& box) {
-    constexpr int kLeaf = 2;
+// The halves of a box along every axis of at least two cells (1, 2, 4 or 8 of them).
+int Surfacer::BlockContour::children(const Box& box, Box out[8]) const {
     int cuts[3][3], halves[3];
     for (int a = 0; a < 3; ++a) {
         halves[a] = box.hi[a] - box.lo[a] >= 2 ? 2 : 1;
@@ -673,41 +686,97 @@ void Surfacer::BlockContour::split(const Box& box) {
         cuts[a][1] = halves[a] == 2 ? box.lo[a] + (box.hi[a] - box.lo[a]) / 2 : box.hi[a];
         cuts[a][2] = box.hi[a];
     }
+    int m = 0;
     for (int c = 0; c < halves[2]; ++c)
         for (int b = 0; b < halves[1]; ++b)
-            for (int a = 0; a < halves[0]; ++a) {
-                Box s{{cuts[0][a], cuts[1][b], cuts[2][c]},
-                      {cuts[0][a + 1], cuts[1][b + 1], cuts[2][c + 1]},
-                      0.0,
-                      -1,
-                      {}};
-                const Vec3 sc = box_centre(s);
-                const double shd = box_half_diagonal(s);
-                // A witness closer than p - shd to the centre proves the box outside (the
-                // latest found first: nearest in the recursion).
-                bool proven = false;
-                for (std::size_t q = bwit.size(); q-- > 0 && !proven;)
-                    proven = (sc - bwit[q]).norm() + shd * 1.0001 < S.p_;
-                if (proven) {
-                    set_sign(s, 1);
-                    continue;
-                }
-                Vec3 w;
-                const double v = S.centre_value(sc, shd, ses ? &shell : nullptr, ses ? &w : nullptr,
-                                                ses ? &s.feature : nullptr);
-                if (ses && v > 0.0 && v < S.p_) {
-                    s.witness = static_cast<std::int32_t>(bwit.size());
-                    bwit.push_back(w);
-                }
-                if (std::abs(v) > shd * 1.0001 + 1e-9)
-                    set_sign(s, v < 0 ? -1 : 1);
-                else if (std::max({s.hi[0] - s.lo[0], s.hi[1] - s.lo[1], s.hi[2] - s.lo[2]}) <=
-                         kLeaf) {
-                    s.centre_value = v;
-                    mixed.push_back(s);
-                } else
-                    split(s);
+            for (int a = 0; a < halves[0]; ++a)
+                out[m++] = Box{{cuts[0][a], cuts[1][b], cuts[2][c]},
+                               {cuts[0][a + 1], cuts[1][b + 1], cuts[2][c + 1]},
+                               0.0,
+                               -1,
+                               {},
+                               -1};
+    return m;
+}
+
+namespace {
+constexpr int kLeaf = 2;  // boxes of at most this many cells per axis are not split
+bool is_leaf(const int lo[3], const int hi[3]) {
+    return std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]}) <= kLeaf;
+}
+}  // namespace
+
+// SES: how far beyond |x - c| - R from the centre x of a box that is split further the balls
+// of its list must reach, so that the list holds every ball its own query and those of the
+// boxes and points inside it look at: its centre's query (dmax p + half diagonal), those of
+// its sub-boxes from their own lists, and for its leaves the queries of their points
+// (box_lists(): spheres within half diagonal + p + clamp of the leaf's centre). Every ball
+// containing a point of the box is within reach too (|x - c| - R < 0).
+double Surfacer::BlockContour::reach_needed(const Box& box) const {
+    Box sub[8];
+    const int m = children(box, sub);
+    const Vec3 c = box_centre(box);
+    double need = S.p_ + box_half_diagonal(box);
+    for (int q = 0; q < m; ++q) {
+        const double off = (box_centre(sub[q]) - c).norm();
+        need = std::max(
+            need, off + (is_leaf(sub[q].lo, sub[q].hi) ? box_half_diagonal(sub[q]) + S.p_ + S.clamp_
+                                                       : reach_needed(sub[q])));
+    }
+    return need;
+}
+
+// Halves a box along every axis of at least two cells; a half whose sign the centre value
+// proves gets it, the others are halved again down to kLeaf cells. SES: a half that is
+// split further gets its own list of balls, taken from its parent's (`box.balls`): the
+// queries inside it look at fewer balls, with the same results (each list keeps the order
+// of the cell list and holds every ball that the queries inside it look at).
+void Surfacer::BlockContour::split(const Box& box) {
+    Box sub[8];
+    const int m = children(box, sub);
+    const UnionOfBalls* U = S.U_.get();
+    for (int q = 0; q < m; ++q) {
+        Box& s = sub[q];
+        const Vec3 sc = box_centre(s);
+        const double shd = box_half_diagonal(s);
+        // A witness closer than p - shd to the centre proves the box outside (the
+        // latest found first: nearest in the recursion).
+        bool proven = false;
+        for (std::size_t w = bwit.size(); w-- > 0 && !proven;)
+            proven = (sc - bwit[w]).norm() + shd * 1.0001 < S.p_;
+        if (proven) {
+            set_sign(s, 1);
+            continue;
+        }
+        const bool leaf = is_leaf(s.lo, s.hi);
+        s.balls = box.balls;
+        if (ses && !leaf) {
+            // Its own list: the parent's balls within reach (a margin for rounding).
+            const double lim = reach_needed(s) + 1e-6 * S.h_;
+            if (nsub == sublists.size()) sublists.emplace_back();
+            std::vector<std::uint32_t>& own = sublists[nsub];
+            own.clear();
+            for (std::uint32_t i : balls_of(box.balls)) {
+                const double reach = U->radius(i) + lim;
+                if ((sc - U->centre(i)).squaredNorm() < reach * reach) own.push_back(i);
             }
+            s.balls = static_cast<std::int32_t>(nsub++);
+        }
+        Vec3 w;
+        const double v = S.centre_value(sc, shd, ses ? &balls_of(s.balls) : nullptr,
+                                        ses ? &w : nullptr, ses ? &s.feature : nullptr);
+        if (ses && v > 0.0 && v < S.p_) {
+            s.witness = static_cast<std::int32_t>(bwit.size());
+            bwit.push_back(w);
+        }
+        if (std::abs(v) > shd * 1.0001 + 1e-9)
+            set_sign(s, v < 0 ? -1 : 1);
+        else if (leaf) {
+            s.centre_value = v;
+            mixed.push_back(s);
+        } else
+            split(s);
+    }
 }
 
 // The short lists of balls of the pending box, made when its first query needs them.
@@ -732,7 +801,7 @@ void Surfacer::BlockContour::box_lists() {
         const double lim = shd + S.p_ + S.clamp_ + 1e-9 * S.h_;
         boxlist.clear();
         // For value()'s queries, inside the union: the exposed balls only.
-        for (std::uint32_t i : shell)
+        for (std::uint32_t i : balls_of(b.balls))
             if (U->exposed(i) && std::abs((sc - U->centre(i)).norm() - U->radius(i)) < lim)
                 boxlist.push_back(i);
         list = &boxlist;
