@@ -14,6 +14,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -2581,6 +2582,12 @@ Mesh Surfacer::run(SurfaceReport* report) {
         // Cells of 3 r_max: fewer cells per query (measured on the ribosome against 1, 1.5,
         // 2, 2.5, 4, 5 and 6 r_max: 0.52 s against 0.53 to 0.90 s).
         atoms.build(centres, std::max(3.0 * ramax, 1.0));
+        // The atoms in cell-list order, packed (centre, radius): the queries read them in runs.
+        std::vector<std::array<double, 4>> packed(atoms.size());
+        for (std::size_t q = 0; q < packed.size(); ++q) {
+            const std::uint32_t i = atoms.item(q);
+            packed[q] = {centres[i].x(), centres[i].y(), centres[i].z(), rl[i]};
+        }
         const double base =
             ramax + p_ + 2.0 * h_ + (type_ == SurfaceType::Gaussian ? gcutmax_ : 0.0);
         // Each thread takes one run of vertices (static schedule), neighbours in space: the
@@ -2593,11 +2600,14 @@ Mesh Surfacer::run(SurfaceReport* report) {
                 const Vec3 x = mesh.position(v);
                 double best = 1e300;
                 std::uint32_t bi = 0;
-                auto visit = [&](std::uint32_t i) {
-                    const double d2 = (x - centres[i]).squaredNorm(), reach = best + rl[i];
+                auto visit = [&](std::size_t slot) {
+                    const std::array<double, 4>& a = packed[slot];
+                    const double dx = x.x() - a[0], dy = x.y() - a[1], dz = x.z() - a[2];
+                    const double d2 = dx * dx + dy * dy + dz * dz, reach = best + a[3];
                     // Farther than the best by more than rounding (ties are kept as before).
                     if (reach > 0.0 && d2 > reach * reach * (1.0 + 1e-9)) return;
-                    const double d = std::sqrt(d2) - rl[i];
+                    const double d = std::sqrt(d2) - a[3];
+                    const std::uint32_t i = atoms.item(slot);
                     if (d < best || (d == best && i < bi)) {
                         best = d;
                         bi = i;
@@ -2610,13 +2620,13 @@ Mesh Surfacer::run(SurfaceReport* report) {
                 if (d0 <= p_ + 2.0 * h_) {
                     best = d0;  // the hint is among the atoms visited: the same minimum
                     bi = hint;
-                    atoms.query(x, std::max(d0, 0.0) + ramax + 1e-6, visit);
+                    atoms.query_slots(x, std::max(d0, 0.0) + ramax + 1e-6, visit);
                 } else {
                     // The nearest atom among those within rad is the nearest of all once that
                     // distance is at most rad - ramax (the others are further). Most vertices lie
                     // on a contact patch (distance about 0): a small first query.
                     for (double rad = ramax + 0.5 * p_ + h_;; rad = std::max(2.0 * rad, base)) {
-                        atoms.query(x, rad, visit);
+                        atoms.query_slots(x, rad, visit);
                         if (best <= rad - ramax || rad > 1e7) break;
                         best = 1e300;
                     }
