@@ -231,31 +231,29 @@ Structure read_structure(const std::string& path, const ReadStructureOptions& op
             break;
         }
     }
-    // An atom name starting in column 13 without an element column (Amber and other MD
-    // files) reads as a two-letter element: "HG2 " of ARG as mercury, "CA  " as calcium.
-    std::vector<std::size_t> element_repairs(models.size(), 0);
-    if (format == StructureFormat::Pdb)
+    // Two repairs of the element, counted per model:
+    // - an atom name starting in column 13 without an element column (Amber and other MD
+    //   files) reads as a two-letter element: "HG2 " of ARG as mercury, "CA  " as calcium;
+    // - a single-atom residue named as its ion ("CA" in residue "CA", CHARMM's "CLA", "SOD",
+    //   ...) whose name is aligned as an atom of carbon or another one-letter element (APBS
+    //   and UHBD examples) is the ion.
+    std::vector<std::size_t> element_repairs(models.size(), 0), ion_repairs(models.size(), 0);
+    if (format != StructureFormat::Mmcif)
         for (std::size_t m = 0; m < models.size(); ++m)
-            for (auto& a : models[m].atoms)
-                if (a.element.size() == 2 && is_polymer_residue(a.residue_name)) {
+            for (auto& a : models[m].atoms) {
+                if (is_polymer_residue(a.residue_name)) {
+                    if (format != StructureFormat::Pdb || a.element.size() != 2) continue;
                     const std::string e = detail::element_from_name(a.atom_name, std::string());
                     if (!e.empty() && e != a.element) {
                         a.element = e;
                         ++element_repairs[m];
                     }
-                }
-    // A single-atom residue named as its ion ("CA" in residue "CA", CHARMM's "CLA", "SOD",
-    // ...) whose name is aligned as an atom of carbon or another one-letter element (APBS and
-    // UHBD examples): the ion.
-    std::vector<std::size_t> ion_repairs(models.size(), 0);
-    for (std::size_t m = 0; m < models.size() && format != StructureFormat::Mmcif; ++m)
-        for (auto& a : models[m].atoms)
-            if (a.element.size() <= 1 && !is_polymer_residue(a.residue_name) &&
-                upper_trim(a.atom_name) == upper_trim(a.residue_name)) {
-                const std::string e = detail::element_from_name(a.atom_name, a.residue_name);
-                if (e.size() == 2 || (e == "K" && a.element != "K")) {
-                    if (e != a.element) ++ion_repairs[m];
-                    a.element = e;
+                } else if (a.element.size() == 1) {  // (empty: read from the name later)
+                    const std::string ion = detail::ion_from_name(a.atom_name, a.residue_name);
+                    if (!ion.empty() && ion != a.element) {
+                        a.element = ion;
+                        ++ion_repairs[m];
+                    }
                 }
             }
     const bool any_atom =

@@ -58,7 +58,10 @@ void check_pdb_records(const std::string& path, std::string_view bytes);
 std::string blank_invalid_pdb_charges(std::string_view bytes, std::size_t* count,
                                       std::size_t* first_line, std::string* first_field);
 /// The element of an atom from its name when the file has none (PQR): "1HB" -> "H",
-/// " CA " -> "C"; residue == name for one-atom ions ("ZN", "CL").
+/// " CA " -> "C"; residue == name for one-atom ions ("ZN", "CL"), see ion_from_name().
 std::string element_from_name(const std::string& atom_name, const std::string& residue_name);
+/// The ion of a single-atom residue named as it (atom and residue names equal, spaces and
+/// case aside): "CA" in "CA" -> "CA", CHARMM's "CLA" -> "CL", "IOD" -> "I"; "" otherwise.
+std::string ion_from_name(const std::string& atom_name, const std::string& residue_name);
 
 }  // namespace molmra::detail

@@ -81,13 +81,18 @@ void for_each_line(std::string_view text, F&& f) {
 
 }  // namespace
 
-std::string element_from_name(const std::string& atom_name, const std::string& residue_name) {
-    std::string name;
-    for (char c : atom_name)
-        if (c != ' ') name += static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
-    std::string res;
-    for (char c : residue_name)
-        if (c != ' ') res += static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
+namespace {
+std::string upper_no_spaces(const std::string& text) {
+    std::string out;
+    for (char c : text)
+        if (c != ' ') out += static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
+    return out;
+}
+}  // namespace
+
+std::string ion_from_name(const std::string& atom_name, const std::string& residue_name) {
+    const std::string name = upper_no_spaces(atom_name);
+    if (name != upper_no_spaces(residue_name)) return {};
     static const char* const kIons[] = {"ZN", "MG", "CA", "NA", "CL",  "FE", "MN", "CU", "CO", "NI",
                                         "CD", "HG", "BR", "SR", "BA",  "CS", "LI", "RB", "AL", "PT",
                                         "AU", "AG", "PB", "SE", "IOD", "K",  "F",  "I"};
@@ -95,12 +100,16 @@ std::string element_from_name(const std::string& atom_name, const std::string& r
     static const char* const kCharmm[][2] = {{"CLA", "CL"}, {"SOD", "NA"}, {"POT", "K"},
                                              {"CAL", "CA"}, {"CES", "CS"}, {"LIT", "LI"},
                                              {"RUB", "RB"}, {"BAR", "BA"}, {"ZN2", "ZN"}};
-    if (name == res) {
-        for (const char* ion : kIons)
-            if (name == ion) return name == "IOD" ? "I" : name;
-        for (const auto& c : kCharmm)
-            if (name == c[0]) return c[1];
-    }
+    for (const char* ion : kIons)
+        if (name == ion) return name == "IOD" ? "I" : name;
+    for (const auto& c : kCharmm)
+        if (name == c[0]) return c[1];
+    return {};
+}
+
+std::string element_from_name(const std::string& atom_name, const std::string& residue_name) {
+    if (std::string ion = ion_from_name(atom_name, residue_name); !ion.empty()) return ion;
+    const std::string name = upper_no_spaces(atom_name);
     std::size_t i = 0;
     while (i < name.size() && std::isdigit(static_cast<unsigned char>(name[i]))) ++i;
     if (i < name.size() && std::isalpha(static_cast<unsigned char>(name[i])))
