@@ -331,6 +331,14 @@ private:
     };
     Vec3 project(const Vec3& x, Feature& feat, double& err, const Vec3* edge = nullptr,
                  const BlockBalls* balls = nullptr) const;
+    // The global index of lattice point (x, y, z), x fastest: the keys of lattice edges
+    // (index * 8 + direction bits) and faces (index * 3 + normal axis) are made from it.
+    std::uint64_t lattice_key(std::int64_t x, std::int64_t y, std::int64_t z) const {
+        const std::uint64_t NX = static_cast<std::uint64_t>(ncell_[0] + 1),
+                            NY = static_cast<std::uint64_t>(ncell_[1] + 1);
+        return static_cast<std::uint64_t>(x) +
+               NX * (static_cast<std::uint64_t>(y) + NY * static_cast<std::uint64_t>(z));
+    }
     // The end points of the lattice edge with key point index * 8 + direction.
     void edge_ends(std::uint64_t key, Vec3 edge[2]) const {
         const std::uint64_t NX = static_cast<std::uint64_t>(ncell_[0] + 1),
@@ -809,10 +817,40 @@ void Surfacer::BlockContour::box_lists() {
     }
 }
 
+namespace {
+// The 26 neighbours of a lattice point in a block's arrays, in the order of first_neighbour():
+// index offset and squared distance in cells.
+struct NeighbourTable {
+    int offset[26], d2[26];
+};
+constexpr NeighbourTable make_neighbour_table() {
+    NeighbourTable t{};
+    int q = 0;
+    for (int dk = -1; dk <= 1; ++dk)
+        for (int dj = -1; dj <= 1; ++dj)
+            for (int di = -1; di <= 1; ++di) {
+                if ((di | dj | dk) == 0) continue;
+                t.offset[q] = di + kBP * (dj + kBP * dk);
+                t.d2[q] = di * di + dj * dj + dk * dk;
+                ++q;
+            }
+    return t;
+}
+constexpr NeighbourTable kNeighbours = make_neighbour_table();
+}  // namespace
+
 // The first of the 26 neighbours (a, b, c) of point (i, j, k) in the block for which
 // pred(m, d2) holds (m its index, d2 its squared distance in cells), or -1.
 template <class Pred>
 int Surfacer::BlockContour::first_neighbour(int i, int j, int k, Pred&& pred) const {
+    if (i > 0 && j > 0 && k > 0 && i < n[0] && j < n[1] && k < n[2]) {
+        // Inside the block: every neighbour exists (the same order as below).
+        const int l = lattice_index(i, j, k);
+        for (int q = 0; q < 26; ++q)
+            if (pred(l + kNeighbours.offset[q], kNeighbours.d2[q]))
+                return l + kNeighbours.offset[q];
+        return -1;
+    }
     for (int dk = -1; dk <= 1; ++dk)
         for (int dj = -1; dj <= 1; ++dj)
             for (int di = -1; di <= 1; ++di) {
@@ -858,11 +896,16 @@ void Surfacer::BlockContour::lazy_point(int i, int j, int k) {
         // A neighbour's boundary point closer than p to x: the probe there reaches x, so x is
         // outside, by at least p - |x - y| (a lower bound of p - D).
         double d = 0.0;
+        const double lim = S.p_ * (1.0 - 1e-9);
+        // Squared distances beyond this one are surely not below lim (no square root).
+        const double far2 = lim * lim * (1.0 + 1e-12);
         const int w = first_neighbour(i, j, k, [&](int q, int) {
             const Vec3& y = wit[static_cast<std::size_t>(q)];
             if (std::isnan(y[0])) return false;
-            d = (x - y).norm();
-            return d < S.p_ * (1.0 - 1e-9);
+            const double d2 = (x - y).squaredNorm();
+            if (d2 >= far2) return false;
+            d = std::sqrt(d2);
+            return d < lim;
         });
         if (w >= 0) {
             wit[ls] = wit[static_cast<std::size_t>(w)];
@@ -1003,8 +1046,6 @@ void Surfacer::BlockContour::place_dual_vertices(BlockOut& out, std::size_t firs
 // edges by linear interpolation (projected after the merge), keyed by global lattice edge.
 void Surfacer::BlockContour::marching_tetrahedra(BlockOut& out) {
     std::fill(lmap.begin(), lmap.end(), -1);
-    const std::uint64_t NX = static_cast<std::uint64_t>(S.ncell_[0] + 1);
-    const std::uint64_t NY = static_cast<std::uint64_t>(S.ncell_[1] + 1);
     // Vertex on the lattice edge from local point (i,j,k) + lo-corner in direction d.
     auto vertex = [&](int i, int j, int k, int m_lo, int m_hi) -> std::uint32_t {
         const int d = m_hi ^ m_lo;
@@ -1015,9 +1056,7 @@ void Surfacer::BlockContour::marching_tetrahedra(BlockOut& out) {
         const double va = vals[lattice_index(pi, pj, pk)], vb = vals[lattice_index(qi, qj, qk)];
         const double t = va / (va - vb);
         const Vec3 pa = lattice(pi, pj, pk), pb = lattice(qi, qj, qk);
-        const std::uint64_t g = static_cast<std::uint64_t>(o[0] + pi) +
-                                NX * (static_cast<std::uint64_t>(o[1] + pj) +
-                                      NY * static_cast<std::uint64_t>(o[2] + pk));
+        const std::uint64_t g = S.lattice_key(o[0] + pi, o[1] + pj, o[2] + pk);
         out.key.push_back(g * 8 + static_cast<std::uint64_t>(d));
         out.pos.push_back(pa + t * (pb - pa));
         const std::uint32_t id = static_cast<std::uint32_t>(out.pos.size() - 1);
@@ -1084,8 +1123,6 @@ void Surfacer::BlockContour::marching_tetrahedra(BlockOut& out) {
 // dual vertices of the four cells around it.
 void Surfacer::dual_cells(const std::int64_t o[3], const int n[3], const std::vector<double>& vals,
                           BlockOut& out, std::vector<std::int32_t>& cells) const {
-    const std::uint64_t NX = static_cast<std::uint64_t>(ncell_[0] + 1);
-    const std::uint64_t NY = static_cast<std::uint64_t>(ncell_[1] + 1);
     // Cube edge e = 4 a + (bit b) + 2 (bit c) along axis a, b = a + 1, c = a + 2 (mod 3),
     // from corner lo (bit a clear) to lo | (1 << a); corners are bit masks x = 1, y = 2, z = 4.
     struct EdgeDef {
@@ -1193,9 +1230,7 @@ void Surfacer::dual_cells(const std::int64_t o[3], const int n[3], const std::ve
             pa[ed.a] += t * h_;
             sum[r] += pa;
             ++cnt[r];
-            const std::uint64_t g =
-                static_cast<std::uint64_t>(p0) +
-                NX * (static_cast<std::uint64_t>(p1) + NY * static_cast<std::uint64_t>(p2));
+            const std::uint64_t g = lattice_key(p0, p1, p2);
             const std::uint64_t ekey = g * 8 + (std::uint64_t{1} << ed.a);
             if (r == e) out.dedge.push_back(ekey);
             // Position of the cell around the edge: (bit b, bit c) of the edge's lower
@@ -1226,9 +1261,8 @@ void Surfacer::dual_cells(const std::int64_t o[3], const int n[3], const std::ve
             const FaceDef& f = kFaces[static_cast<std::size_t>(fi)];
             if (find(f.edge[0]) != find(f.edge[2])) continue;
             const std::uint64_t g =
-                static_cast<std::uint64_t>(o[0] + i + (f.corner[0] & 1)) +
-                NX * (static_cast<std::uint64_t>(o[1] + j + ((f.corner[0] >> 1) & 1)) +
-                      NY * static_cast<std::uint64_t>(o[2] + k + ((f.corner[0] >> 2) & 1)));
+                lattice_key(o[0] + i + (f.corner[0] & 1), o[1] + j + ((f.corner[0] >> 1) & 1),
+                            o[2] + k + ((f.corner[0] >> 2) & 1));
             out.dface.push_back(g * 3 + static_cast<std::uint64_t>(f.a));
         }
     });
@@ -1261,9 +1295,7 @@ void Surfacer::dual_cells(const std::int64_t o[3], const int n[3], const std::ve
                     const int lo = (1 << b) | (1 << c);
                     const int pi = i + (lo & 1), pj = j + ((lo >> 1) & 1), pk = k + ((lo >> 2) & 1);
                     qd.low_inside = vals[lattice_index(pi, pj, pk)] < 0;
-                    const std::uint64_t g = static_cast<std::uint64_t>(o[0] + pi) +
-                                            NX * (static_cast<std::uint64_t>(o[1] + pj) +
-                                                  NY * static_cast<std::uint64_t>(o[2] + pk));
+                    const std::uint64_t g = lattice_key(o[0] + pi, o[1] + pj, o[2] + pk);
                     qd.ekey = g * 8 + (std::uint64_t{1} << a);
                     out.quad.push_back(qd);
                 }
