@@ -88,10 +88,8 @@ std::string upper_no_spaces(const std::string& text) {
         if (c != ' ') out += static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
     return out;
 }
-}  // namespace
-
-std::string ion_from_name(const std::string& atom_name, const std::string& residue_name) {
-    const std::string name = upper_no_spaces(atom_name);
+// ion_from_name() of an atom name already upper-cased without spaces.
+std::string ion_from_upper(const std::string& name, const std::string& residue_name) {
     if (name != upper_no_spaces(residue_name)) return {};
     static const char* const kIons[] = {"ZN", "MG", "CA", "NA", "CL",  "FE", "MN", "CU", "CO", "NI",
                                         "CD", "HG", "BR", "SR", "BA",  "CS", "LI", "RB", "AL", "PT",
@@ -106,10 +104,15 @@ std::string ion_from_name(const std::string& atom_name, const std::string& resid
         if (name == c[0]) return c[1];
     return {};
 }
+}  // namespace
+
+std::string ion_from_name(const std::string& atom_name, const std::string& residue_name) {
+    return ion_from_upper(upper_no_spaces(atom_name), residue_name);
+}
 
 std::string element_from_name(const std::string& atom_name, const std::string& residue_name) {
-    if (std::string ion = ion_from_name(atom_name, residue_name); !ion.empty()) return ion;
     const std::string name = upper_no_spaces(atom_name);
+    if (std::string ion = ion_from_upper(name, residue_name); !ion.empty()) return ion;
     std::size_t i = 0;
     while (i < name.size() && std::isdigit(static_cast<unsigned char>(name[i]))) ++i;
     if (i < name.size() && std::isalpha(static_cast<unsigned char>(name[i])))

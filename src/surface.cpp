@@ -506,7 +506,9 @@ double Surfacer::centre_value(const Vec3& x, double hd, const std::vector<std::u
 class Surfacer::BlockContour {
 public:
     explicit BlockContour(const Surfacer& s)
-        : S(s), vals(kBP * kBP * kBP), lmap(kBP * kBP * kBP * 8) {}
+        : S(s), vals(kBP * kBP * kBP), lmap(kBP * kBP * kBP * 8) {
+        reach_known.fill(-1.0);
+    }
     void run(std::uint64_t block, BlockOut& out);
 
 private:
@@ -539,7 +541,7 @@ private:
     bool start(std::uint64_t block);
     void set_sign(const Box& b, signed char sg);
     int children(const Box& box, Box out[8]) const;
-    double reach_needed(const Box& box) const;
+    double reach_needed(const Box& box);
     const std::vector<std::uint32_t>& balls_of(std::int32_t id) const {
         return id < 0 ? shell : sublists[static_cast<std::size_t>(id)];
     }
@@ -568,6 +570,8 @@ private:
     // in place as more are added.
     std::deque<std::vector<std::uint32_t>> sublists;
     std::size_t nsub = 0;
+    // reach_needed() by box extent (cells per axis, 0 .. kB each); -1: not computed yet.
+    std::array<double, kBP * kBP * kBP> reach_known{};
     const std::vector<std::uint32_t>* bnear = nullptr;  // value()'s balls for the box
     const std::vector<std::uint32_t>* list = nullptr;   // SES: its exposed balls
     const Box* pending = nullptr;                       // the box whose lists are not made yet
@@ -721,17 +725,27 @@ bool is_leaf(const int lo[3], const int hi[3]) {
 // its sub-boxes from their own lists, and for its leaves the queries of their points
 // (box_lists(): spheres within half diagonal + p + clamp of the leaf's centre). Every ball
 // containing a point of the box is within reach too (|x - c| - R < 0).
-double Surfacer::BlockContour::reach_needed(const Box& box) const {
+// It depends only on the box's extent (cells per axis): computed once per extent, with the
+// children's offsets in exact half cells.
+double Surfacer::BlockContour::reach_needed(const Box& box) {
+    const int e[3] = {box.hi[0] - box.lo[0], box.hi[1] - box.lo[1], box.hi[2] - box.lo[2]};
+    double& memo = reach_known[static_cast<std::size_t>(e[0] + kBP * (e[1] + kBP * e[2]))];
+    if (memo >= 0.0) return memo;
     Box sub[8];
     const int m = children(box, sub);
-    const Vec3 c = box_centre(box);
     double need = S.p_ + box_half_diagonal(box);
     for (int q = 0; q < m; ++q) {
-        const double off = (box_centre(sub[q]) - c).norm();
+        double off2 = 0.0;  // (2 x offset in cells)^2
+        for (int a = 0; a < 3; ++a) {
+            const int d = sub[q].lo[a] + sub[q].hi[a] - box.lo[a] - box.hi[a];
+            off2 += double(d * d);
+        }
+        const double off = 0.5 * S.h_ * std::sqrt(off2);
         need = std::max(
             need, off + (is_leaf(sub[q].lo, sub[q].hi) ? box_half_diagonal(sub[q]) + S.p_ + S.clamp_
                                                        : reach_needed(sub[q])));
     }
+    memo = need;
     return need;
 }
 
@@ -2614,12 +2628,7 @@ Mesh Surfacer::run(SurfaceReport* report) {
         // Cells of 3 r_max: fewer cells per query (measured on the ribosome against 1, 1.5,
         // 2, 2.5, 4, 5 and 6 r_max: 0.52 s against 0.53 to 0.90 s).
         atoms.build(centres, std::max(3.0 * ramax, 1.0));
-        // The atoms in cell-list order, packed (centre, radius): the queries read them in runs.
-        std::vector<std::array<double, 4>> packed(atoms.size());
-        for (std::size_t q = 0; q < packed.size(); ++q) {
-            const std::uint32_t i = atoms.item(q);
-            packed[q] = {centres[i].x(), centres[i].y(), centres[i].z(), rl[i]};
-        }
+        const std::vector<std::array<double, 4>> packed = atoms.packed(centres, rl);
         const double base =
             ramax + p_ + 2.0 * h_ + (type_ == SurfaceType::Gaussian ? gcutmax_ : 0.0);
         // Each thread takes one run of vertices (static schedule), neighbours in space: the

@@ -111,6 +111,16 @@ void CellList::build(const std::vector<Vec3>& points, double cell) {
         start_, items_);
 }
 
+std::vector<std::array<double, 4>> CellList::packed(const std::vector<Vec3>& points,
+                                                    const std::vector<double>& radii) const {
+    std::vector<std::array<double, 4>> out(items_.size());
+    for (std::size_t s = 0; s < out.size(); ++s) {
+        const std::uint32_t j = items_[s];
+        out[s] = {points[j].x(), points[j].y(), points[j].z(), radii[j]};
+    }
+    return out;
+}
+
 UnionOfBalls::UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii, int threads)
     : c_(std::move(centres)), r_(std::move(radii)) {
     for (double r : r_) rmax_ = std::max(rmax_, r);
@@ -125,13 +135,7 @@ UnionOfBalls::UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii,
     std::vector<std::vector<std::uint32_t>> part(static_cast<std::size_t>(parts));
     const std::vector<std::size_t> first = even_cuts(n, parts);
     nbr_start_.assign(n + 1, 0);
-    // The balls in cell-list order, packed (centre, radius): the scans below read them in
-    // runs rather than one by one from all over the arrays.
-    std::vector<std::array<double, 4>> packed(cells_.size());
-    for (std::size_t s = 0; s < packed.size(); ++s) {
-        const std::uint32_t j = cells_.item(s);
-        packed[s] = {c_[j].x(), c_[j].y(), c_[j].z(), r_[j]};
-    }
+    const std::vector<std::array<double, 4>> packed = cells_.packed(c_, r_);
 #pragma omp parallel for schedule(static, 1) num_threads(parts)
     for (int t = 0; t < parts; ++t) {
         std::vector<std::uint32_t>& list = part[static_cast<std::size_t>(t)];

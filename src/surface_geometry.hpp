@@ -2,6 +2,7 @@
 // boundary point) used by surface.cpp. Lengths in Angstrom.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <molmra/mesh.hpp>
 #include <utility>
@@ -48,6 +49,11 @@ public:
 
     std::size_t size() const { return items_.size(); }
     std::uint32_t item(std::size_t s) const { return items_[s]; }
+    /// The points with their radii in slot order, packed as (x, y, z, radius): scans over
+    /// query_slots() read them in runs rather than from all over the arrays. points and radii
+    /// are those given to build() (radii of the same size).
+    std::vector<std::array<double, 4>> packed(const std::vector<Vec3>& points,
+                                              const std::vector<double>& radii) const;
 
 private:
     // Squared distance along axis a from coordinate v to cell slab c (0 inside). The first and
