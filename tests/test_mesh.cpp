@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <molmra/error.hpp>
@@ -12,6 +13,7 @@
 #include <vector>
 
 #include "../src/csr.hpp"
+#include "../src/parallel_sort.hpp"
 #include "../src/threads.hpp"
 #include "../src/union_find.hpp"
 
@@ -446,4 +448,37 @@ TEST(InternalHelpers, ConcurrentUnionsGiveTheSameSets) {
     }
     EXPECT_GT(sets, 1000u);  // many sets of several sizes, not one
     EXPECT_LT(sets, n / 2);
+}
+
+// The threaded sorts of the surface merge give std::sort's order: keys of a few bits up to
+// all 64 (one to six radix passes), unique or with many ties (then ordered by value), values
+// in any order, small arrays (std::sort itself) and large ones, one to three threads.
+TEST(InternalHelpers, ThreadedSortsMatchStdSort) {
+    std::mt19937_64 rng(11);
+    for (int bits : {0, 5, 33, 64})
+        for (std::size_t n : {std::size_t{1000}, std::size_t{70000}, std::size_t{300001}})
+            for (bool ties : {false, true}) {
+                std::vector<std::pair<std::uint64_t, std::uint32_t>> v(n);
+                const std::uint64_t mask =
+                    bits == 64 ? ~std::uint64_t{0} : (std::uint64_t{1} << bits) - 1;
+                const std::uint64_t base = bits == 64 ? 0 : std::uint64_t{123456789} << 20;
+                for (std::size_t q = 0; q < n; ++q) {
+                    std::uint64_t k = rng() & mask;
+                    if (ties) k &= ~std::uint64_t{7};  // runs of equal keys
+                    v[q] = {base + k, static_cast<std::uint32_t>(rng())};
+                }
+                std::vector<std::pair<std::uint64_t, std::uint32_t>> want = v;
+                std::sort(want.begin(), want.end());
+                for (int threads : {1, 2, 3}) {
+                    std::vector<std::pair<std::uint64_t, std::uint32_t>> got = v;
+                    detail::sort_pairs(got, threads);
+                    EXPECT_EQ(got, want)
+                        << bits << " bits, n " << n << ", ties " << ties << ", threads " << threads;
+                    std::vector<std::uint64_t> keys(n), keys_want(n);
+                    for (std::size_t q = 0; q < n; ++q) keys[q] = keys_want[q] = v[q].first;
+                    std::sort(keys_want.begin(), keys_want.end());
+                    detail::parallel_sort(keys, threads);
+                    EXPECT_EQ(keys, keys_want);
+                }
+            }
 }
