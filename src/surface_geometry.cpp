@@ -668,16 +668,18 @@ NearestPoint UnionOfBalls::nearest(const Vec3& x, const NearestQuery& query) con
         if (bound >= best) break;
         const Vec3 d = x - c_[i];
         const double dc = d.norm();
-        if (dc > 1e-12) {
-            const Vec3 yc = c_[i] + d * (r_[i] / dc);
-            if (!buried(yc, i)) {
-                best = std::abs(dc - r_[i]);  // >= bound (equal up to rounding)
-                r.y = yc;
-                r.feature = {Feature::Sphere, i};
-                r.found = true;
-                if (best < stop_below) break;
-                continue;  // no point of this sphere is closer than its radial point
-            }
+        // The radial point; at the centre every point of the sphere is nearest: one along +x
+        // (if buried, the exposed arcs below hold others as near).
+        const bool centred = !(dc > 1e-12);
+        const Vec3 yc =
+            centred ? Vec3(c_[i] + Vec3(r_[i], 0.0, 0.0)) : Vec3(c_[i] + d * (r_[i] / dc));
+        if (!buried(yc, i)) {
+            best = centred ? (x - yc).norm() : std::abs(dc - r_[i]);  // >= bound (up to rounding)
+            r.y = yc;
+            r.feature = {Feature::Sphere, i};
+            r.found = true;
+            if (best < stop_below) break;
+            continue;  // no point of this sphere is closer than its radial point
         }
         for (std::uint32_t k = circ_start_[i]; k < circ_start_[i + 1]; ++k) {
             const Circle& C = circles_[k];

@@ -143,6 +143,34 @@ TEST(Surface, SingleSphereAllTypes) {
     }
 }
 
+// A lattice point at the centre of a lone atom (r + p a multiple of the spacing): there every
+// point of the sphere is nearest. The nearest-point query once found none there, and a block
+// straddling the SES was proven inside (an open mesh, or none at all). Probes larger than
+// the radius put the block's whole half diagonal within p of that centre.
+TEST(Surface, SesLoneAtomCentredOnTheLattice) {
+    for (const auto& [r, p] : {std::pair{2.0, 3.0}, {1.0, 3.0}, {1.0, 5.0}, {1.5, 2.5}}) {
+        const Structure s = make({{Vec3(0.1, 0.2, 0.3), r}});
+        for (SurfaceMesher mesher : {SurfaceMesher::Dual, SurfaceMesher::Tetra}) {
+            SurfaceOptions o;
+            o.probe = p;
+            o.spacing = 0.25;
+            o.mesher = mesher;
+            SurfaceReport rep;
+            Mesh m;
+            ASSERT_NO_THROW(m = surface(s, o, &rep)) << r << " " << p;
+            ValidateOptions vo;
+            vo.require_closed = true;
+            EXPECT_NO_THROW(validate(m, vo));
+            ASSERT_EQ(rep.components.size(), 1u) << r << " " << p;
+            EXPECT_LT(rel(rep.area, sphere_area(r)), 0.02) << r << " " << p << " " << rep.area;
+            const detail::UnionOfBalls U({s.atoms[0].position}, {r + p}, 1);
+            const detail::NearestPoint q = U.nearest(s.atoms[0].position, {r + p + 1.0});
+            ASSERT_TRUE(q.found);
+            EXPECT_NEAR(q.dist, r + p, 1e-12);
+        }
+    }
+}
+
 TEST(Surface, TwoOverlappingSpheresSasVdw) {
     const std::vector<std::pair<Vec3, double>> b = {{Vec3(0, 0, 0), 1.7},
                                                     {Vec3(2.2, 0.3, -0.1), 1.5}};
