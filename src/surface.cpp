@@ -272,6 +272,10 @@ public:
     Mesh run(SurfaceReport* report);
 
 private:
+    // "FILE: surface" (or "surface"), the start of the messages about the input.
+    std::string where() const {
+        return s_.source.empty() ? std::string("surface") : s_.source + ": surface";
+    }
     void check_cancel(double f, const char* stage) const {
         if (o_.progress && !o_.progress(f, stage))
             fail<Cancelled>("surface: cancelled during ", stage);
@@ -1537,7 +1541,7 @@ Mesh Surfacer::run(SurfaceReport* report) {
         clast = c;
     };
     stamp("start");
-    if (s_.atoms.empty()) fail<InvalidArgument>("surface: the structure has no atoms");
+    if (s_.atoms.empty()) fail<InvalidArgument>(where(), ": the structure has no atoms");
     if (!(o_.probe >= 0.0) || !std::isfinite(o_.probe))
         fail<InvalidArgument>("surface: probe radius must be >= 0 (got ", o_.probe, ")");
     if (!(o_.spacing >= 0.0) || o_.spacing > 10.0 || !std::isfinite(o_.spacing))
@@ -1550,9 +1554,10 @@ Mesh Surfacer::run(SurfaceReport* report) {
     if (o_.threads < 0) fail<InvalidArgument>("surface: threads must be >= 0");
     for (const Atom& a : s_.atoms) {
         if (!(a.radius >= 0.0) || !std::isfinite(a.radius) || a.radius > 100.0)
-            fail<InvalidArgument>("surface: atom ", a.serial, " has an invalid radius ", a.radius);
+            fail<InvalidArgument>(where(), ": atom ", a.serial, " has an invalid radius ",
+                                  a.radius);
         if (!a.position.allFinite())
-            fail<InvalidArgument>("surface: atom ", a.serial, " has non-finite coordinates");
+            fail<InvalidArgument>(where(), ": atom ", a.serial, " has non-finite coordinates");
     }
     type_ = o_.type;
     p_ = o_.probe;
@@ -1589,7 +1594,7 @@ Mesh Surfacer::run(SurfaceReport* report) {
         rmax = std::max(rmax, r);
         radius_sum2 += r * r;
     }
-    if (!(rmax > 0.0)) fail<InvalidArgument>("surface: every atom radius is zero");
+    if (!(rmax > 0.0)) fail<InvalidArgument>(where(), ": every atom radius is zero");
 
     // Grid extent and memory estimate before any allocation.
     Vec3 bmin = centres[0], bmax = centres[0];
@@ -1604,12 +1609,14 @@ Mesh Surfacer::run(SurfaceReport* report) {
         const double nc = std::ceil((bmax[a] - bmin[a] + 2.0 * pad) / h_);
         lattice *= nc + 1.0;
         if (nc > 1e8)
-            fail<InvalidArgument>("surface: grid of ", nc,
+            fail<InvalidArgument>(where(), ": grid of ", nc,
                                   " cells along an axis: spacing too small");
         ncell_[a] = static_cast<std::int64_t>(nc);
         nblock_[a] = (ncell_[a] + kB - 1) / kB;
     }
-    if (lattice > 1e17) fail<InvalidArgument>("surface: grid too large (", lattice, " points)");
+    if (lattice > 1e17)
+        fail<InvalidArgument>(where(), ": grid too large (", lattice, " points): the atoms span ",
+                              (bmax - bmin).maxCoeff(), " A; use a larger spacing");
     double limit = o_.max_memory_bytes;
     if (!(limit > 0.0)) {
         const double pages = static_cast<double>(sysconf(_SC_PHYS_PAGES));
@@ -1624,7 +1631,7 @@ Mesh Surfacer::run(SurfaceReport* report) {
     const double area_bound = 4.0 * kPi * radius_sum2;
     const double est_bytes_pre = mark_entries * 16.0;
     if (est_bytes_pre > limit)
-        fail<InvalidArgument>("surface: the grid at spacing ", h_, " A would need about ",
+        fail<InvalidArgument>(where(), ": the grid at spacing ", h_, " A would need about ",
                               est_bytes_pre / 1e9, " GB for its block table (limit ", limit / 1e9,
                               " GB); use a larger spacing");
     check_cancel(0.0, "surface: setup");
@@ -1674,9 +1681,9 @@ Mesh Surfacer::run(SurfaceReport* report) {
                                       2.5 * area_bound / (h_ * h_));
         const double bytes = v_est * 400.0;
         if (bytes > limit)
-            fail<InvalidArgument>("surface: the mesh at spacing ", h_, " A would need up to about ",
-                                  bytes / 1e9, " GB (limit ", limit / 1e9,
-                                  " GB); use a larger spacing");
+            fail<InvalidArgument>(where(), ": the mesh at spacing ", h_,
+                                  " A would need up to about ", bytes / 1e9, " GB (limit ",
+                                  limit / 1e9, " GB); use a larger spacing");
     }
     check_cancel(0.15, "surface: blocks");
     stamp("surface: blocks");
@@ -1753,7 +1760,7 @@ Mesh Surfacer::run(SurfaceReport* report) {
         }
         if (nv_raw >= static_cast<std::size_t>(kInvalid) ||
             nf >= static_cast<std::size_t>(kInvalid))
-            fail<InvalidArgument>("surface: more than 2^32 vertices; use a larger spacing");
+            fail<InvalidArgument>(where(), ": more than 2^32 vertices; use a larger spacing");
         std::vector<std::pair<std::uint64_t, std::uint32_t>> keys;
         keys.reserve(nv_raw);
         for (const BlockOut& b : outs)
@@ -1802,7 +1809,7 @@ Mesh Surfacer::run(SurfaceReport* report) {
         }
         if (nd >= static_cast<std::size_t>(kInvalid) / 2 ||
             nr / 2 >= static_cast<std::size_t>(kInvalid))
-            fail<InvalidArgument>("surface: more than 2^31 vertices; use a larger spacing");
+            fail<InvalidArgument>(where(), ": more than 2^31 vertices; use a larger spacing");
         // Canonical vertex order, whatever the threads: by block, then in the block's own
         // order (cells, then polygons); neighbours in space stay near in memory.
         std::vector<std::size_t> toff(outs.size() + 1, 0);
@@ -1892,7 +1899,7 @@ Mesh Surfacer::run(SurfaceReport* report) {
             bad_edges += ok ? 0 : 1;
         }
         if (bad_edges)
-            fail<Error>("surface: internal error: ", bad_edges,
+            fail<Error>(where(), ": internal error: ", bad_edges,
                         " lattice edges without exactly 4 cells; please report this structure");
         std::sort(doubled.begin(), doubled.end());
         std::vector<std::uint64_t> both;
