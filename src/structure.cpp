@@ -212,9 +212,13 @@ Structure read_structure(const std::string& path, const ReadStructureOptions& op
                                            "'A0'): read as chain and number"));
             break;
         }
-        case StructureFormat::Mmcif:
-            models = detail::read_with_gemmi(path, bytes, true);
+        case StructureFormat::Mmcif: {
+            std::string repair;
+            models = detail::read_with_gemmi(path, bytes, true, &repair);
+            if (!repair.empty())
+                log_message(options.log, LogLevel::Warning, detail::concat(path, ": ", repair));
             break;
+        }
         default: {
             detail::check_pdb_records(path, bytes);
             std::size_t bad_charges = 0, first_line = 0;

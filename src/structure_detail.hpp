@@ -33,8 +33,10 @@ struct RawModel {
 };
 
 /// PDB (@p cif false) or mmCIF text @p bytes through gemmi. Throws IoError naming @p path
-/// for malformed input.
-std::vector<RawModel> read_with_gemmi(const std::string& path, const std::string& bytes, bool cif);
+/// for malformed input. An mmCIF file whose atoms gemmi reads only from the atom categories
+/// alone (another category malformed) is read so, and @p repair (if given) says so.
+std::vector<RawModel> read_with_gemmi(const std::string& path, const std::string& bytes, bool cif,
+                                      std::string* repair = nullptr);
 
 /// True for the 20 standard amino acids and the Amber/CHARMM names of their protonation
 /// states (HID, HIE, HIP, HSD, HSE, HSP, HSH, ASH, GLH, LYN, ARN, CYX, CYM); @p name as

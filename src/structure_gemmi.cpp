@@ -7,6 +7,9 @@
 #include <gemmi/pdb.hpp>
 #include <gemmi/resinfo.hpp>
 #include <molmra/error.hpp>
+#include <stdexcept>
+#include <string>
+#include <string_view>
 
 #include "structure_detail.hpp"
 
@@ -73,26 +76,61 @@ std::vector<RawModel> convert(const gemmi::Structure& st) {
     return models;
 }
 
+// The categories of an mmCIF block that hold the atoms and the cell.
+gemmi::cif::Block atom_categories(const gemmi::cif::Block& block) {
+    gemmi::cif::Block out(block.name);
+    for (const gemmi::cif::Item& item : block.items) {
+        std::string_view tag;
+        if (item.type == gemmi::cif::ItemType::Pair)
+            tag = item.pair[0];
+        else if (item.type == gemmi::cif::ItemType::Loop && !item.loop.tags.empty())
+            tag = item.loop.tags[0];
+        for (std::string_view keep : {"_atom_site.", "_cell.", "_symmetry.", "_entry."})
+            if (tag.substr(0, keep.size()) == keep) out.items.push_back(item);
+    }
+    return out;
+}
+
+// A library message on one line, without trailing blanks.
+std::string one_line(std::string msg) {
+    while (!msg.empty() && (msg.back() == '\n' || msg.back() == ' ')) msg.pop_back();
+    for (char& c : msg)
+        if (c == '\n') c = ' ';
+    return msg;
+}
+
 }  // namespace
 
-std::vector<RawModel> read_with_gemmi(const std::string& path, const std::string& bytes, bool cif) {
+std::vector<RawModel> read_with_gemmi(const std::string& path, const std::string& bytes, bool cif,
+                                      std::string* repair) {
     gemmi::Structure st;
     try {
         if (cif) {
             const gemmi::cif::Document doc =
                 gemmi::cif::read_memory(bytes.data(), bytes.size(), path.c_str());
             if (doc.blocks.empty()) fail<IoError>(path, ": no data block in the mmCIF file");
-            st = gemmi::make_structure_from_block(doc.blocks.at(0));
+            try {
+                st = gemmi::make_structure_from_block(doc.blocks.at(0));
+            } catch (const std::exception& e) {
+                // A malformed category that the atoms do not need (a _struct_ref without one
+                // of its items, say): the atoms again, from the atom categories alone.
+                std::string first = e.what();
+                try {
+                    st = gemmi::make_structure_from_block(atom_categories(doc.blocks.at(0)));
+                } catch (const std::exception&) {
+                    throw std::runtime_error(first);
+                }
+                if (repair)
+                    *repair = concat("the structure's other categories could not be read (",
+                                     one_line(first), "); read the atoms from _atom_site alone");
+            }
         } else {
             st = gemmi::read_pdb_from_memory(bytes.data(), bytes.size(), path);
         }
     } catch (const Error&) {
         throw;
     } catch (const std::exception& e) {
-        std::string msg = e.what();
-        while (!msg.empty() && (msg.back() == '\n' || msg.back() == ' ')) msg.pop_back();
-        for (char& c : msg)
-            if (c == '\n') c = ' ';
+        const std::string msg = one_line(e.what());
         if (msg.rfind(path, 0) == 0) fail<IoError>(msg);
         fail<IoError>(path, ": ", msg);
     }

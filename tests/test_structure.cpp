@@ -479,6 +479,51 @@ TEST(StructureFormats, MmcifGivesTheSameAtomsAsPdb) {
     }
 }
 
+// An mmCIF file with a malformed category that the atoms do not need (_struct_ref without
+// its db_code, which gemmi's structure builder indexes): the same atoms, from the atom
+// categories alone, with a warning naming the file.
+TEST(StructureFormats, MmcifMalformedOtherCategoryIsWarnedAndSkipped) {
+    TempDir dir;
+    std::ifstream in(kData + "/1ubq.cif");
+    std::string text, line;
+    while (std::getline(in, line))
+        if (line.rfind("_struct_ref.db_code", 0) != 0) text += line + "\n";
+    const std::string path = write_file(dir, "no_db_code.cif", text);
+    std::vector<std::string> warnings;
+    ReadStructureOptions o;
+    o.log = [&](LogLevel level, std::string_view m) {
+        if (level == LogLevel::Warning) warnings.emplace_back(m);
+    };
+    const Structure c = read_structure(path, o);
+    const Structure full = read_structure(kData + "/1ubq.cif");
+    ASSERT_EQ(warnings.size(), 1u);
+    EXPECT_NE(warnings[0].find(path), std::string::npos) << warnings[0];
+    EXPECT_NE(warnings[0].find("_atom_site alone"), std::string::npos) << warnings[0];
+    ASSERT_EQ(c.atoms.size(), full.atoms.size());
+    EXPECT_EQ(c.summary.read, full.summary.read);
+    EXPECT_EQ(c.chains, full.chains);
+    for (std::size_t i = 0; i < c.atoms.size(); ++i) {
+        EXPECT_EQ(c.atoms[i].serial, full.atoms[i].serial);
+        EXPECT_EQ(c.atoms[i].residue_name, full.atoms[i].residue_name);
+        EXPECT_EQ(c.atoms[i].position, full.atoms[i].position);
+    }
+    // Without _atom_site's coordinates nothing can be read: an error naming the file.
+    std::string no_atoms;
+    for (std::size_t q = 0; q < text.size();) {
+        const std::size_t e = text.find('\n', q);
+        const std::string l = text.substr(q, e - q);
+        if (l.rfind("_atom_site.Cartn_x", 0) != 0) no_atoms += l + "\n";
+        q = e + 1;
+    }
+    const std::string bad = write_file(dir, "no_x.cif", no_atoms);
+    try {
+        (void)read_structure(bad);
+        ADD_FAILURE() << "no error";
+    } catch (const IoError& e) {
+        EXPECT_NE(std::string(e.what()).find(bad), std::string::npos) << e.what();
+    }
+}
+
 TEST(StructureFormats, GzipAndContentSniffing) {
     TempDir dir;
     const std::string gz = dir.file("ubq.pdb.gz");
