@@ -190,10 +190,10 @@ std::function<int()> register_surface(CLI::App& app) {
         ->capture_default_str();
     cmd->add_option("--gaussian-decay", o->gaussian_decay,
                     "Gaussian surface: decay of exp(-d (|x-c|^2/r^2 - 1))")
-        ->check(CLI::PositiveNumber)
+        ->check(CLI::Range(0.1, 50.0))
         ->capture_default_str();
     cmd->add_option("--gaussian-level", o->gaussian_level, "Gaussian surface: level of the sum")
-        ->check(CLI::PositiveNumber)
+        ->check(CLI::Range(1e-3, 1e3))
         ->capture_default_str();
     cmd->add_option("--mesher", o->mesher,
                     "Contouring: auto (dual for ses, tetra otherwise), dual (dual marching "

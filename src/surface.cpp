@@ -1548,9 +1548,12 @@ Mesh Surfacer::run(SurfaceReport* report) {
         fail<InvalidArgument>("surface: spacing must be 0 (default) or in (0, 10] Angstrom (got ",
                               o_.spacing, ")");
     if (o_.type == SurfaceType::Gaussian &&
-        (!(o_.gaussian_decay > 0.0) || !(o_.gaussian_level > 0.0) ||
-         !std::isfinite(o_.gaussian_decay) || !std::isfinite(o_.gaussian_level)))
-        fail<InvalidArgument>("surface: Gaussian decay and level must be > 0");
+        (!(o_.gaussian_decay >= 0.1 && o_.gaussian_decay <= 50.0) ||
+         !(o_.gaussian_level >= 1e-3 && o_.gaussian_level <= 1e3)))
+        fail<InvalidArgument>(
+            "surface: Gaussian decay must be in [0.1, 50] and level in [0.001, 1000] (got "
+            "decay ",
+            o_.gaussian_decay, ", level ", o_.gaussian_level, ")");
     if (o_.threads < 0) fail<InvalidArgument>("surface: threads must be >= 0");
     for (const Atom& a : s_.atoms) {
         if (!(a.radius >= 0.0) || !std::isfinite(a.radius) || a.radius > 100.0)
@@ -1584,12 +1587,14 @@ Mesh Surfacer::run(SurfaceReport* report) {
     std::vector<Vec3> centres(na);
     std::vector<double> radii(na);
     double rmax = 0.0, radius_sum2 = 0.0;
+    // Gaussian: each atom's sum is cut where its term falls below e^-9 min(level, 1).
+    const double gaussian_cut = 9.0 + std::max(0.0, -std::log(o_.gaussian_level));
     for (std::size_t i = 0; i < na; ++i) {
         centres[i] = s_.atoms[i].position;
         double r = s_.atoms[i].radius;
         if (type_ == SurfaceType::SAS || type_ == SurfaceType::SES) r += p_;
         if (type_ == SurfaceType::Gaussian)
-            r = s_.atoms[i].radius * std::sqrt(1.0 + 9.0 / o_.gaussian_decay);
+            r = s_.atoms[i].radius * std::sqrt(1.0 + gaussian_cut / o_.gaussian_decay);
         radii[i] = r;
         rmax = std::max(rmax, r);
         radius_sum2 += r * r;
@@ -2694,6 +2699,16 @@ Mesh Surfacer::run(SurfaceReport* report) {
         *report = std::move(r);
     }
     stamp("report");
+    if (mesh.num_vertices() == 0)
+        log_message(o_.log, LogLevel::Warning,
+                    detail::concat(
+                        where(),
+                        ": the mesh is empty (no grid point inside the surface at "
+                        "spacing ",
+                        h_, " A", dropped ? ", or every component dropped as a cavity" : "",
+                        type_ == SurfaceType::Gaussian ? "; the Gaussian level may exceed the sum"
+                                                       : "; atoms too small for the spacing?",
+                        ")"));
     check_cancel(1.0, "surface: done");
     return mesh;
 }

@@ -552,8 +552,34 @@ TEST(Surface, BadOptions) {
     EXPECT_THROW(surface(s, o), InvalidArgument);
     o = {};
     o.type = SurfaceType::Gaussian;
-    o.gaussian_decay = 0.0;
-    EXPECT_THROW(surface(s, o), InvalidArgument);
+    // Gaussian decay outside [0.1, 50] and level outside [0.001, 1000] (NaN too) are refused;
+    // the ends are accepted.
+    for (double d : {0.0, 0.05, 60.0, std::nan("")}) {
+        o.gaussian_decay = d;
+        EXPECT_THROW(surface(s, o), InvalidArgument) << d;
+    }
+    o.gaussian_decay = 2.0;
+    for (double l : {0.0, 1e-20, 2e3, std::nan("")}) {
+        o.gaussian_level = l;
+        EXPECT_THROW(surface(s, o), InvalidArgument) << l;
+    }
+    for (const auto& [d, l] : {std::pair{0.1, 1.0}, {50.0, 1.0}, {2.0, 1e-3}, {2.0, 1e3}}) {
+        o.gaussian_decay = d;
+        o.gaussian_level = l;
+        std::vector<std::string> warnings;
+        o.log = [&](LogLevel level, std::string_view m) {
+            if (level == LogLevel::Warning) warnings.emplace_back(m);
+        };
+        Mesh m;
+        EXPECT_NO_THROW(m = surface(s, o)) << d << " " << l;
+        // Level 1000 is above the sum anywhere (at most e^2 per atom): an empty mesh, warned.
+        EXPECT_EQ(m.num_vertices() == 0, l == 1e3) << d << " " << l;
+        EXPECT_EQ(warnings.size(), l == 1e3 ? 1u : 0u) << d << " " << l;
+        if (l == 1e3 && !warnings.empty()) {
+            EXPECT_NE(warnings[0].find("the mesh is empty"), std::string::npos) << warnings[0];
+        }
+    }
+    o = {};
     EXPECT_THROW(surface(Structure{}, SurfaceOptions{}), InvalidArgument);
     Structure bad = s;
     bad.atoms[0].radius = -1.0;

@@ -43,6 +43,9 @@ struct SurfaceOptions {
     bool cavities = false;  ///< keep interior cavity components (dropped by default)
     /// Gaussian surface: atom i contributes exp(-decay * (|x - c_i|^2 / r_i^2 - 1)) and the
     /// surface is the level set of the sum at `gaussian_level` (ChimeraX-like defaults).
+    /// Contributions below e^-9 times min(level, 1) are cut off. decay must be in [0.1, 50]
+    /// (smaller ones reach so far that the sums become very slow; larger ones make creases
+    /// sharper than the grid resolves) and level in [0.001, 1000].
     double gaussian_decay = 2.0;
     double gaussian_level = 1.0;
     SurfaceMesher mesher = SurfaceMesher::Auto;
