@@ -1,9 +1,11 @@
 // molmra: multiresolution analysis of macromolecular surfaces (command-line tool).
 #include <malloc.h>
 
+#include <csignal>
 #include <cstdio>
 #include <exception>
 #include <molmra/error.hpp>
+#include <molmra/mesh_io.hpp>
 
 #include "common.hpp"
 
@@ -28,10 +30,19 @@ const Subcommand kSubcommands[] = {
     {"view", molmra::app::register_view},
 };
 
+// SIGINT, SIGTERM, SIGHUP: the temporary files of unfinished outputs go, then the default
+// action of the signal (the exit status tells the caller what happened).
+extern "C" void on_fatal_signal(int sig) {
+    molmra::remove_unfinished_files();
+    std::signal(sig, SIG_DFL);
+    std::raise(sig);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
     molmra::app::use_huge_page_heap(argv);
+    for (int sig : {SIGINT, SIGTERM, SIGHUP}) std::signal(sig, on_fatal_signal);
     // Large blocks from the heap rather than fresh mappings: memory freed by one stage is
     // reused by the next without new page faults, which cost microseconds per 4 KiB page on
     // virtual machines. (The library's largest arrays are Buffers, mapped with huge pages.)

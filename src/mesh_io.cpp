@@ -8,6 +8,7 @@
 #include <zlib.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
@@ -331,6 +332,30 @@ void write_all(const std::string& path, int fd, const char* data, std::size_t n,
 }
 }  // namespace
 
+namespace {
+// The temporary files of the writes in progress, for remove_unfinished_files() (lock-free
+// atomics: readable from a signal handler).
+constexpr int kUnfinishedSlots = 64;
+std::atomic<const char*> g_unfinished[kUnfinishedSlots];
+int note_unfinished(const char* temp) {
+    for (int s = 0; s < kUnfinishedSlots; ++s) {
+        const char* none = nullptr;
+        if (g_unfinished[s].compare_exchange_strong(none, temp)) return s;
+    }
+    return -1;  // more writes at once than slots: this one is not removed on a signal
+}
+void forget_unfinished(int& slot) {
+    if (slot >= 0) g_unfinished[slot].store(nullptr);
+    slot = -1;
+}
+}  // namespace
+
+void remove_unfinished_files() noexcept {
+    static_assert(std::atomic<const char*>::is_always_lock_free);
+    for (std::atomic<const char*>& slot : g_unfinished)
+        if (const char* temp = slot.load()) ::unlink(temp);
+}
+
 AtomicFile::AtomicFile(const std::string& path) : path_(path) {
     if (path.empty()) fail<IoError>("write: empty file name");
     std::vector<char> name(path.begin(), path.end());
@@ -342,9 +367,11 @@ AtomicFile::AtomicFile(const std::string& path) : path_(path) {
         fail<IoError>(path, ": cannot create temporary file ", name.data(), ": ",
                       errno_text(errno));
     temp_ = name.data();
+    slot_ = note_unfinished(temp_.c_str());
 }
 
 AtomicFile::~AtomicFile() {
+    forget_unfinished(slot_);
     if (fd_ >= 0) ::close(fd_);
     if (!temp_.empty()) ::unlink(temp_.c_str());
 }
@@ -371,6 +398,7 @@ void AtomicFile::commit() {
     if (::close(fd) != 0) fail<IoError>(path_, ": write error: ", errno_text(errno));
     if (::rename(temp_.c_str(), path_.c_str()) != 0)
         fail<IoError>(path_, ": cannot rename temporary file: ", errno_text(errno));
+    forget_unfinished(slot_);
     temp_.clear();
 }
 

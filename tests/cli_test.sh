@@ -387,5 +387,27 @@ grep -q '"skipped": \[[^]]*"potential_coulomb"' "$TMP/an_neutral/summary.json" &
   || bad "summary.json lists potential_coulomb as skipped"
 [ -f "$TMP/an_neutral/hierarchy.mra" ] && ok || bad "analyze without charges writes the hierarchy"
 
+# SIGTERM while the output is being written: the tool dies of the signal (exit 143) and
+# leaves neither the output nor its temporary file. The signal goes once the temporary file
+# appears (polled); up to three tries if a write ends before the poll sees it.
+caught=0
+for try in 1 2 3; do
+  rm -rf "$TMP/sig"; mkdir -p "$TMP/sig"
+  "$BIN" surface "$EXAMPLES/1a0q.pdb" --type sas --spacing 0.3 -o "$TMP/sig/big.ply" --quiet &
+  pid=$!
+  for i in $(seq 1 6000); do
+    if compgen -G "$TMP/sig/big.ply.tmp.*" >/dev/null; then kill -TERM "$pid"; caught=1; break; fi
+    kill -0 "$pid" 2>/dev/null || break
+    sleep 0.005
+  done
+  wait "$pid"; rc=$?
+  if [ "$caught" -eq 1 ]; then
+    [ "$rc" -eq 143 ] && ok || bad "SIGTERM while writing: exit $rc, expected 143"
+    [ -z "$(ls -A "$TMP/sig")" ] && ok || bad "SIGTERM while writing leaves $(ls "$TMP/sig")"
+    break
+  fi
+done
+[ "$caught" -eq 1 ] || echo "note: the write was never caught in progress; the SIGTERM check did not run"
+
 echo "$pass passed, $failed failed"
 [ "$failed" -eq 0 ]

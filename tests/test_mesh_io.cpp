@@ -427,6 +427,43 @@ TEST(MeshIoFile, AtomicFileStreamsPatchesAndCleansUp) {
     EXPECT_THROW(AtomicFile(dir.file("no_such_dir/out.bin")), IoError);
 }
 
+// remove_unfinished_files() (what the CLI's signal handler calls) removes the temporary files
+// of the writes in progress, and only those: not committed outputs, not older files.
+TEST(MeshIoFile, UnfinishedWritesRemovedOnRequest) {
+    TempDir dir;
+    auto names = [&] {
+        std::vector<std::string> n;
+        for (const auto& e : fs::directory_iterator(dir.path())) n.push_back(e.path().filename());
+        std::sort(n.begin(), n.end());
+        return n;
+    };
+    write_file_atomic(dir.file("done.bin"), "done");
+    {
+        AtomicFile a(dir.file("a.bin")), b(dir.file("b.bin"));
+        a.append("partial", 7);
+        b.append("partial", 7);
+        AtomicFile c(dir.file("c.bin"));
+        c.append("whole", 5);
+        c.commit();
+        EXPECT_EQ(names().size(), 4u);  // done.bin, c.bin and two temporary files
+        remove_unfinished_files();
+        EXPECT_EQ(names(), (std::vector<std::string>{"c.bin", "done.bin"}));
+        EXPECT_THROW(a.commit(), IoError);  // its temporary file is gone
+    }
+    remove_unfinished_files();  // nothing in progress: nothing removed
+    EXPECT_EQ(names(), (std::vector<std::string>{"c.bin", "done.bin"}));
+    EXPECT_EQ(read_raw(dir.file("c.bin")), "whole");
+    // A slot freed by commit or destruction is used again: more files than slots in turn.
+    for (int q = 0; q < 200; ++q) {
+        AtomicFile f(dir.file("loop.bin"));
+        f.append("x", 1);
+        if (q % 2) f.commit();
+    }
+    AtomicFile last(dir.file("last.bin"));
+    remove_unfinished_files();
+    EXPECT_EQ(names(), (std::vector<std::string>{"c.bin", "done.bin", "loop.bin"}));
+}
+
 TEST(MeshIoFile, GzipHandMadeStoredBlocks) {
     TempDir dir;
     std::string data;

@@ -121,6 +121,13 @@ private:
     std::string temp_;
     int fd_ = -1;
     std::uint64_t size_ = 0;
+    int slot_ = -1;  // in the table of remove_unfinished_files()
 };
+
+/// Removes the temporary files of the AtomicFile writes in progress (up to 64 at once are
+/// known). Async-signal-safe, for signal handlers: the command-line tool calls it on SIGINT,
+/// SIGTERM and SIGHUP before it dies of the signal, so that an interrupted write leaves
+/// neither the output nor a partial temporary file.
+void remove_unfinished_files() noexcept;
 
 }  // namespace molmra
