@@ -1,8 +1,10 @@
 // molmra analyze IN -o OUTDIR: the whole main job in one command: surface, properties,
 // decomposition, the levels and filters of thesis chapter 6, detail maps and a summary JSON.
+#include <signal.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -53,7 +55,7 @@ struct AnalyzeCli {
 // it is empty or a previous analyze output (it holds summary.json), or with --force.
 class OutputFolder {
 public:
-    OutputFolder(const std::string& path, bool force) : final_(path) {
+    OutputFolder(const std::string& path, bool force, const Logger& log) : final_(path) {
         std::error_code ec;
         if (fs::exists(final_, ec)) {
             if (!fs::is_directory(final_, ec)) fail<IoError>(path, ": exists and is not a folder");
@@ -67,6 +69,7 @@ public:
         if (parent.empty()) parent = ".";
         if (!fs::is_directory(parent, ec))
             fail<IoError>(path, ": cannot write: folder ", parent.string(), " does not exist");
+        remove_stale(parent, log);
         tmp_ = parent / (final_.filename().string() + ".partial-" + std::to_string(getpid()));
         fs::remove_all(tmp_, ec);
         if (!fs::create_directory(tmp_, ec))
@@ -98,6 +101,33 @@ public:
     }
 
 private:
+    // Folders NAME.partial-PID and NAME.old-PID of runs that were killed (PID no longer
+    // running): removed, with a warning each.
+    void remove_stale(const fs::path& parent, const Logger& log) const {
+        std::error_code ec;
+        const std::string name = final_.filename().string();
+        std::vector<fs::path> stale;
+        for (const auto& e : fs::directory_iterator(parent, ec)) {
+            const std::string f = e.path().filename().string();
+            for (const std::string tag : {".partial-", ".old-"}) {
+                if (f.size() <= name.size() + tag.size() || f.compare(0, name.size(), name) != 0 ||
+                    f.compare(name.size(), tag.size(), tag) != 0)
+                    continue;
+                const std::string digits = f.substr(name.size() + tag.size());
+                if (digits.size() > 9 || !std::all_of(digits.begin(), digits.end(),
+                                                      [](char c) { return c >= '0' && c <= '9'; }))
+                    continue;
+                const pid_t pid = static_cast<pid_t>(std::stol(digits));
+                if (pid > 0 && ::kill(pid, 0) != 0 && errno == ESRCH && e.is_directory(ec))
+                    stale.push_back(e.path());
+            }
+        }
+        for (const fs::path& p : stale) {
+            fs::remove_all(p, ec);
+            log_message(log, LogLevel::Warning,
+                        p.string() + ": removed, left by an interrupted run");
+        }
+    }
     fs::path final_, tmp_;
     bool committed_ = false;
 };
@@ -200,7 +230,7 @@ int run(const AnalyzeCli& o) {
     auto since = [](clock::time_point a) {
         return std::chrono::duration<double>(clock::now() - a).count();
     };
-    OutputFolder dir(o.output, o.force);
+    OutputFolder dir(o.output, o.force, make_logger(o.global));
     std::vector<std::string> written;
     std::ostringstream timing;
     auto say = [&](const std::string& line) {

@@ -132,7 +132,11 @@ int run_render(const RenderCli& o) {
                 r.log(LogLevel::Warning, std::string(e.what()) + "; rendering the mesh as read");
             }
         }
-        img = render(m, r);
+        try {
+            img = render(m, r);
+        } catch (const InvalidArgument& e) {  // about the mesh: name its file
+            fail<InvalidArgument>(o.input, ": ", e.what());
+        }
         what = std::to_string(m.num_faces()) + " triangles";
     }
     bar.finish();

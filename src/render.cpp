@@ -121,6 +121,12 @@ Camera fit_camera(const Mesh& mesh, const View& view, Projection projection) {
     }
     if (!lo.allFinite() || !hi.allFinite())
         fail<InvalidArgument>("fit_camera: the mesh has non-finite positions");
+    // Extents whose squares overflow or vanish cannot be framed (an image of the background).
+    const double extent = (hi - lo).maxCoeff();
+    if (!(extent < 1e100))
+        fail<InvalidArgument>("fit_camera: the mesh spans ", extent, ", too large to draw");
+    if (extent > 0.0 && extent < 1e-100)
+        fail<InvalidArgument>("fit_camera: the mesh spans only ", extent, ", too small to draw");
     const Vec3 c = 0.5 * (lo + hi);
     double r2 = 0.0;
     for (Index v = 0; v < n; ++v) r2 = std::max(r2, (mesh.position(v) - c).squaredNorm());

@@ -380,8 +380,15 @@ grep -q '"hydrogens": 629' "$TMP/out" && ok || bad "left-justified HG2, HE... ar
 # analyze on a structure without charged atoms: the built-in potential is skipped with a
 # warning (and listed in summary.json), the rest of the job goes on.
 printf '%s\nEND\n' "ATOM      1  C1  MTH A   1       0.000   0.000   0.000  1.00  0.00           C" >"$TMP/neutral.pdb"
+# The folder of a killed run (no such process) goes, with a warning; that of a live one stays.
+mkdir -p "$TMP/an_neutral.partial-999999999" "$TMP/an_neutral.partial-$$"
+touch "$TMP/an_neutral.partial-999999999/hierarchy.mra"
 "$BIN" analyze "$TMP/neutral.pdb" -o "$TMP/an_neutral" --quiet >"$TMP/out" 2>"$TMP/err" \
   && ok || bad "analyze without charges: exit $? ($(tail -2 "$TMP/err"))"
+[ ! -e "$TMP/an_neutral.partial-999999999" ] && ok || bad "analyze removes a killed run's folder"
+grep -q "an_neutral.partial-999999999: removed, left by an interrupted run" "$TMP/err" && ok \
+  || bad "analyze warns when it removes a killed run's folder"
+[ -d "$TMP/an_neutral.partial-$$" ] && ok || bad "analyze keeps the folder of a running process"
 grep -q "potential_coulomb is skipped" "$TMP/err" && ok || bad "analyze without charges warns"
 grep -q '"skipped": \[[^]]*"potential_coulomb"' "$TMP/an_neutral/summary.json" && ok \
   || bad "summary.json lists potential_coulomb as skipped"

@@ -367,6 +367,20 @@ TEST(RenderImage, ErrorsAreClear) {
     o = flat_options();
     o.progress = [](double, std::string_view) { return false; };
     EXPECT_THROW(render(m, o), Cancelled);
+    // Finite coordinates whose extent cannot be framed (its square overflows or vanishes):
+    // an error, not an image of the background. Ordinary tiny and huge scales still draw.
+    for (double scale : {1e300, 1e-300, 1e-120, 1e120}) {
+        Mesh scaled = m;
+        for (Index v = 0; v < scaled.num_vertices(); ++v)
+            scaled.set_position(v, scaled.position(v) * scale);
+        EXPECT_THROW(render(scaled, flat_options()), InvalidArgument) << scale;
+    }
+    for (double scale : {1e-6, 1e6}) {
+        Mesh scaled = m;
+        for (Index v = 0; v < scaled.num_vertices(); ++v)
+            scaled.set_position(v, scaled.position(v) * scale);
+        EXPECT_NO_THROW(render(scaled, flat_options())) << scale;
+    }
 }
 
 TEST(RenderPng, RoundTripAndAtomicWrite) {
