@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <charconv>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -20,7 +21,9 @@
 #include <molmra/reconstruct.hpp>
 #include <molmra/render.hpp>
 #include <molmra/surface.hpp>
+#include <optional>
 #include <sstream>
+#include <string_view>
 
 #include "common.hpp"
 #include "json.hpp"
@@ -101,6 +104,20 @@ public:
     }
 
 private:
+    // The PID of a folder named NAME + tag + digits (NAME.partial-PID, NAME.old-PID), if
+    // @p file is one.
+    static std::optional<pid_t> tagged_pid(std::string_view file, std::string_view name,
+                                           std::string_view tag) {
+        if (file.size() <= name.size() + tag.size() || file.substr(0, name.size()) != name ||
+            file.substr(name.size(), tag.size()) != tag)
+            return std::nullopt;
+        const std::string_view digits = file.substr(name.size() + tag.size());
+        int pid = 0;
+        const auto [end, ec] = std::from_chars(digits.data(), digits.data() + digits.size(), pid);
+        if (ec != std::errc() || end != digits.data() + digits.size() || pid <= 0)
+            return std::nullopt;
+        return static_cast<pid_t>(pid);
+    }
     // Folders NAME.partial-PID and NAME.old-PID of runs that were killed (PID no longer
     // running): removed, with a warning each.
     void remove_stale(const fs::path& parent, const Logger& log) const {
@@ -109,18 +126,10 @@ private:
         std::vector<fs::path> stale;
         for (const auto& e : fs::directory_iterator(parent, ec)) {
             const std::string f = e.path().filename().string();
-            for (const std::string tag : {".partial-", ".old-"}) {
-                if (f.size() <= name.size() + tag.size() || f.compare(0, name.size(), name) != 0 ||
-                    f.compare(name.size(), tag.size(), tag) != 0)
-                    continue;
-                const std::string digits = f.substr(name.size() + tag.size());
-                if (digits.size() > 9 || !std::all_of(digits.begin(), digits.end(),
-                                                      [](char c) { return c >= '0' && c <= '9'; }))
-                    continue;
-                const pid_t pid = static_cast<pid_t>(std::stol(digits));
-                if (pid > 0 && ::kill(pid, 0) != 0 && errno == ESRCH && e.is_directory(ec))
-                    stale.push_back(e.path());
-            }
+            std::optional<pid_t> pid = tagged_pid(f, name, ".partial-");
+            if (!pid) pid = tagged_pid(f, name, ".old-");
+            if (pid && ::kill(*pid, 0) != 0 && errno == ESRCH && e.is_directory(ec))
+                stale.push_back(e.path());
         }
         for (const fs::path& p : stale) {
             fs::remove_all(p, ec);
@@ -230,6 +239,15 @@ int run(const AnalyzeCli& o) {
     auto since = [](clock::time_point a) {
         return std::chrono::duration<double>(clock::now() - a).count();
     };
+    // The property options are checked before any work (some are used only later).
+    PropertySelection sel;
+    sel.curvature = true;
+    sel.hydrophobicity = true;
+    sel.electrostatics = o.electrostatics == "none" ? "" : o.electrostatics;
+    sel.maps = o.maps;
+    sel.charges = o.charges;
+    sel.dielectric = o.dielectric;
+    check_property_selection(sel);
     OutputFolder dir(o.output, o.force, make_logger(o.global));
     std::vector<std::string> written;
     std::ostringstream timing;
@@ -262,13 +280,6 @@ int run(const AnalyzeCli& o) {
 
     // 2. Properties.
     const auto t1 = clock::now();
-    PropertySelection sel;
-    sel.curvature = true;
-    sel.hydrophobicity = true;
-    sel.electrostatics = o.electrostatics == "none" ? "" : o.electrostatics;
-    sel.maps = o.maps;
-    sel.charges = o.charges;
-    sel.dielectric = o.dielectric;
     std::vector<std::string> skipped;  // outputs left out, listed in summary.json
     if ((sel.electrostatics == "coulomb" || sel.electrostatics == "bem") && !st.has_charges) {
         // A structure without charged atoms (a small neutral ligand, say) has no built-in
@@ -343,11 +354,19 @@ int run(const AnalyzeCli& o) {
         write_reconstruction("level_" + std::to_string(k), r);
     }
     for (int L : o.lowpass) {
+        if (L > K) {
+            skipped.push_back("lowpass_" + std::to_string(L));
+            continue;
+        }
         ReconstructOptions r;
         r.gains = lowpass_gains(K, L);
         write_reconstruction("lowpass_" + std::to_string(L), r);
     }
     for (int L : o.highpass) {
+        if (L > K) {
+            skipped.push_back("highpass_" + std::to_string(L));
+            continue;
+        }
         ReconstructOptions r;
         r.gains = highpass_gains(K, L);
         write_reconstruction("highpass_" + std::to_string(L), r);
@@ -470,15 +489,19 @@ std::function<int()> register_analyze(CLI::App& app) {
                     "Volumetric map(s) to sample at the vertices (.dx, .ccp4, "
                     ".mrc, .map)");
     cmd->add_option("--levels", o->levels, "Levels to write (thesis fig. 6.1)")
+        ->check(number_in(0, HUGE_VAL))
         ->delimiter(',')
         ->capture_default_str();
     cmd->add_option("--lowpass", o->lowpass, "Low-pass filters L (thesis fig. 6.3)")
+        ->check(number_in(0, HUGE_VAL))
         ->delimiter(',')
         ->capture_default_str();
     cmd->add_option("--highpass", o->highpass, "High-pass filters L (thesis fig. 6.4)")
+        ->check(number_in(0, HUGE_VAL))
         ->delimiter(',')
         ->capture_default_str();
     cmd->add_option("--details", o->details, "Detail maps of levels k (thesis fig. 6.2)")
+        ->check(number_in(0, HUGE_VAL))
         ->delimiter(',')
         ->capture_default_str();
     cmd->add_flag("!--no-figures", o->figures, "Do not render the PNG figures");

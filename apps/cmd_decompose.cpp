@@ -95,11 +95,13 @@ std::function<int()> register_decompose(CLI::App& app) {
         ->check(CLI::Range(4u, 4000000000u))
         ->capture_default_str();
     cmd->add_option("--max-levels", o->max_levels, "Maximum number of detail levels (0: no limit)")
-        ->check(CLI::NonNegativeNumber)
+        ->check(number_in(0, HUGE_VAL))
         ->capture_default_str();
     cmd->add_flag("--largest-component", o->largest, "Keep only the largest connected component");
     cmd->add_option("--weld-tolerance", o->weld,
-                    "Weld vertices closer than this fraction of the bounding-box diagonal")
+                    "Weld vertices closer than this fraction of the bounding-box diagonal "
+                    "(0: coincident vertices only; negative: no welding)")
+        ->check(number_in(-HUGE_VAL, 1.0))
         ->capture_default_str();
     cmd->add_option("--min-angle", o->min_angle,
                     "Refuse collapses creating angles below this (degrees)")

@@ -68,7 +68,8 @@ std::function<int()> register_details(CLI::App& app) {
         "details", "Write detail magnitudes as vertex properties of the full mesh (PLY)");
     cmd->add_option("IN", o->input, "Hierarchy (.mra)")->required();
     cmd->add_option("-o,--output", o->output, "Output mesh (.ply)")->required();
-    cmd->add_option("--level", o->level, "Detail level (default: all levels, one property each)");
+    cmd->add_option("--level", o->level, "Detail level (default: all levels, one property each)")
+        ->check(number_in(0, HUGE_VAL));
     cmd->add_flag("--ascii", o->ascii, "Write ASCII PLY");
     add_global_options(*cmd, o->global);
     return [o]() { return run(*o); };

@@ -26,6 +26,7 @@ int run(PropertiesCli o) {
         fail<InvalidArgument>(o.output,
                               ": properties are vertex properties and need a .ply output");
     check_output_folder(o.output);
+    check_property_selection(o.sel);
     if (o.all) {
         o.sel.curvature = true;
         if (!o.structure.empty()) {

@@ -65,8 +65,8 @@ struct RenderCli {
 };
 
 int run_render(const RenderCli& o) {
-    if (mesh_extension(o.output) != "png")
-        fail<InvalidArgument>(o.output, ": the image is written as PNG (.png)");
+    if (mesh_extension(o.output) != "png" || has_gz_suffix(o.output))
+        fail<InvalidArgument>(o.output, ": the image is written as PNG (.png, not .gz)");
     RenderOptions r;
     std::tie(r.width, r.height) = parse_size(o.size);
     r.color_property = o.color;
@@ -161,8 +161,8 @@ struct PlotCli {
 
 int run_plot(const PlotCli& o) {
     const std::string ext = mesh_extension(o.output);
-    if (ext != "svg" && ext != "png")
-        fail<InvalidArgument>(o.output, ": a plot is written as .svg or .png");
+    if ((ext != "svg" && ext != "png") || has_gz_suffix(o.output))
+        fail<InvalidArgument>(o.output, ": a plot is written as .svg or .png (not .gz)");
     PlotOptions p;
     std::tie(p.width, p.height) = parse_size(o.size);
     p.title = o.title;
@@ -202,7 +202,8 @@ std::function<int()> register_render(CLI::App& app) {
     cmd->add_option("--panels", o->panels,
                     "Grid of panels of a hierarchy: levels:K1,K2,..., lowpass:L1,..., "
                     "highpass:L1,... or details:K1,...");
-    cmd->add_option("--level", o->level, "Level of a hierarchy to render (default 0, the finest)");
+    cmd->add_option("--level", o->level, "Level of a hierarchy to render (default 0, the finest)")
+        ->check(number_in(0, HUGE_VAL));
     cmd->add_option("--background", o->background, "white, black or #rrggbb");
     cmd->add_option("--supersample", o->supersample, "Samples per pixel side, 1 to 4 (default 2)");
     cmd->add_flag("--perspective", o->perspective, "Perspective instead of orthographic camera");
@@ -225,7 +226,8 @@ std::function<int()> register_plot(CLI::App& app) {
                     "vertices (per level), energy (detail energy per level and attribute) or "
                     "histogram (of detail magnitudes); default vertices");
     cmd->add_option("--attribute", o->attribute, "Histogram: attribute (default position)");
-    cmd->add_option("--level", o->level, "Histogram: one detail level (default: all)");
+    cmd->add_option("--level", o->level, "Histogram: one detail level (default: all)")
+        ->check(number_in(0, HUGE_VAL));
     cmd->add_option("--bins", o->bins, "Histogram: number of bins (default 40)");
     cmd->add_option("--size", o->size, "Plot size WIDTHxHEIGHT (default 960x640)");
     cmd->add_option("--title", o->title, "Title (default: one naming the plot)");

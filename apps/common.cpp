@@ -43,10 +43,34 @@ long long parse_integer(std::string_view text, std::string_view what, long long 
     return v;
 }
 
+CLI::Validator number_in(double lo, double hi) {
+    std::string want = "a number";
+    char buf[64];
+    if (std::isfinite(lo) && std::isfinite(hi))
+        std::snprintf(buf, sizeof buf, " in [%g, %g]", lo, hi);
+    else if (std::isfinite(lo))
+        std::snprintf(buf, sizeof buf, " >= %g", lo);
+    else if (std::isfinite(hi))
+        std::snprintf(buf, sizeof buf, " <= %g", hi);
+    else
+        buf[0] = '\0';
+    want += buf;
+    return CLI::Validator(
+        [lo, hi, want](std::string& text) -> std::string {
+            const std::string_view t = strip_plus(text);
+            double v = 0.0;
+            const auto [end, ec] = std::from_chars(t.data(), t.data() + t.size(), v);
+            if (t.empty() || ec != std::errc() || end != t.data() + t.size() || !std::isfinite(v) ||
+                v < lo || v > hi)
+                return "'" + text + "' is not " + want;
+            return {};
+        },
+        want);
+}
+
 void add_global_options(CLI::App& cmd, GlobalOptions& g) {
     cmd.add_flag("-q,--quiet", g.quiet, "No progress bar and no informational messages");
-    cmd.add_option("-j,--threads", g.threads, "Threads (0: all cores)")
-        ->check(CLI::NonNegativeNumber);
+    cmd.add_option("-j,--threads", g.threads, "Threads (0: all cores)")->check(number_in(0, 4096));
 }
 
 ProgressBar::ProgressBar(const GlobalOptions& g)
@@ -113,7 +137,10 @@ bool is_hierarchy_file(const std::string& path) {
     char magic[8] = {};
     f.read(magic, 8);
     static const char expected[8] = {'\x89', 'M', 'R', 'A', '\r', '\n', '\x1a', '\n'};
-    return f.gcount() == 8 && std::equal(magic, magic + 8, expected);
+    if (f.gcount() == 8 && std::equal(magic, magic + 8, expected)) return true;
+    // A gzip-compressed hierarchy (decompose -o NAME.mra.gz) is known by its name.
+    return f.gcount() >= 2 && magic[0] == '\x1f' && magic[1] == '\x8b' &&
+           mesh_extension(path) == "mra";
 }
 
 std::string mesh_extension(const std::string& path) {
@@ -125,6 +152,12 @@ std::string mesh_extension(const std::string& path) {
     const auto slash = p.find_last_of('/');
     if (dot == std::string::npos || (slash != std::string::npos && dot < slash)) return "";
     return p.substr(dot + 1);
+}
+
+bool has_gz_suffix(const std::string& path) {
+    return path.size() > 3 && path[path.size() - 3] == '.' &&
+           std::tolower(static_cast<unsigned char>(path[path.size() - 2])) == 'g' &&
+           std::tolower(static_cast<unsigned char>(path[path.size() - 1])) == 'z';
 }
 
 void clear_line() {
@@ -143,7 +176,7 @@ void add_structure_options(CLI::App& cmd, StructureCli& s) {
                        "given")
             ->capture_default_str();
     cmd.add_option("--model", s.model, "Model number (default: the first model)")
-        ->check(CLI::NonNegativeNumber);
+        ->check(number_in(0, HUGE_VAL));
     cmd.add_option("--chains", s.chains, "Chains to keep, e.g. A,B (default: all)")->delimiter(',');
     cmd.add_flag("--hetatm", s.hetatm, "Keep HETATM records (ligands, ions)");
     cmd.add_flag("--hydrogens", s.hydrogens, "Keep hydrogen atoms");

@@ -22,6 +22,11 @@ double parse_number(std::string_view text, std::string_view what);
 /// @p what otherwise.
 long long parse_integer(std::string_view text, std::string_view what, long long lo, long long hi);
 
+/// A CLI11 check: the value is a finite number in [@p lo, @p hi] (an infinite bound is open).
+/// Its message states the bounds as "a number >= 0", unlike CLI::NonNegativeNumber, which
+/// prints the whole double range.
+CLI::Validator number_in(double lo, double hi);
+
 /// Flags every subcommand has.
 struct GlobalOptions {
     bool quiet = false;
@@ -56,11 +61,13 @@ Logger make_logger(const GlobalOptions& g);
 Mesh load_prepared_mesh(const std::string& path, const GlobalOptions& g,
                         const PrepareOptions& prep);
 
-/// True if the file starts with the .mra magic.
+/// True if the file starts with the .mra magic, or is gzip data named *.mra.gz.
 bool is_hierarchy_file(const std::string& path);
 
 /// Lower-case extension after removing ".gz" ("ply", "obj", ...).
 std::string mesh_extension(const std::string& path);
+/// True if @p path ends in ".gz" (any case).
+bool has_gz_suffix(const std::string& path);
 
 /// Clears the progress bar line on stderr (terminals only).
 void clear_line();
@@ -119,6 +126,11 @@ struct PropertySelection {
     std::vector<std::string> maps;    ///< volumetric maps to sample (attribute map_<stem>)
     std::vector<std::string> tables;  ///< CSV tables FILE or FILE:NAME
 };
+
+/// Checks every option of @p sel that is parsed later (dielectric, charges, hydrophobicity
+/// scale), whether or not it is used, so that a bad value fails before any long work.
+/// Throws InvalidArgument.
+void check_property_selection(const PropertySelection& sel);
 
 /// Adds the selected properties to @p mesh and returns the names of the attributes added.
 /// @p structure (read from @p structure_path with the flags @p sc) is needed for

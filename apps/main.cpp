@@ -6,6 +6,7 @@
 #include <exception>
 #include <molmra/error.hpp>
 #include <molmra/mesh_io.hpp>
+#include <string_view>
 
 #include "common.hpp"
 
@@ -55,6 +56,19 @@ int main(int argc, char** argv) {
     for (const Subcommand& s : kSubcommands) {
         auto run = s.add(app);
         runners.emplace_back(app.get_subcommand(s.name), std::move(run));
+    }
+    // "--name=" with nothing after the '=': CLI11 would take the next argument as the value.
+    for (int i = 1; i < argc; ++i) {
+        const std::string_view a = argv[i];
+        if (a == "--") break;
+        if (a.size() > 3 && a.substr(0, 2) == "--" && a.back() == '=') {
+            std::fprintf(stderr,
+                         "molmra: error: option %.*s has an empty value (write %.*s=VALUE or "
+                         "%.*s VALUE)\n",
+                         static_cast<int>(a.size() - 1), a.data(), static_cast<int>(a.size() - 1),
+                         a.data(), static_cast<int>(a.size() - 1), a.data());
+            return 1;
+        }
     }
     try {
         app.parse(argc, argv);

@@ -61,6 +61,13 @@ Structure potential_structure(const Structure& structure, const std::string& pat
 
 }  // namespace
 
+void check_property_selection(const PropertySelection& sel) {
+    ElectrostaticsOptions eo;
+    set_dielectric(sel, eo);
+    (void)charge_model_from_name(sel.charges);
+    (void)parse_hydrophobicity_scale(sel.hydrophobicity_scale);
+}
+
 std::vector<std::string> add_properties(Mesh& mesh, const Structure* structure,
                                         const std::string& structure_path, const StructureCli& sc,
                                         const PropertySelection& sel, const GlobalOptions& g) {

@@ -397,6 +397,13 @@ std::string serialize_hierarchy(const Hierarchy& h) {
 
 void write_hierarchy(const std::string& path, const Hierarchy& h) {
     validate(h, path);
+    if (io_detail::ends_with_ci(path, ".gz")) {
+        // gzip cannot go back to write the table after the data: the file is made in memory.
+        const std::string bytes = serialize_hierarchy(h);
+        io_detail::write_streamed(
+            path, [&](const io_detail::ByteSink& sink) { sink(bytes.data(), bytes.size()); });
+        return;
+    }
     // Streamed to the file: no second copy of the hierarchy in memory.
     AtomicFile file(path);
     Writer w([&](const char* p, std::size_t n) { file.append(p, n); });

@@ -52,6 +52,9 @@ Mesh read_ply(const std::string& path, std::string_view data, const Logger& log)
 Mesh read_obj(const std::string& path, std::string_view data, const Logger& log);
 Mesh read_off(const std::string& path, std::string_view data, const Logger& log);
 
+/// True if @p s ends with @p suffix, ASCII letters compared case-insensitively (".gz").
+bool ends_with_ci(std::string_view s, std::string_view suffix);
+
 /// Receives a file's bytes in order, piece by piece.
 using ByteSink = std::function<void(const char* data, std::size_t n)>;
 /// The PLY, OBJ or OFF file of @p mesh, given to @p sink in pieces of a few MiB (no buffer

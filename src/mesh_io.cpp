@@ -25,6 +25,8 @@
 
 namespace molmra {
 
+using io_detail::ends_with_ci;
+
 namespace {
 
 /// Decompressed data larger than this is refused (a gzip bomb guard).
@@ -38,14 +40,6 @@ std::string errno_text(int e) {
 
 char ascii_lower(char c) {
     return (c >= 'A' && c <= 'Z') ? static_cast<char>(c - 'A' + 'a') : c;
-}
-
-bool ends_with_ci(std::string_view s, std::string_view suffix) {
-    if (s.size() < suffix.size()) return false;
-    const std::string_view tail = s.substr(s.size() - suffix.size());
-    for (std::size_t i = 0; i < suffix.size(); ++i)
-        if (ascii_lower(tail[i]) != ascii_lower(suffix[i])) return false;
-    return true;
 }
 
 MeshFormat format_from_extension(std::string_view path) {
@@ -461,6 +455,14 @@ void write_mesh(const std::string& path, const Mesh& mesh, const WriteMeshOption
 }
 
 namespace io_detail {
+
+bool ends_with_ci(std::string_view s, std::string_view suffix) {
+    if (s.size() < suffix.size()) return false;
+    const std::string_view tail = s.substr(s.size() - suffix.size());
+    for (std::size_t i = 0; i < suffix.size(); ++i)
+        if (ascii_lower(tail[i]) != ascii_lower(suffix[i])) return false;
+    return true;
+}
 
 struct GzipStream::State {
     z_stream zs{};

@@ -7,6 +7,10 @@
 #include <bit>
 #include <cstddef>
 #include <cstdint>
+#include <cstdlib>
+#include <memory>
+#include <new>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
@@ -59,7 +63,18 @@ inline void sort_pairs(std::vector<std::pair<std::uint64_t, std::uint32_t>>& v, 
     constexpr std::size_t kDigits = std::size_t{1} << kBits;
     const int passes = (static_cast<int>(std::bit_width(hi - lo)) + kBits - 1) / kBits;
     const std::vector<std::size_t> cut = even_cuts(n, parts);
-    std::vector<Pair> tmp(n);
+    // The passes go back and forth between v and a scratch array that is never initialised
+    // (each pass constructs every element in place before the next reads it; Pair is
+    // trivially destructible, so nothing is to be destroyed). Its pages are first touched
+    // by the parallel scatter.
+    static_assert(std::is_trivially_destructible_v<Pair>);
+    struct Free {
+        void operator()(Pair* p) const { std::free(p); }
+    };
+    const std::unique_ptr<Pair, Free> scratch(static_cast<Pair*>(std::malloc(n * sizeof(Pair))));
+    if (!scratch) throw std::bad_alloc();
+    Pair* src = v.data();
+    Pair* dst = scratch.get();
     std::vector<std::size_t> at(static_cast<std::size_t>(parts) * kDigits);
     for (int pass = 0; pass < passes; ++pass) {
         const int shift = kBits * pass;
@@ -72,7 +87,7 @@ inline void sort_pairs(std::vector<std::pair<std::uint64_t, std::uint32_t>>& v, 
             std::size_t* count = at.data() + static_cast<std::size_t>(t) * kDigits;
             for (std::size_t q = cut[static_cast<std::size_t>(t)];
                  q < cut[static_cast<std::size_t>(t) + 1]; ++q)
-                ++count[digit(v[q])];
+                ++count[digit(src[q])];
         }
         // Where each part's run of each digit starts: by digit, then part.
         std::size_t sum = 0;
@@ -87,9 +102,13 @@ inline void sort_pairs(std::vector<std::pair<std::uint64_t, std::uint32_t>>& v, 
             std::size_t* next = at.data() + static_cast<std::size_t>(t) * kDigits;
             for (std::size_t q = cut[static_cast<std::size_t>(t)];
                  q < cut[static_cast<std::size_t>(t) + 1]; ++q)
-                tmp[next[digit(v[q])]++] = v[q];
+                ::new (static_cast<void*>(dst + next[digit(src[q])]++)) Pair(src[q]);
         }
-        v.swap(tmp);
+        std::swap(src, dst);
+    }
+    if (src != v.data()) {  // an odd number of passes: the result is in the scratch array
+#pragma omp parallel for schedule(static) num_threads(parts)
+        for (std::size_t q = 0; q < n; ++q) v[q] = src[q];
     }
     for (std::size_t q = 0; q + 1 < n;) {
         std::size_t e = q + 1;

@@ -894,8 +894,9 @@ private:
 }  // namespace
 
 PrepareReport prepare(Mesh& mesh, const PrepareOptions& options) {
-    if (std::isnan(options.weld_tolerance))
-        fail<InvalidArgument>(options.source, ": weld_tolerance is NaN");
+    if (!std::isfinite(options.weld_tolerance))
+        fail<InvalidArgument>(options.source, ": weld_tolerance must be finite (got ",
+                              options.weld_tolerance, "; negative: no welding)");
     if (!(options.degenerate_area >= 0.0))
         fail<InvalidArgument>(options.source, ": degenerate_area must be >= 0");
     return Preparer(mesh, options).run();

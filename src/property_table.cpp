@@ -171,8 +171,8 @@ void import_vertex_property(Mesh& mesh, const std::string& csv_path,
                           " is out of the double range");
         if (!std::isfinite(x))
             fail<IoError>(path, ":", line_no, ": value ", quote(f[1]), " for vertex ", v,
-                          " is not finite; leave the vertex out of the table instead (it then "
-                          "gets ImportTableOptions::missing)");
+                          " is not finite; leave the vertex out of the table instead (vertices "
+                          "not listed get the missing value, NaN unless set)");
         if (line_of[v] != 0)
             fail<IoError>(path, ":", line_no, ": vertex ", v, " is listed twice (also on line ",
                           line_of[v], ")");

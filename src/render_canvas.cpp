@@ -11,6 +11,7 @@
 #include <molmra/error.hpp>
 #include <molmra/mesh_io.hpp>
 
+#include "io_detail.hpp"
 #include "render_detail.hpp"
 
 namespace molmra {
@@ -83,6 +84,10 @@ Image decode_png(std::string_view bytes, const std::string& source) {
 }
 
 void write_png(const std::string& path, const Image& image) {
+    if (io_detail::ends_with_ci(path, ".gz"))
+        fail<InvalidArgument>(path,
+                              ": PNG images are not gzip-compressed (PNG compresses "
+                              "itself); use a .png name");
     write_file_atomic(path, encode_png(image));
 }
 

@@ -270,12 +270,12 @@ class Surfacer {
 public:
     Surfacer(const Structure& s, const SurfaceOptions& o) : s_(s), o_(o) {}
     Mesh run(SurfaceReport* report);
-
-private:
     // "FILE: surface" (or "surface"), the start of the messages about the input.
     std::string where() const {
         return s_.source.empty() ? std::string("surface") : s_.source + ": surface";
     }
+
+private:
     void check_cancel(double f, const char* stage) const {
         if (o_.progress && !o_.progress(f, stage))
             fail<Cancelled>("surface: cancelled during ", stage);
@@ -1980,18 +1980,18 @@ Mesh Surfacer::run(SurfaceReport* report) {
             Poly* q0 = find_poly(e0);
             Poly* q1 = q0 ? find_poly(q0->low_inside ? e3 : e1) : nullptr;  // around f00 / f10
             if (!q0 || !q1)
-                fail<Error>(
-                    "surface: internal error: a face crossed twice has no quads; "
-                    "please report this structure");
+                fail<Error>(Surfacer::where(),
+                            ": internal error: a face crossed twice has no quads; please "
+                            "report this structure");
             Index shared[2];
             int ns = 0;
             for (int c = 0; c < q0->n; ++c)
                 for (int d = 0; d < q1->n; ++d)
                     if (q0->v[c] == q1->v[d] && ns < 2) shared[ns++] = q0->v[c];
             if (ns != 2)
-                fail<Error>(
-                    "surface: internal error: cannot mend a double edge of the dual "
-                    "mesh; please report this structure");
+                fail<Error>(Surfacer::where(),
+                            ": internal error: cannot mend a double edge of the dual mesh; "
+                            "please report this structure");
             Feature ft;
             double e;
             Vec3 edge[2];
@@ -2014,9 +2014,9 @@ Mesh Surfacer::run(SurfaceReport* report) {
                     }
                 }
                 if (!put)
-                    fail<Error>(
-                        "surface: internal error: double edge of the dual mesh not "
-                        "found; please report this structure");
+                    fail<Error>(Surfacer::where(),
+                                ": internal error: double edge of the dual mesh not found; "
+                                "please report this structure");
             }
         }
         // Quads split along the diagonal that gives the better triangles, facing outward
@@ -2728,8 +2728,7 @@ Mesh surface(const Structure& structure, const SurfaceOptions& options, SurfaceR
         if (std::getenv("MOLMRA_SURFACE_DEBUG"))
             std::fprintf(stderr, "surface: validation            %.3f s\n", now() - tv);
     } catch (const MeshError& e) {
-        fail<MeshError>(structure.source.empty() ? std::string("surface") : structure.source,
-                        ": the surface is not a closed 2-manifold (", e.what(),
+        fail<MeshError>(s.where(), ": the mesh is not a closed 2-manifold (", e.what(),
                         "); please report this structure");
     }
     return mesh;

@@ -416,5 +416,29 @@ for try in 1 2 3; do
 done
 [ "$caught" -eq 1 ] || echo "note: the write was never caught in progress; the SIGTERM check did not run"
 
+# Option values checked before any work (a second robustness sweep).
+expect_fail "empty option value" "empty value" "$BIN" render "$TMP/u.mra" --level= -o "$TMP/r.png"
+expect_fail "negative render level" "not a number >= 0" "$BIN" render "$TMP/u.mra" --level=-3 -o "$TMP/r.png"
+expect_fail "negative details level" "not a number >= 0" "$BIN" details "$TMP/u.mra" --level=-3 -o "$TMP/d.ply"
+expect_fail "infinite weld tolerance" "weld-tolerance" "$BIN" decompose "$MESH" -o "$TMP/x.mra" --weld-tolerance=inf
+expect_fail "negative threads" "in \[0, 4096\]" "$BIN" decompose "$MESH" -o "$TMP/x.mra" -j -1
+expect_fail "png.gz refused" "not .gz" "$BIN" render "$TMP/u.mra" -o "$TMP/r.png.gz"
+[ ! -e "$TMP/r.png.gz" ] && ok || bad "render wrote a .png.gz"
+expect_fail "svg.gz refused" "not .gz" "$BIN" plot "$TMP/u.mra" -o "$TMP/r.svg.gz"
+expect_fail "bad dielectric though unused" "dielectric" "$BIN" analyze "$PDB" -o "$TMP/an3" --electrostatics none --dielectric=abc
+[ ! -e "$TMP/an3" ] && ok || bad "analyze made a folder before refusing its options"
+expect_fail "analyze negative level" "not a number >= 0" "$BIN" analyze "$PDB" -o "$TMP/an3" --levels=1,-2
+# A compressed hierarchy: written through gzip, and read back by every reader.
+expect_ok "decompose to .mra.gz" "$BIN" decompose "$MESH" -o "$TMP/u.mra.gz" --quiet
+[ "$(head -c 2 "$TMP/u.mra.gz" | od -An -tx1 | tr -d ' ')" = "1f8b" ] && ok || bad ".mra.gz is gzip data"
+expect_ok "info .mra.gz" "$BIN" info "$TMP/u.mra.gz"
+grep -q "hierarchy" "$TMP/out" && ok || bad "info reads .mra.gz as a hierarchy"
+expect_ok "reconstruct .mra.gz" "$BIN" reconstruct "$TMP/u.mra.gz" -o "$TMP/g.ply" --quiet
+[ -s "$TMP/g.ply" ] && ok || bad "reconstruct of the .mra.gz wrote its mesh"
+gzip -dc "$TMP/u.mra.gz" | cmp -s - "$TMP/u.mra" && ok || bad "the .mra.gz holds the same bytes as the .mra"
+# analyze on a coarse surface: filters beyond the hierarchy are skipped, not an error.
+expect_ok "analyze coarse" "$BIN" analyze "$PDB" -o "$TMP/an4" --spacing 10 --no-figures --quiet
+grep -q '"lowpass_10"' "$TMP/an4/summary.json" && ok || bad "analyze lists the skipped low-pass filter"
+
 echo "$pass passed, $failed failed"
 [ "$failed" -eq 0 ]

@@ -17,6 +17,7 @@
 #include <molmra/decompose.hpp>
 #include <molmra/error.hpp>
 #include <molmra/hierarchy.hpp>
+#include <molmra/mesh_io.hpp>
 #include <molmra/shapes.hpp>
 #include <numbers>
 #include <span>
@@ -719,6 +720,19 @@ TEST(HierarchyIo, FileRoundTrip) {
     const std::string bad_path = (dir / "bad.mra").string();
     expect_io_error([&] { write_hierarchy(bad_path, bad); }, "bad.mra");
     EXPECT_FALSE(std::filesystem::exists(bad_path));
+    // A .gz name: gzip data that decompresses to the same bytes, read back transparently.
+    const std::string gz_path = (dir / "h.MRA.GZ").string();
+    write_hierarchy(gz_path, h);
+    const std::string raw = read_file_bytes(gz_path);  // decompresses
+    EXPECT_TRUE(raw == serialize_hierarchy(h));
+    std::ifstream gz_in(gz_path, std::ios::binary);
+    char magic[2] = {};
+    gz_in.read(magic, 2);
+    EXPECT_EQ(static_cast<unsigned char>(magic[0]), 0x1fu);
+    EXPECT_EQ(static_cast<unsigned char>(magic[1]), 0x8bu);
+    expect_equal(h, read_hierarchy(gz_path));
+    expect_io_error([&] { write_hierarchy((dir / "bad.mra.gz").string(), bad); }, "bad.mra.gz");
+    EXPECT_FALSE(std::filesystem::exists(dir / "bad.mra.gz"));
     std::filesystem::remove_all(dir);
 }
 

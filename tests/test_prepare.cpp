@@ -614,6 +614,9 @@ TEST(Prepare, BadInputIsRefused) {
     PrepareOptions nan_tol;
     nan_tol.weld_tolerance = NAN;
     EXPECT_THROW(prepare(ok, nan_tol), InvalidArgument);
+    PrepareOptions inf_tol;
+    inf_tol.weld_tolerance = INFINITY;
+    EXPECT_THROW(prepare(ok, inf_tol), InvalidArgument);
     PrepareOptions negative_area;
     negative_area.degenerate_area = -1.0;
     EXPECT_THROW(prepare(ok, negative_area), InvalidArgument);

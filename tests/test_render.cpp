@@ -400,6 +400,9 @@ TEST(RenderPng, RoundTripAndAtomicWrite) {
     const Image back2 = decode_png(encode_png(opaque));
     EXPECT_TRUE(back2.pixels == opaque.pixels);
     EXPECT_THROW(write_png(dir.file("no/such/dir/x.png"), img), IoError);
+    // PNG compresses itself: a .gz name is refused, and nothing is written.
+    EXPECT_THROW(write_png(dir.file("x.png.gz"), img), InvalidArgument);
+    EXPECT_FALSE(std::filesystem::exists(dir.file("x.png.gz")));
     EXPECT_FALSE(std::filesystem::exists(dir.file("no/such/dir")));
     EXPECT_THROW(decode_png("not a png", "x"), IoError);
     EXPECT_THROW(read_png(dir.file("missing.png")), IoError);

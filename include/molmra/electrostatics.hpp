@@ -129,14 +129,14 @@ struct ChargeSummary {
 /// files by scripts/charges_parse_generate.py): each residue of the table gets the charges of its
 /// PARSE form, chosen as pdb2pqr does: for HIS the neutral tautomer by pdb2pqr's rule on the
 /// hydrogen bonds of its ring nitrogens (HID unless NE2 donates or ND1 only accepts, then
-/// HIE; HIP with protonate_histidine; see docs/properties_electrostatics.md), CYX for a CYS whose SG is within 2.5 Angstrom of another SG, the
-/// N- and C-terminal forms for the residues that the Formal rules give termini, and, when the
-/// residue has hydrogens, the state they show (HIS with HD1 and/or HE2; ASP with HD2 is ASH,
-/// GLU with HE2 is GLH, LYS without HZ3 is LYN, ARG without HE is ARN, TYR without HH is
-/// TYM). Charges of the form's hydrogens that are not in the structure are added to the heavy
-/// atom they are bonded to (the united-atom form), so every complete residue carries its
-/// integer net charge (LYS, ARG +1; ASP, GLU -1; HIS 0; termini +1 / -1) and hydrogens that
-/// are present keep their own charge, never counted twice. Alternative atom names (1HB, HN,
+/// HIE; HIP with protonate_histidine; see docs/properties_electrostatics.md), CYX for a CYS whose
+/// SG is within 2.5 Angstrom of another SG, the N- and C-terminal forms for the residues that the
+/// Formal rules give termini, and, when the residue has hydrogens, the state they show (HIS with
+/// HD1 and/or HE2; ASP with HD2 is ASH, GLU with HE2 is GLH, LYS without HZ3 is LYN, ARG without HE
+/// is ARN, TYR without HH is TYM). Charges of the form's hydrogens that are not in the structure
+/// are added to the heavy atom they are bonded to (the united-atom form), so every complete residue
+/// carries its integer net charge (LYS, ARG +1; ASP, GLU -1; HIS 0; termini +1 / -1) and hydrogens
+/// that are present keep their own charge, never counted twice. Alternative atom names (1HB, HN,
 /// OT1, ...) are recognised. A heavy atom of the form that is missing passes its charge (with
 /// its hydrogens') to the nearest present atom towards CA, so the residue keeps its net
 /// charge (warned, counted as incomplete; a missing C-terminal OXT is not warned); atoms of

@@ -104,10 +104,11 @@ struct Hierarchy {
 /// prefixed by @p source when one fails. read_hierarchy() calls it.
 void validate(const Hierarchy& h, const std::string& source = "hierarchy");
 
-/// Writes @p h to @p path (format in docs/format.md) atomically. Throws IoError.
+/// Writes @p h to @p path (format in docs/format.md) atomically; gzip-compressed when the
+/// name ends in `.gz` (case-insensitive; then built in memory first). Throws IoError.
 void write_hierarchy(const std::string& path, const Hierarchy& h);
-/// Reads and validates a hierarchy file. A corrupt, truncated, foreign or future-version
-/// file gives an IoError naming the file and what is wrong.
+/// Reads and validates a hierarchy file, plain or gzip-compressed. A corrupt, truncated, foreign or
+/// future-version file gives an IoError naming the file and what is wrong.
 Hierarchy read_hierarchy(const std::string& path);
 /// Serializes to / parses from memory (what write_hierarchy and read_hierarchy use);
 /// @p source names the data in error messages.

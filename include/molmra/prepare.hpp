@@ -12,6 +12,7 @@ namespace molmra {
 struct PrepareOptions {
     /// Vertices closer than `weld_tolerance * bbox diagonal` are merged (attributes of the
     /// first one kept). 0 merges exactly coincident positions only. Negative disables welding.
+    /// NaN and infinity are an InvalidArgument.
     /// Exactly coincident vertices always merge together; the others are clustered greedily
     /// in index order (a vertex joins the nearest earlier kept vertex within the tolerance),
     /// so chains of close vertices do not collapse into one.

@@ -49,7 +49,8 @@ std::string encode_png(const Image& image);
 /// in error messages. Throws IoError.
 Image decode_png(std::string_view bytes, const std::string& source = "png");
 /// Writes @p image as a PNG file atomically (temporary file in the target folder, then
-/// rename). Throws IoError naming the file (unwritable folder, ...).
+/// rename). Throws IoError naming the file (unwritable folder, ...), InvalidArgument for a
+/// name ending in `.gz`.
 void write_png(const std::string& path, const Image& image);
 /// Reads a PNG file. Throws IoError naming the file.
 Image read_png(const std::string& path);
