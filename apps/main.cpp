@@ -6,6 +6,7 @@
 #include <exception>
 #include <molmra/error.hpp>
 #include <molmra/mesh_io.hpp>
+#include <string>
 #include <string_view>
 
 #include "common.hpp"
@@ -62,11 +63,11 @@ int main(int argc, char** argv) {
         const std::string_view a = argv[i];
         if (a == "--") break;
         if (a.size() > 3 && a.substr(0, 2) == "--" && a.back() == '=') {
+            const std::string name(a.substr(0, a.size() - 1));
             std::fprintf(stderr,
-                         "molmra: error: option %.*s has an empty value (write %.*s=VALUE or "
-                         "%.*s VALUE)\n",
-                         static_cast<int>(a.size() - 1), a.data(), static_cast<int>(a.size() - 1),
-                         a.data(), static_cast<int>(a.size() - 1), a.data());
+                         "molmra: error: option %s has an empty value (write %s=VALUE or %s "
+                         "VALUE; an empty text as %s \"\")\n",
+                         name.c_str(), name.c_str(), name.c_str(), name.c_str());
             return 1;
         }
     }
