@@ -301,6 +301,7 @@ int run(const AnalyzeCli& o) {
     const double t_properties = since(t1);
     say("properties: " + std::to_string(props.size()) + " vertex properties");
     WriteMeshOptions wo;
+    wo.threads = o.global.threads;
     wo.comments.push_back("molmra analyze of " + o.input + ": ses, probe " +
                           std::to_string(o.probe) + " A, radii " + radii_label(st, o.structure));
     for (std::size_t i = 0; i < st.chains.size(); ++i)

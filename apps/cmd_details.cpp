@@ -46,6 +46,7 @@ int run(const DetailsCli& o) {
         }
     }
     WriteMeshOptions w;
+    w.threads = o.global.threads;
     if (o.ascii) w.ply_encoding = PlyEncoding::Ascii;
     w.comments.push_back("molmra detail magnitudes of " + o.input);
     write_mesh(o.output, m, w);

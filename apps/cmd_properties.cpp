@@ -45,6 +45,7 @@ int run(PropertiesCli o) {
     const std::vector<std::string> added = add_properties(
         m, o.structure.empty() ? nullptr : &st, o.structure, o.structure_flags, o.sel, o.global);
     WriteMeshOptions w;
+    w.threads = o.global.threads;
     if (o.ascii) w.ply_encoding = PlyEncoding::Ascii;
     w.comments.push_back("molmra properties of " + o.input +
                          (o.structure.empty() ? std::string() : " with structure " + o.structure));

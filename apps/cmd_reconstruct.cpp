@@ -83,6 +83,7 @@ int run(const ReconstructCli& o) {
     const Mesh m = reconstruct(h, r);
     bar.finish();
     WriteMeshOptions w;
+    w.threads = o.global.threads;
     if (o.ascii) w.ply_encoding = PlyEncoding::Ascii;
     w.comments.push_back("molmra reconstruct level " + std::to_string(o.level) + " of " + o.input);
     write_mesh(o.output, m, w);

@@ -122,6 +122,7 @@ int run(const SurfaceCli& o) {
 
     // The chain table goes into the PLY header: "chain_index K is chain NAME".
     WriteMeshOptions wo;
+    wo.threads = o.global.threads;
     wo.comments.push_back("molmra surface of " + o.input + ": type " + o.type + ", probe " +
                           fmt("%g", o.probe) + " A, spacing " +
                           (o.spacing > 0 ? fmt("%g", o.spacing) + " A" : std::string("default")) +

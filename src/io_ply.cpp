@@ -12,6 +12,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <exception>
 #include <limits>
 #include <molmra/error.hpp>
 #include <molmra/mesh_io.hpp>
@@ -22,6 +23,7 @@
 #include <vector>
 
 #include "io_detail.hpp"
+#include "threads.hpp"
 
 namespace molmra::io_detail {
 
@@ -1173,34 +1175,76 @@ void write_ply(const std::string& path, const Mesh& mesh, const WriteMeshOptions
         (enc == PlyEncoding::BinaryBigEndian) != (std::endian::native == std::endian::big);
     std::size_t record = 0;
     for (const OutProp& p : props) record += type_size(p.type);
-    // The records, through one reused buffer of 4 MiB: a buffer of the whole file would be
-    // hundreds of megabytes of fresh memory for a large surface, touched once.
+    // The records in pieces of about 4 MiB (vertices, then faces), formatted by the threads
+    // into two banks of buffers: while one bank goes to the sink, in order, on one thread,
+    // the others fill the next bank. A buffer of the whole file would be hundreds of
+    // megabytes of fresh memory for a large surface, touched once.
     constexpr std::size_t kChunk = std::size_t{4} << 20;
-    std::vector<unsigned char> buf(kChunk + std::max<std::size_t>(record, 13));
-    unsigned char* q = buf.data();
-    auto flush_if_full = [&](bool last) {
-        const std::size_t n = static_cast<std::size_t>(q - buf.data());
-        if (n >= kChunk || (last && n > 0)) {
-            sink(reinterpret_cast<const char*>(buf.data()), n);
-            q = buf.data();
+    constexpr std::size_t kFaceRecord = 13;
+    const std::size_t per_vertex_piece =
+        std::max<std::size_t>(1, kChunk / std::max<std::size_t>(record, 1));
+    const std::size_t per_face_piece = kChunk / kFaceRecord;
+    const std::size_t vertex_pieces = (nv + per_vertex_piece - 1) / per_vertex_piece;
+    const std::size_t pieces = vertex_pieces + (faces.size() + per_face_piece - 1) / per_face_piece;
+    // Piece k into `dst`; returns its size in bytes.
+    auto format_piece = [&](std::size_t k, unsigned char* dst) -> std::size_t {
+        unsigned char* q = dst;
+        if (k < vertex_pieces) {
+            const std::size_t a = k * per_vertex_piece, b = std::min(nv, a + per_vertex_piece);
+            for (std::size_t v = a; v < b; ++v)
+                for (const OutProp& p : props) {
+                    const Attribute& at = attrs[p.attr];
+                    store_value(q, p.type,
+                                at.data[v * static_cast<std::size_t>(at.width) +
+                                        static_cast<std::size_t>(p.comp)],
+                                swap);
+                }
+        } else {
+            const std::size_t a = (k - vertex_pieces) * per_face_piece,
+                              b = std::min(faces.size(), a + per_face_piece);
+            for (std::size_t f = a; f < b; ++f) {
+                *q++ = 3;
+                // int and uint share the bit pattern below 2^31
+                for (Index i : faces[f]) store(q, i, swap);
+            }
         }
+        return static_cast<std::size_t>(q - dst);
     };
-    for (std::size_t v = 0; v < nv; ++v) {
-        for (const OutProp& p : props) {
-            const Attribute& at = attrs[p.attr];
-            store_value(
-                q, p.type,
-                at.data[v * static_cast<std::size_t>(at.width) + static_cast<std::size_t>(p.comp)],
-                swap);
+    const int nt = static_cast<int>(
+        std::min<std::size_t>(static_cast<std::size_t>(detail::thread_count(options.threads)),
+                              std::max<std::size_t>(pieces, 1)));
+    const std::size_t bank = static_cast<std::size_t>(nt);
+    const std::size_t room = std::max(per_vertex_piece * record, per_face_piece * kFaceRecord);
+    std::vector<std::vector<unsigned char>> buf(2 * bank);
+    std::vector<std::size_t> used(2 * bank, 0);
+    std::exception_ptr failed;
+    const std::size_t rounds = (pieces + bank - 1) / bank;
+    // Round r formats the pieces r * bank ... into bank r % 2 and sinks those of round r - 1.
+    for (std::size_t r = 0; r <= rounds && !failed; ++r) {
+        const std::size_t sink_from = ((r + 1) % 2) * bank, fill_from = (r % 2) * bank;
+        const std::size_t first = r * bank, count = r < rounds ? std::min(bank, pieces - first) : 0;
+#pragma omp parallel num_threads(nt)
+        {
+#pragma omp single nowait
+            if (r > 0) {
+                try {
+                    for (std::size_t i = 0; i < bank; ++i)
+                        if (used[sink_from + i])
+                            sink(reinterpret_cast<const char*>(buf[sink_from + i].data()),
+                                 used[sink_from + i]);
+                } catch (...) {
+                    failed = std::current_exception();
+                }
+            }
+#pragma omp for schedule(dynamic, 1)
+            for (std::size_t i = 0; i < bank; ++i) {
+                std::vector<unsigned char>& b = buf[fill_from + i];
+                if (i < count && b.size() < room) b.resize(room);
+                used[fill_from + i] = i < count ? format_piece(first + i, b.data()) : 0;
+            }
         }
-        flush_if_full(false);
     }
-    for (const Face& f : faces) {
-        *q++ = 3;
-        for (Index i : f) store(q, i, swap);  // int and uint share the bit pattern below 2^31
-        flush_if_full(false);
-    }
-    flush_if_full(true);
+    if (failed) std::rethrow_exception(failed);
 }
 
 }  // namespace molmra::io_detail

@@ -24,6 +24,7 @@
 #include <string>
 #include <vector>
 
+#include "../src/io_detail.hpp"
 #include "test_util.hpp"
 
 namespace fs = std::filesystem;
@@ -330,6 +331,45 @@ TEST(MeshIoFile, PlyStreamsInPiecesAndLeavesNothingOnError) {
         label.data[v] = static_cast<double>(v % 1000) - 500.0;
     write_mesh(p, m);
     EXPECT_GT(fs::file_size(p), std::size_t{8} << 20);
+    // The pieces are formatted by the threads in rounds: the same bytes for any count, in
+    // both binary encodings.
+    const std::string bytes = read_file_bytes(p);
+    for (PlyEncoding enc : {PlyEncoding::BinaryLittleEndian, PlyEncoding::BinaryBigEndian}) {
+        std::string first;
+        for (int threads : {1, 2, 3, 7}) {
+            WriteMeshOptions w;
+            w.ply_encoding = enc;
+            w.threads = threads;
+            std::string name = "t";
+            name += std::to_string(threads);
+            name += ".ply";
+            const std::string q = dir.file(name);
+            write_mesh(q, m, w);
+            const std::string b = read_file_bytes(q);
+            if (threads == 1)
+                first = b;
+            else
+                EXPECT_TRUE(b == first) << threads << " threads";
+            if (enc == PlyEncoding::BinaryLittleEndian) {
+                EXPECT_TRUE(b == bytes) << threads;
+            }
+            fs::remove(q);
+        }
+    }
+    // A sink that fails (a full disk) while other threads format: the error comes out of
+    // the writer, from any thread count.
+    for (int threads : {1, 2, 3}) {
+        WriteMeshOptions w;
+        w.threads = threads;
+        int calls = 0;
+        EXPECT_THROW(io_detail::write_ply(p, m, w,
+                                          [&](const char*, std::size_t) {
+                                              if (++calls == 3) fail<IoError>(p, ": disk full");
+                                          }),
+                     IoError)
+            << threads;
+        EXPECT_EQ(calls, 3) << threads;
+    }
     const Mesh r = read_mesh(p);
     ASSERT_EQ(r.num_vertices(), m.num_vertices());
     ASSERT_EQ(r.faces(), m.faces());

@@ -64,6 +64,9 @@ struct WriteMeshOptions {
     PlyEncoding ply_encoding = PlyEncoding::BinaryLittleEndian;
     /// Comment lines written to the PLY header.
     std::vector<std::string> comments;
+    /// Threads formatting binary PLY records (0: all available); the bytes do not depend
+    /// on it.
+    int threads = 0;
 };
 
 /// Writes a mesh atomically. PLY writes every attribute back (as read, see read_mesh) with
