@@ -1210,12 +1210,16 @@ void write_ply(const std::string& path, const Mesh& mesh, const WriteMeshOptions
         }
         return static_cast<std::size_t>(q - dst);
     };
+    // The file is written by one thread: more than four formatting it gain nothing.
     const int nt = static_cast<int>(
-        std::min<std::size_t>(static_cast<std::size_t>(detail::thread_count(options.threads)),
-                              std::max<std::size_t>(pieces, 1)));
+        std::min<std::size_t>({static_cast<std::size_t>(detail::thread_count(options.threads)), 4,
+                               std::max<std::size_t>(pieces, 1)}));
     const std::size_t bank = static_cast<std::size_t>(nt);
-    const std::size_t room = std::max(per_vertex_piece * record, per_face_piece * kFaceRecord);
-    std::vector<std::vector<unsigned char>> buf(2 * bank);
+    // Every buffer is allocated here, outside the parallel rounds (an exception must not
+    // leave them), and no larger than the largest piece.
+    const std::size_t room = std::max(std::min(nv, per_vertex_piece) * record,
+                                      std::min(faces.size(), per_face_piece) * kFaceRecord);
+    std::vector<std::vector<unsigned char>> buf(2 * bank, std::vector<unsigned char>(room));
     std::vector<std::size_t> used(2 * bank, 0);
     std::exception_ptr failed;
     const std::size_t rounds = (pieces + bank - 1) / bank;
@@ -1237,11 +1241,9 @@ void write_ply(const std::string& path, const Mesh& mesh, const WriteMeshOptions
                 }
             }
 #pragma omp for schedule(dynamic, 1)
-            for (std::size_t i = 0; i < bank; ++i) {
-                std::vector<unsigned char>& b = buf[fill_from + i];
-                if (i < count && b.size() < room) b.resize(room);
-                used[fill_from + i] = i < count ? format_piece(first + i, b.data()) : 0;
-            }
+            for (std::size_t i = 0; i < bank; ++i)
+                used[fill_from + i] =
+                    i < count ? format_piece(first + i, buf[fill_from + i].data()) : 0;
         }
     }
     if (failed) std::rethrow_exception(failed);
