@@ -345,38 +345,32 @@ int run(const AnalyzeCli& o) {
         write_mesh(dir.file(name + ".ply"), m, w);
         written.push_back(name + ".ply");
     };
+    // An output for a level beyond the hierarchy (k > last) is skipped and listed.
+    auto beyond = [&](const char* name, int k, int last) {
+        if (k <= last) return false;
+        skipped.push_back(name + std::to_string(k));
+        return true;
+    };
     for (int k : o.levels) {
-        if (k > K) {
-            skipped.push_back("level_" + std::to_string(k));
-            continue;
-        }
+        if (beyond("level_", k, K)) continue;
         ReconstructOptions r;
         r.level = k;
         write_reconstruction("level_" + std::to_string(k), r);
     }
     for (int L : o.lowpass) {
-        if (L > K) {
-            skipped.push_back("lowpass_" + std::to_string(L));
-            continue;
-        }
+        if (beyond("lowpass_", L, K)) continue;
         ReconstructOptions r;
         r.gains = lowpass_gains(K, L);
         write_reconstruction("lowpass_" + std::to_string(L), r);
     }
     for (int L : o.highpass) {
-        if (L > K) {
-            skipped.push_back("highpass_" + std::to_string(L));
-            continue;
-        }
+        if (beyond("highpass_", L, K)) continue;
         ReconstructOptions r;
         r.gains = highpass_gains(K, L);
         write_reconstruction("highpass_" + std::to_string(L), r);
     }
     for (int k : o.details) {
-        if (k >= K) {
-            skipped.push_back("details_" + std::to_string(k));
-            continue;
-        }
+        if (beyond("details_", k, K - 1)) continue;
         ReconstructOptions r;
         r.threads = o.global.threads;
         const Mesh m = detail_map(h, k, r);

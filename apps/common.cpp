@@ -57,13 +57,12 @@ CLI::Validator number_in(double lo, double hi) {
     want += buf;
     return CLI::Validator(
         [lo, hi, want](std::string& text) -> std::string {
-            const std::string_view t = strip_plus(text);
-            double v = 0.0;
-            const auto [end, ec] = std::from_chars(t.data(), t.data() + t.size(), v);
-            if (t.empty() || ec != std::errc() || end != t.data() + t.size() || !std::isfinite(v) ||
-                v < lo || v > hi)
-                return "'" + text + "' is not " + want;
-            return {};
+            try {
+                const double v = parse_number(text, "");
+                if (v >= lo && v <= hi) return {};
+            } catch (const InvalidArgument&) {  // not a finite number
+            }
+            return "'" + text + "' is not " + want;
         },
         want);
 }
@@ -147,7 +146,7 @@ std::string mesh_extension(const std::string& path) {
     std::string p = path;
     std::transform(p.begin(), p.end(), p.begin(),
                    [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-    if (p.size() > 3 && p.compare(p.size() - 3, 3, ".gz") == 0) p.resize(p.size() - 3);
+    if (has_gz_suffix(p)) p.resize(p.size() - 3);
     const auto dot = p.find_last_of('.');
     const auto slash = p.find_last_of('/');
     if (dot == std::string::npos || (slash != std::string::npos && dot < slash)) return "";

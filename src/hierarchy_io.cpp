@@ -381,8 +381,9 @@ std::string serialize_valid(const Hierarchy& h, Writer& w) {
 
 }  // namespace
 
-std::string serialize_hierarchy(const Hierarchy& h) {
-    validate(h, "serialize_hierarchy");
+namespace {
+// The file's bytes in memory, of a hierarchy already validated.
+std::string serialize_validated(const Hierarchy& h) {
     std::string out;
     out.reserve(file_size(h));
     Writer w([&](const char* p, std::size_t n) { out.append(p, n); });
@@ -394,12 +395,18 @@ std::string serialize_hierarchy(const Hierarchy& h) {
                       file_size(h), " expected");
     return out;
 }
+}  // namespace
+
+std::string serialize_hierarchy(const Hierarchy& h) {
+    validate(h, "serialize_hierarchy");
+    return serialize_validated(h);
+}
 
 void write_hierarchy(const std::string& path, const Hierarchy& h) {
     validate(h, path);
     if (io_detail::ends_with_ci(path, ".gz")) {
         // gzip cannot go back to write the table after the data: the file is made in memory.
-        const std::string bytes = serialize_hierarchy(h);
+        const std::string bytes = serialize_validated(h);
         io_detail::write_streamed(
             path, [&](const io_detail::ByteSink& sink) { sink(bytes.data(), bytes.size()); });
         return;
