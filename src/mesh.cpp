@@ -255,8 +255,12 @@ TopologyReport analyze(const Mesh& mesh) {
 
 namespace {
 
+// The largest valence that certify_closed_manifold() checks itself (it scans a vertex's
+// half-edges pairwise): higher valences, rare on meshes that pass, go to the full analysis.
+constexpr Index kMaxValence = 64;
+
 // Vertex v of certify_closed_manifold(): finite, and its link one cycle of length at least 3,
-// from v's own entries only. The walk b -> c (each entry: face (v, b, c)) from the first
+// from v's own faces only. The walk b -> c (each entry: face (v, b, c)) from the first
 // entry's b, taking the first entry whose b is the current vertex, must first come back after
 // exactly n steps (n entries). Then the n vertices it passes are distinct (a repeat would trap
 // the walk in a loop without the start), so the n entries have distinct b's: v -> b occurs
@@ -264,12 +268,18 @@ namespace {
 // occurs once among v's faces, and every face with the edge b -> v holds v. So every half-edge
 // at v has exactly one twin, and v's faces form one fan.
 bool vertex_link_ok(const Mesh& mesh, const std::vector<Index>& start,
-                    const detail::FillVector<std::array<Index, 2>>& out, Index v) {
+                    const detail::FillVector<Index>& around, Index v) {
     if (!mesh.position(v).allFinite()) return false;
     const Index s = start[v], n = start[v + 1] - s;
     if (n == 0) return true;
     if (n < 3) return false;
-    const std::array<Index, 2>* he = out.data() + s;
+    // The entries (b, c) of v's faces (v, b, c), at most kMaxValence of them.
+    std::array<Index, 2> he[kMaxValence];
+    for (Index k = 0; k < n; ++k) {
+        const Face& f = mesh.faces()[around[s + k]];
+        const int e = f[0] == v ? 0 : (f[1] == v ? 1 : 2);
+        he[k] = {f[(e + 1) % 3], f[(e + 2) % 3]};
+    }
     const Index first = he[0][0];
     Index cur = first, steps = 0;
     do {
@@ -288,8 +298,9 @@ bool vertex_link_ok(const Mesh& mesh, const std::vector<Index>& start,
 
 // A certificate that a mesh is a closed, consistently oriented 2-manifold without degenerate
 // or duplicate faces or non-finite positions, in O(F) without sorting (the common case of
-// validate(), which then needs no full analyze()). Per vertex, its outgoing half-edges
-// (target, the face's third vertex) in CSR form. The link of each vertex (b -> c for each face
+// validate(), which then needs no full analyze()). Per vertex, its faces in CSR form (4 bytes
+// per corner: the mesh's largest array but one, on the ribosome's 10 million faces, so the
+// smallest form). The link of each vertex (b -> c for each face
 // (a, b, c)) must be one cycle (one fan) of length at least 3 (a 2-cycle is a pair of opposite
 // faces on the same three vertices, a duplicate); then every directed half-edge a->b occurs
 // once and its twin b->a occurs (closed, manifold, consistent edges; see vertex_link_ok()).
@@ -298,24 +309,20 @@ bool vertex_link_ok(const Mesh& mesh, const std::vector<Index>& start,
 bool certify_closed_manifold(const Mesh& mesh, bool require_no_isolated, int threads) {
     const Index nv = mesh.num_vertices();
     const std::vector<Face>& faces = mesh.faces();
-    if (faces.empty()) return false;
+    if (faces.empty() || faces.size() >= kInvalid) return false;  // face ids are Index
     for (const Face& f : faces)
         if (f[0] >= nv || f[1] >= nv || f[2] >= nv) return false;
-    // Per vertex, its outgoing half-edges (target, the face's third vertex).
+    // Per vertex, its faces.
     const int nt = detail::thread_count(threads);
     std::vector<Index> start;
-    detail::FillVector<std::array<Index, 2>> out;
+    detail::FillVector<Index> around;
     detail::build_rows(
         nv,
         [&](auto&& emit) {
-            for (const Face& f : faces)
-                for (int e = 0; e < 3; ++e)
-                    emit(f[e], std::array<Index, 2>{f[(e + 1) % 3], f[(e + 2) % 3]});
+            for (std::size_t k = 0; k < faces.size(); ++k)
+                for (int e = 0; e < 3; ++e) emit(faces[k][e], static_cast<Index>(k));
         },
-        start, out, nt);
-    // The checks scan each vertex's half-edges pairwise: high-valence vertices (rare on
-    // meshes that pass) go to the full analysis instead.
-    constexpr Index kMaxValence = 64;
+        start, around, nt);
     for (Index v = 0; v < nv; ++v) {
         const Index valence = start[v + 1] - start[v];
         if ((valence == 0 && require_no_isolated) || valence > kMaxValence) return false;
@@ -338,7 +345,7 @@ bool certify_closed_manifold(const Mesh& mesh, bool require_no_isolated, int thr
         // Each vertex's half-edges and link, independently of the others.
 #pragma omp parallel for schedule(static, 4096) num_threads(nt) reduction(&& : ok)
     for (Index v = 0; v < nv; ++v)
-        if (ok && !vertex_link_ok(mesh, start, out, v)) ok = false;
+        if (ok && !vertex_link_ok(mesh, start, around, v)) ok = false;
     return ok;
 }
 

@@ -219,31 +219,35 @@ void add_face_sums(const MeshEditor& ed, const std::vector<Index>& comp_of,
         }
 }
 
+// A quad of the dual mesh: the dual vertices of the four cells around a crossing lattice edge
+// and that edge (key * 2 + whether its lower end is inside). 24 bytes: there is about one per
+// dual vertex (5.4 million on the ribosome).
+struct DualQuad {
+    std::uint32_t v[4];
+    std::uint64_t code;
+    std::uint64_t ekey() const { return code >> 1; }
+    bool low_inside() const { return (code & 1) != 0; }
+};
+
 struct BlockOut {
     std::vector<std::uint64_t> key;
     std::vector<Vec3> pos;
     std::vector<std::array<std::uint32_t, 3>> tri;
     // Dual contouring: per dual vertex (one per marching-cubes polygon of a cell) the mean of
-    // its polygon's crossing points, projected, and one of its crossing lattice edges (for
-    // the projection's fallback); per crossing cell edge on a block face a record (lattice
-    // edge key * 8 + position of the cell around the edge * 2 + whether the edge's lower end
-    // is inside) with the block-local dual vertex; per cell face crossed twice by one polygon
+    // its polygon's crossing points, projected; per crossing cell edge on a block face a record
+    // (lattice edge key * 8 + position of the cell around the edge * 2 + whether the edge's lower
+    // end is inside) with the block-local dual vertex; per cell face crossed twice by one polygon
     // its key (global lattice point * 3 + normal axis).
-    std::vector<std::uint64_t> dedge, dface;
+    std::vector<std::uint64_t> dface;
     std::vector<Vec3> dpos;
     std::vector<std::pair<std::uint64_t, std::uint32_t>> rec;
-    // Quads of the lattice edges whose four cells are all in one block, made in the block:
-    // block-local dual vertices (counter-clockwise about +a), the edge key and whether its
-    // lower end is inside. Records are kept for the other edges only.
-    struct Quad {
-        std::uint32_t v[4];
-        std::uint64_t ekey;
-        bool low_inside;
-    };
-    std::vector<Quad> quad;
-    // Dual vertices are projected in their block (the balls near it are in cache): their
-    // features and the largest distance left.
-    std::vector<detail::Feature> dfeat;
+    // Quads of the lattice edges whose four cells are all in one block, made in the block
+    // (block-local dual vertices, counter-clockwise about +a). Records are kept for the other
+    // edges only.
+    std::vector<DualQuad> quad;
+    // Dual vertices are projected in their block (the balls near it are in cache): the
+    // largest distance left. (They carry no features: the dual mesher is for SES and Gaussian
+    // surfaces, whose projection gives none.)
     double max_err = 0.0;
     // Room for `share` blocks at the rate of the `done` blocks so far, and a quarter more:
     // the arrays then grow once early instead of doubling all along (each doubling copies
@@ -257,12 +261,10 @@ struct BlockOut {
         room(key);
         room(pos);
         room(tri);
-        room(dedge);
         room(dface);
         room(dpos);
         room(rec);
         room(quad);
-        room(dfeat);
     }
 };
 
@@ -300,9 +302,11 @@ private:
     // Contours one block of the lattice (defined below).
     class BlockContour;
     // Dual contouring of the cells of one block (local lattice values @p vals); @p cells
-    // receives the local index of each new dual vertex's cell (its lower corner's point).
+    // receives the local index of each new dual vertex's cell (its lower corner's point),
+    // @p edges one of its polygon's crossing lattice edges (for the projection's fallback).
     void dual_cells(const std::int64_t o[3], const int n[3], const std::vector<double>& vals,
-                    BlockOut& out, std::vector<std::int32_t>& cells) const;
+                    BlockOut& out, std::vector<std::int32_t>& cells,
+                    std::vector<std::uint64_t>& edges) const;
     // The ball lists of a block (BlockContour::start), for the SES queries of points near it:
     // `shell` holds every ball whose sphere passes within hd + p + max(clamp, 1) of the
     // centre, `near` every ball within hd + clamp of it.
@@ -573,8 +577,9 @@ private:
     // SES: the feature of a boundary point near the point (from its own query, or from the
     // neighbour that proved its sign): candidates for projecting the dual vertices.
     std::vector<Feature> pfeat;
-    std::vector<Box> mixed;  // boxes whose points are all evaluated
-    std::vector<std::int32_t> dcell;
+    std::vector<Box> mixed;            // boxes whose points are all evaluated
+    std::vector<std::int32_t> dcell;   // per dual vertex of the block: its cell
+    std::vector<std::uint64_t> dedge;  // and one of its crossing lattice edges
 };
 
 // Block geometry and ball lists; false if the block holds no surface.
@@ -658,7 +663,8 @@ void Surfacer::BlockContour::run(std::uint64_t block, BlockOut& out) {
     if (S.dual_) {
         const std::size_t first = out.dpos.size();
         dcell.clear();
-        S.dual_cells(o, n, vals, out, dcell);
+        dedge.clear();
+        S.dual_cells(o, n, vals, out, dcell, dedge);
         place_dual_vertices(out, first);
         return;
     }
@@ -1025,16 +1031,14 @@ void Surfacer::BlockContour::place_dual_vertices(BlockOut& out, std::size_t firs
             }
             if (got) {
                 out.dpos[v] = zb;
-                out.dfeat.push_back(Feature{});
                 continue;
             }
         }
         Vec3 edge[2];
-        S.edge_ends(out.dedge[v], edge);
+        S.edge_ends(dedge[v - first], edge);
         Feature f;
         double e;
         out.dpos[v] = S.project(out.dpos[v], f, e, edge, ses ? &balls : nullptr);
-        out.dfeat.push_back(f);
         out.max_err = std::max(out.max_err, e);
     }
 }
@@ -1119,7 +1123,8 @@ void Surfacer::BlockContour::marching_tetrahedra(BlockOut& out) {
 // polygon gives one dual vertex, and each crossing lattice edge later gives one quad of the
 // dual vertices of the four cells around it.
 void Surfacer::dual_cells(const std::int64_t o[3], const int n[3], const std::vector<double>& vals,
-                          BlockOut& out, std::vector<std::int32_t>& cells) const {
+                          BlockOut& out, std::vector<std::int32_t>& cells,
+                          std::vector<std::uint64_t>& edges) const {
     // Cube edge e = 4 a + (bit b) + 2 (bit c) along axis a, b = a + 1, c = a + 2 (mod 3),
     // from corner lo (bit a clear) to lo | (1 << a); corners are bit masks x = 1, y = 2, z = 4.
     struct EdgeDef {
@@ -1229,7 +1234,7 @@ void Surfacer::dual_cells(const std::int64_t o[3], const int n[3], const std::ve
             ++cnt[r];
             const std::uint64_t g = lattice_key(p0, p1, p2);
             const std::uint64_t ekey = g * 8 + (std::uint64_t{1} << ed.a);
-            if (r == e) out.dedge.push_back(ekey);
+            if (r == e) edges.push_back(ekey);
             // Position of the cell around the edge: (bit b, bit c) of the edge's lower
             // corner (1,1) -> 0, (0,1) -> 1, (0,0) -> 2, (1,0) -> 3 (counter-clockwise
             // about +a).
@@ -1280,7 +1285,7 @@ void Surfacer::dual_cells(const std::int64_t o[3], const int n[3], const std::ve
                     cbc[b] += 1;
                     cbc[c] += 1;
                     if (cbc[b] >= n[b] || cbc[c] >= n[c]) continue;  // made from records
-                    BlockOut::Quad qd;
+                    DualQuad qd;
                     qd.v[0] = static_cast<std::uint32_t>(v0);
                     qd.v[1] = static_cast<std::uint32_t>(
                         cev[static_cast<std::size_t>(cidx(cb[0], cb[1], cb[2]) * 12 + 4 * a + 2)]);
@@ -1291,9 +1296,9 @@ void Surfacer::dual_cells(const std::int64_t o[3], const int n[3], const std::ve
                     // The edge's lower end: corner (bits b, c set) of the position-0 cell.
                     const int lo = (1 << b) | (1 << c);
                     const int pi = i + (lo & 1), pj = j + ((lo >> 1) & 1), pk = k + ((lo >> 2) & 1);
-                    qd.low_inside = vals[lattice_index(pi, pj, pk)] < 0;
+                    const bool low_inside = vals[lattice_index(pi, pj, pk)] < 0;
                     const std::uint64_t g = lattice_key(o[0] + pi, o[1] + pj, o[2] + pk);
-                    qd.ekey = g * 8 + (std::uint64_t{1} << a);
+                    qd.code = ((g * 8 + (std::uint64_t{1} << a)) << 1) | (low_inside ? 1u : 0u);
                     out.quad.push_back(qd);
                 }
 }
@@ -1742,16 +1747,15 @@ Mesh Surfacer::run(SurfaceReport* report) {
     std::vector<Vec3> P;
     std::vector<std::uint64_t> vkey;
     std::vector<Face> F;
-    // Dual contouring: one polygon per crossing lattice edge (the dual vertices of the four
-    // cells around it, counter-clockwise seen from outside), with its edge key and which end
-    // is inside; a fifth vertex is inserted where two polygons would share two edges.
+    // Dual contouring: one quad per crossing lattice edge (the dual vertices of the four
+    // cells around it, counter-clockwise seen from outside). Where two quads would share two
+    // edges, a vertex is inserted: those few become polygons, kept apart (`grown`).
     struct Poly {
         Index v[8];  // the four cells' vertices, and up to one inserted vertex per side
         int n;
-        std::uint64_t ekey;
-        bool low_inside;
     };
-    detail::FillVector<Poly> polys;      // resize() leaves them to the parallel fill
+    detail::FillVector<DualQuad> polys;               // resize() leaves them to the parallel fill
+    std::vector<std::pair<std::size_t, Poly>> grown;  // by quad index, once mended
     std::vector<std::uint64_t> doubled;  // faces crossed twice by one polygon on both sides
     std::size_t doubled_split = 0;
     std::vector<Feature> feat;  // per vertex: the feature of the exact surface it lies on
@@ -1829,7 +1833,7 @@ Mesh Surfacer::run(SurfaceReport* report) {
             }
         }
         P.resize(nd);
-        feat.resize(nd);
+        feat.assign(nd, Feature{});  // none on SES and Gaussian surfaces (see BlockOut)
         std::size_t nq = 0;
         for (const BlockOut& b : outs) nq += b.quad.size();
         polys.reserve(nq + nr / 4);
@@ -1843,16 +1847,13 @@ Mesh Surfacer::run(SurfaceReport* report) {
 #pragma omp parallel for schedule(dynamic, 256) num_threads(threads_)
             for (std::size_t b = 0; b < blocks.size(); ++b) {
                 const std::size_t t = static_cast<std::size_t>(blk_thread[b]);
-                const std::vector<BlockOut::Quad>& qs = outs[t].quad;
+                const std::vector<DualQuad>& qs = outs[t].quad;
                 for (std::size_t q = 0; q < blk_qcount[b]; ++q) {
-                    const BlockOut::Quad& qd = qs[blk_qstart[b] + q];
-                    Poly& pl = polys[qoff[b] + q];
-                    pl = Poly{};
-                    pl.n = 4;
-                    pl.ekey = qd.ekey;
-                    pl.low_inside = qd.low_inside;
+                    const DualQuad& qd = qs[blk_qstart[b] + q];
+                    DualQuad& pl = polys[qoff[b] + q];
+                    pl.code = qd.code;
                     for (int c = 0; c < 4; ++c)
-                        pl.v[pl.low_inside ? c : 3 - c] = remap[toff[t] + qd.v[c]];
+                        pl.v[qd.low_inside() ? c : 3 - c] = remap[toff[t] + qd.v[c]];
                 }
             }
         }
@@ -1866,10 +1867,7 @@ Mesh Surfacer::run(SurfaceReport* report) {
                 const BlockOut& b = outs[t];
                 const std::size_t off = toff[t];
 #pragma omp parallel for schedule(static) num_threads(threads_)
-                for (std::size_t v = 0; v < b.dpos.size(); ++v) {
-                    P[remap[off + v]] = b.dpos[v];
-                    feat[remap[off + v]] = b.dfeat[v];
-                }
+                for (std::size_t v = 0; v < b.dpos.size(); ++v) P[remap[off + v]] = b.dpos[v];
 #pragma omp parallel for schedule(static) num_threads(threads_)
                 for (std::size_t r = 0; r < b.rec.size(); ++r)
                     recs[roff + r] = {b.rec[r].first, remap[off + b.rec[r].second]};
@@ -1894,13 +1892,11 @@ Mesh Surfacer::run(SurfaceReport* report) {
             const std::uint64_t ekey = recs[q].first >> 3;
             bool ok = (recs[q + 3].first >> 3) == ekey &&
                       (q + 4 == recs.size() || (recs[q + 4].first >> 3) != ekey);
-            Poly& pl = polys[nq0 + g];
-            pl = Poly{};
-            pl.n = 4;
-            pl.ekey = ekey;
-            pl.low_inside = (recs[q].first & 1) != 0;
+            DualQuad& pl = polys[nq0 + g];
+            const bool low_inside = (recs[q].first & 1) != 0;
+            pl.code = (ekey << 1) | (low_inside ? 1u : 0u);
             for (int c = 0; c < 4; ++c)
-                pl.v[pl.low_inside ? c : 3 - c] = recs[q + static_cast<std::size_t>(c)].second;
+                pl.v[low_inside ? c : 3 - c] = recs[q + static_cast<std::size_t>(c)].second;
             bad_edges += ok ? 0 : 1;
         }
         if (bad_edges)
@@ -1965,20 +1961,34 @@ Mesh Surfacer::run(SurfaceReport* report) {
         std::vector<std::pair<std::uint64_t, std::size_t>> where;
         if (!need.empty())
             for (std::size_t q = 0; q < polys.size(); ++q)
-                if (std::binary_search(need.begin(), need.end(), polys[q].ekey))
-                    where.emplace_back(polys[q].ekey, q);
+                if (std::binary_search(need.begin(), need.end(), polys[q].ekey()))
+                    where.emplace_back(polys[q].ekey(), q);
         std::sort(where.begin(), where.end());
+        grown.reserve(2 * doubled.size());  // no reallocation: find_poly() gives pointers
+        // The polygon of a lattice edge (its quad, copied to `grown` when first mended).
         auto find_poly = [&](std::uint64_t ekey) -> Poly* {
             auto it =
                 std::lower_bound(where.begin(), where.end(), std::make_pair(ekey, std::size_t{0}));
-            return it != where.end() && it->first == ekey ? &polys[it->second] : nullptr;
+            if (it == where.end() || it->first != ekey) return nullptr;
+            for (auto& [q, pl] : grown)
+                if (q == it->second) return &pl;
+            Poly pl{};
+            pl.n = 4;
+            std::copy(polys[it->second].v, polys[it->second].v + 4, pl.v);
+            grown.emplace_back(it->second, pl);
+            return &grown.back().second;
         };
         for (std::uint64_t fk : doubled) {
             std::uint64_t fe[3];
             face_edges(fk, fe);
             const std::uint64_t e0 = fe[0], e1 = fe[1], e3 = fe[2];
+            const auto low_inside = [&](std::uint64_t ekey) {
+                auto it = std::lower_bound(where.begin(), where.end(),
+                                           std::make_pair(ekey, std::size_t{0}));
+                return polys[it->second].low_inside();
+            };
             Poly* q0 = find_poly(e0);
-            Poly* q1 = q0 ? find_poly(q0->low_inside ? e3 : e1) : nullptr;  // around f00 / f10
+            Poly* q1 = q0 ? find_poly(low_inside(e0) ? e3 : e1) : nullptr;  // around f00 / f10
             if (!q0 || !q1)
                 fail<Error>(Surfacer::where(),
                             ": internal error: a face crossed twice has no quads; please "
@@ -2021,38 +2031,55 @@ Mesh Surfacer::run(SurfaceReport* report) {
         }
         // Quads split along the diagonal that gives the better triangles, facing outward
         // (the normal along the lattice edge from its inside to its outside end).
-        // Each polygon gives n - 2 faces at its own offset (in parallel, same order).
-        std::vector<std::size_t> foff(polys.size() + 1, 0);
-        for (std::size_t q = 0; q < polys.size(); ++q)
-            foff[q + 1] = foff[q] + static_cast<std::size_t>(polys[q].n - 2);
-        F.resize(foff.back());
-#pragma omp parallel for schedule(static, 4096) num_threads(threads_)
-        for (std::size_t q = 0; q < polys.size(); ++q) {
-            const Poly& pl = polys[q];
-            Face* out = F.data() + foff[q];
-            const int axis = (pl.ekey % 8) == 1 ? 0 : ((pl.ekey % 8) == 2 ? 1 : 2);
-            auto score = [&](Index x, Index y, Index z) {
-                const Vec3 nrm = (P[y] - P[x]).cross(P[z] - P[x]);
-                const double s = detail::triangle_min_sine(P[x], P[y], P[z]);
-                return (pl.low_inside ? nrm[axis] : -nrm[axis]) > 0 ? s : s - 2.0;
-            };
-            if (pl.n == 4) {
-                const Index* w = pl.v;
-                const double s1 = std::min(score(w[0], w[1], w[2]), score(w[0], w[2], w[3]));
-                const double s2 = std::min(score(w[0], w[1], w[3]), score(w[1], w[2], w[3]));
-                if (s1 >= s2) {
-                    out[0] = {w[0], w[1], w[2]};
-                    out[1] = {w[0], w[2], w[3]};
-                } else {
-                    out[0] = {w[0], w[1], w[3]};
-                    out[1] = {w[1], w[2], w[3]};
+        // Each quad gives 2 faces, each polygon n - 2, at its own offset (in parallel, same
+        // order): quad q's faces start at 2 q plus the extra faces of the polygons before it.
+        std::sort(grown.begin(), grown.end(),
+                  [](const auto& a, const auto& b) { return a.first < b.first; });
+        std::vector<std::size_t> extra(grown.size() + 1, 0);  // before each polygon
+        for (std::size_t g = 0; g < grown.size(); ++g)
+            extra[g + 1] = extra[g] + static_cast<std::size_t>(grown[g].second.n - 4);
+        F.resize(2 * polys.size() + extra.back());
+        constexpr std::size_t kRun = 4096;
+        const std::size_t runs = (polys.size() + kRun - 1) / kRun;
+#pragma omp parallel for schedule(static) num_threads(threads_)
+        for (std::size_t r = 0; r < runs; ++r) {
+            const std::size_t qend = std::min(polys.size(), (r + 1) * kRun);
+            std::size_t g = static_cast<std::size_t>(
+                std::lower_bound(grown.begin(), grown.end(), r * kRun,
+                                 [](const auto& a, std::size_t q) { return a.first < q; }) -
+                grown.begin());
+            for (std::size_t q = r * kRun; q < qend; ++q) {
+                Face* out = F.data() + 2 * q + extra[g];
+                if (g < grown.size() && grown[g].first == q) {
+                    // A fan from the first inserted vertex.
+                    const Poly& pl = grown[g++].second;
+                    int c = 0;
+                    while (pl.v[c] < static_cast<Index>(nv)) ++c;
+                    for (int t = 1; t + 1 < pl.n; ++t)
+                        out[t - 1] = {pl.v[c], pl.v[(c + t) % pl.n], pl.v[(c + t + 1) % pl.n]};
+                    continue;
                 }
-            } else {
-                // A fan from the first inserted vertex.
-                int c = 0;
-                while (pl.v[c] < static_cast<Index>(nv)) ++c;
-                for (int t = 1; t + 1 < pl.n; ++t)
-                    out[t - 1] = {pl.v[c], pl.v[(c + t) % pl.n], pl.v[(c + t + 1) % pl.n]};
+                const DualQuad& pl = polys[q];
+                const std::uint64_t dir = pl.ekey() % 8;
+                const int axis = dir == 1 ? 0 : (dir == 2 ? 1 : 2);
+                const bool low_inside = pl.low_inside();
+                auto score = [&](Index x, Index y, Index z) {
+                    const Vec3 nrm = (P[y] - P[x]).cross(P[z] - P[x]);
+                    const double s = detail::triangle_min_sine(P[x], P[y], P[z]);
+                    return (low_inside ? nrm[axis] : -nrm[axis]) > 0 ? s : s - 2.0;
+                };
+                {
+                    const Index* w = pl.v;
+                    const double s1 = std::min(score(w[0], w[1], w[2]), score(w[0], w[2], w[3]));
+                    const double s2 = std::min(score(w[0], w[1], w[3]), score(w[1], w[2], w[3]));
+                    if (s1 >= s2) {
+                        out[0] = {w[0], w[1], w[2]};
+                        out[1] = {w[0], w[2], w[3]};
+                    } else {
+                        out[0] = {w[0], w[1], w[3]};
+                        out[1] = {w[1], w[2], w[3]};
+                    }
+                }
             }
         }
         stamp("dual faces");

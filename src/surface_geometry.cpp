@@ -164,9 +164,8 @@ UnionOfBalls::UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii,
                   nbr_.begin() + nbr_start_[first[static_cast<std::size_t>(t)]]);
     }
     part.clear();
-    caps_.resize(nbr_start_[n]);
-    // Per ball, its neighbours in the order of caps_ (largest cap first), for the set-up of
-    // the circles below.
+    // Per ball, its neighbours largest cap first (CSR by nbr_start_), for the set-up of the
+    // circles below and the order of caps_.
     FillVector<std::uint32_t> by_cap(nbr_start_[n]);
 #pragma omp parallel num_threads(threads)
     {
@@ -182,13 +181,8 @@ UnionOfBalls::UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii,
                 order.emplace_back((0.5 * (w2 + r_[i] * r_[i] - r_[k] * r_[k])) / std::sqrt(w2), k);
             }
             std::sort(order.begin(), order.end());
-            for (std::size_t q = 0; q < order.size(); ++q) {
-                const std::uint32_t k = order[q].second;
-                const Vec3 w = c_[k] - c_[i];
-                caps_[nbr_start_[i] + q] = Cap{
-                    w.x(), w.y(), w.z(), 0.5 * (w.squaredNorm() - r_[k] * r_[k] * (1.0 - 1e-12))};
-                by_cap[nbr_start_[i] + q] = k;
-            }
+            for (std::size_t q = 0; q < order.size(); ++q)
+                by_cap[nbr_start_[i] + q] = order[q].second;
         }
     }
 
@@ -318,6 +312,22 @@ UnionOfBalls::UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii,
     for (std::size_t i = 0; i < n; ++i)
         if (nbr_start_[i] == nbr_start_[i + 1]) exposed_[i] = 1;
     for (const Circle& C : circles_) exposed_[C.i] = exposed_[C.j] = 1;
+    // The caps of buried(), for the exposed spheres only: no query looks at a point of the
+    // others (on the ribosome, 40 % less memory for them).
+    cap_start_.assign(n + 1, 0);
+    for (std::size_t i = 0; i < n; ++i)
+        cap_start_[i + 1] = cap_start_[i] + (exposed_[i] ? nbr_start_[i + 1] - nbr_start_[i] : 0);
+    caps_.resize(cap_start_[n]);
+#pragma omp parallel for schedule(dynamic, 256) num_threads(threads)
+    for (std::size_t i = 0; i < n; ++i) {
+        if (!exposed_[i]) continue;
+        for (std::uint32_t q = 0; q < cap_start_[i + 1] - cap_start_[i]; ++q) {
+            const std::uint32_t k = by_cap[nbr_start_[i] + q];
+            const Vec3 w = c_[k] - c_[i];
+            caps_[cap_start_[i] + q] =
+                Cap{w.x(), w.y(), w.z(), 0.5 * (w.squaredNorm() - r_[k] * r_[k] * (1.0 - 1e-12))};
+        }
+    }
     arc_frames_.resize(arcs_.size());
 #pragma omp parallel for schedule(static) num_threads(threads)
     for (std::size_t a = 0; a < arcs_.size(); ++a) {
@@ -496,8 +506,8 @@ double UnionOfBalls::field(const Vec3& x, double cutoff,
 bool UnionOfBalls::buried(const Vec3& y, std::uint32_t self) const {
     const double ux = y.x() - c_[self].x(), uy = y.y() - c_[self].y(), uz = y.z() - c_[self].z();
     const double half_u2 = 0.5 * (ux * ux + uy * uy + uz * uz);
-    const Cap* cap = caps_.data() + nbr_start_[self];
-    const Cap* end = caps_.data() + nbr_start_[self + 1];
+    const Cap* cap = caps_.data() + cap_start_[self];
+    const Cap* end = caps_.data() + cap_start_[self + 1];
     for (; cap != end; ++cap)
         if (ux * cap->wx + uy * cap->wy + uz * cap->wz > cap->t + half_u2) return true;
     return false;

@@ -130,7 +130,9 @@ public:
     bool exposed(std::size_t i) const { return exposed_[i] != 0; }
     /// Nearest point on exposed circle @p k to x; returns false if the circle is buried.
     bool nearest_on_circle(std::uint32_t k, const Vec3& x, Vec3& y, bool& corner) const;
-    /// True if y is strictly inside a ball other than @p self.
+    /// True if y, a point of sphere @p self, is strictly inside a ball other than @p self.
+    /// Precondition: exposed(self) (only those spheres keep the caps that this tests; every
+    /// sphere of an exposed circle is exposed).
     bool buried(const Vec3& y, std::uint32_t self) const;
     /// For a boundary point @p y on an exposed arc or at an arc end (@p f as nearest() gives
     /// it) and a unit vector @p u pointing into the union: true if the open ball of radius
@@ -195,12 +197,14 @@ private:
     // fill, not zeroed by one thread before it).
     std::vector<std::uint32_t> nbr_start_;
     FillVector<std::uint32_t> nbr_;
-    // Per neighbour k of ball i (CSR by nbr_start_, largest cap on sphere i first): w = c_k -
-    // c_i and t = (|w|^2 - r_k^2 (1 - 1e-12)) / 2, so that a point y of sphere i is inside
-    // ball k iff (y - c_i).w > t + |y - c_i|^2 / 2 (buried()).
+    // Per neighbour k of an exposed ball i (CSR by cap_start_, empty rows for the balls that
+    // are not exposed; largest cap on sphere i first): w = c_k - c_i and
+    // t = (|w|^2 - r_k^2 (1 - 1e-12)) / 2, so that a point y of sphere i is inside ball k iff
+    // (y - c_i).w > t + |y - c_i|^2 / 2 (buried(), only ever asked about exposed spheres).
     struct Cap {
         double wx, wy, wz, t;
     };
+    std::vector<std::uint32_t> cap_start_;
     FillVector<Cap> caps_;
     std::vector<std::uint32_t> circ_start_;  // CSR: circles with i = min ball
     std::vector<Circle> circles_;
