@@ -41,11 +41,16 @@ void build_rows(std::size_t rows, Pairs&& pairs, std::vector<std::uint32_t>& sta
             if (row >= lo && row < hi) ++start[row + 1];
         });
 #pragma omp barrier
-#pragma omp single
+        // By the calling thread (not any one, as `single` would): the items then come from
+        // its heap, where memory freed by the earlier stages of a pipeline waits to be
+        // reused, rather than from fresh pages mapped for another thread (the first touch of
+        // fresh pages costs microseconds each on virtual machines).
+#pragma omp master
         {
             for (std::size_t r = 0; r < rows; ++r) start[r + 1] += start[r] + spare;
             items.resize(start[rows]);
         }
+#pragma omp barrier
         std::copy(start.begin() + static_cast<std::ptrdiff_t>(lo),
                   start.begin() + static_cast<std::ptrdiff_t>(hi),
                   fill.begin() + static_cast<std::ptrdiff_t>(lo));

@@ -2649,6 +2649,44 @@ Mesh Surfacer::run(SurfaceReport* report) {
         const std::vector<std::array<double, 4>> packed = atoms.packed(centres, rl);
         const double base =
             ramax + p_ + 2.0 * h_ + (type_ == SurfaceType::Gaussian ? gcutmax_ : 0.0);
+        // Per atom h, the atoms k whose surfaces come within 2 kTouch of its own
+        // (|c_k - c_h| <= r_h + r_k + 2 kTouch, and a margin for rounding). A vertex x at
+        // d0 = |x - c_h| - r_h <= kTouch from the surface of its hint atom h has its nearest
+        // atom among h and these: any other atom k has |x - c_k| >= |c_k - c_h| - |x - c_h| >
+        // d0 + r_k. Most vertices lie on the contact patch of the previous vertex's atom
+        // (d0 = 0): a few atoms to look at instead of a cell query.
+        constexpr double kTouch = 0.05;
+        std::vector<std::uint32_t> touch_start(na + 1, 0);
+        detail::FillVector<std::uint32_t> touch;
+        {
+            const std::vector<std::size_t> cut = detail::even_cuts(na, threads_);
+            std::vector<std::vector<std::uint32_t>> part(static_cast<std::size_t>(threads_));
+#pragma omp parallel for schedule(static, 1) num_threads(threads_)
+            for (int t = 0; t < threads_; ++t) {
+                std::vector<std::uint32_t>& list = part[static_cast<std::size_t>(t)];
+                for (std::size_t i = cut[static_cast<std::size_t>(t)];
+                     i < cut[static_cast<std::size_t>(t) + 1]; ++i) {
+                    const std::size_t b = list.size();
+                    const double reach = rl[i] + 2.0 * kTouch + 1e-6;
+                    atoms.query_slots(centres[i], reach + ramax, [&](std::size_t slot) {
+                        const std::array<double, 4>& a = packed[slot];
+                        const double dx = centres[i].x() - a[0], dy = centres[i].y() - a[1],
+                                     dz = centres[i].z() - a[2], r = reach + a[3];
+                        const std::uint32_t k = atoms.item(slot);
+                        if (k != i && dx * dx + dy * dy + dz * dz <= r * r) list.push_back(k);
+                    });
+                    touch_start[i + 1] = static_cast<std::uint32_t>(list.size() - b);
+                }
+            }
+            for (std::size_t i = 0; i < na; ++i) touch_start[i + 1] += touch_start[i];
+            touch.resize(touch_start[na]);
+#pragma omp parallel for schedule(static, 1) num_threads(threads_)
+            for (int t = 0; t < threads_; ++t) {
+                const std::vector<std::uint32_t>& list = part[static_cast<std::size_t>(t)];
+                std::copy(list.begin(), list.end(),
+                          touch.begin() + touch_start[cut[static_cast<std::size_t>(t)]]);
+            }
+        }
         // Each thread takes one run of vertices (static schedule), neighbours in space: the
         // previous vertex's atom is a hint.
 #pragma omp parallel num_threads(threads_)
@@ -2676,7 +2714,22 @@ Mesh Surfacer::run(SurfaceReport* report) {
                 // d0 + ramax of x: one query finds the nearest of all. The small margin covers
                 // the rounding of the cell test.
                 const double d0 = hint == kInvalid ? 1e300 : (x - centres[hint]).norm() - rl[hint];
-                if (d0 <= p_ + 2.0 * h_) {
+                if (d0 <= kTouch) {
+                    best = d0;  // as below: the hint and its list hold the nearest atom
+                    bi = hint;
+                    auto look = [&](std::uint32_t k) {
+                        const double dx = x.x() - centres[k].x(), dy = x.y() - centres[k].y(),
+                                     dz = x.z() - centres[k].z();
+                        const double d = std::sqrt(dx * dx + dy * dy + dz * dz) - rl[k];
+                        if (d < best || (d == best && k < bi)) {
+                            best = d;
+                            bi = k;
+                        }
+                    };
+                    look(hint);
+                    for (std::uint32_t s = touch_start[hint]; s < touch_start[hint + 1]; ++s)
+                        look(touch[s]);
+                } else if (d0 <= p_ + 2.0 * h_) {
                     best = d0;  // the hint is among the atoms visited: the same minimum
                     bi = hint;
                     atoms.query_slots(x, std::max(d0, 0.0) + ramax + 1e-6, visit);
