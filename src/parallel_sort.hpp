@@ -42,11 +42,25 @@ void parallel_sort(std::vector<T>& v, int threads) {
     }
 }
 
-// Sorts (key, value) pairs into the order of std::sort: least-significant-digit radix
-// passes of 11 bits over the key bits that vary (stable, each part of the array counted and
-// scattered by its own thread), then runs of equal keys by value.
-inline void sort_pairs(std::vector<std::pair<std::uint64_t, std::uint32_t>>& v, int threads) {
-    using Pair = std::pair<std::uint64_t, std::uint32_t>;
+// A (key, value) pair ordered as std::pair, but trivial: a FillVector of them is left
+// uninitialised by resize() (std::pair's constructor zeroes it), for arrays filled in parallel.
+struct KeyValue {
+    std::uint64_t first;
+    std::uint32_t second;
+    friend bool operator<(const KeyValue& a, const KeyValue& b) {
+        return a.first < b.first || (a.first == b.first && a.second < b.second);
+    }
+};
+
+// Sorts (key, value) pairs (std::pair<std::uint64_t, std::uint32_t> or KeyValue, in any
+// vector) into the order of std::sort: least-significant-digit radix passes of 11 bits over
+// the key bits that vary (stable, each part of the array counted and scattered by its own
+// thread), then runs of equal keys by value.
+template <class Pairs>
+void sort_pairs(Pairs& v, int threads) {
+    using Pair = typename Pairs::value_type;
+    static_assert(std::is_same_v<decltype(Pair::first), std::uint64_t> &&
+                  std::is_same_v<decltype(Pair::second), std::uint32_t>);
     const std::size_t n = v.size();
     const int parts = std::max(1, std::min(threads, 16));
     if (n < 65536) {

@@ -1860,7 +1860,7 @@ Mesh Surfacer::run(SurfaceReport* report) {
         stamp("merge: in-block quads");
         // Vertices to their places and the records of block-face edges, per thread output
         // in parallel.
-        std::vector<std::pair<std::uint64_t, std::uint32_t>> recs(nr);
+        detail::FillVector<detail::KeyValue> recs(nr);  // filled in parallel below
         {
             std::size_t roff = 0;
             for (std::size_t t = 0; t < outs.size(); ++t) {
