@@ -60,4 +60,36 @@ void build_rows(std::size_t rows, Pairs&& pairs, std::vector<std::uint32_t>& sta
     }
 }
 
+/// Groups items by row in one pass, for rows whose items are found by a query (each row
+/// worked out once; build_rows() would call its pairs twice per thread). Each thread calls
+/// @p fill(row, out) for the rows of its run, in order, and fill appends that row's items to
+/// `out` (a std::vector<Item> of the thread's own, which may already hold earlier rows); the
+/// runs are then copied into place. Row r's items end up in items[start[r] .. start[r + 1]),
+/// in the order fill gave them; the result is the same for any number of threads.
+template <class Item, class Fill, class ItemAlloc>
+void build_rows_in_runs(std::size_t rows, Fill&& fill, std::vector<std::uint32_t>& start,
+                        std::vector<Item, ItemAlloc>& items, int threads) {
+    const int parts = std::max(threads, 1);
+    const std::vector<std::size_t> cut = even_cuts(rows, parts);
+    std::vector<std::vector<Item>> part(static_cast<std::size_t>(parts));
+    start.assign(rows + 1, 0);
+#pragma omp parallel for schedule(static, 1) num_threads(parts)
+    for (int t = 0; t < parts; ++t) {
+        std::vector<Item>& out = part[static_cast<std::size_t>(t)];
+        for (std::size_t r = cut[static_cast<std::size_t>(t)];
+             r < cut[static_cast<std::size_t>(t) + 1]; ++r) {
+            const std::size_t before = out.size();
+            fill(r, out);
+            start[r + 1] = static_cast<std::uint32_t>(out.size() - before);  // count for now
+        }
+    }
+    for (std::size_t r = 0; r < rows; ++r) start[r + 1] += start[r];
+    items.resize(start[rows]);
+#pragma omp parallel for schedule(static, 1) num_threads(parts)
+    for (int t = 0; t < parts; ++t) {
+        const std::vector<Item>& out = part[static_cast<std::size_t>(t)];
+        std::copy(out.begin(), out.end(), items.begin() + start[cut[static_cast<std::size_t>(t)]]);
+    }
+}
+
 }  // namespace molmra::detail

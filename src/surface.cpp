@@ -2656,37 +2656,21 @@ Mesh Surfacer::run(SurfaceReport* report) {
         // d0 + r_k. Most vertices lie on the contact patch of the previous vertex's atom
         // (d0 = 0): a few atoms to look at instead of a cell query.
         constexpr double kTouch = 0.05;
-        std::vector<std::uint32_t> touch_start(na + 1, 0);
+        std::vector<std::uint32_t> touch_start;
         detail::FillVector<std::uint32_t> touch;
-        {
-            const std::vector<std::size_t> cut = detail::even_cuts(na, threads_);
-            std::vector<std::vector<std::uint32_t>> part(static_cast<std::size_t>(threads_));
-#pragma omp parallel for schedule(static, 1) num_threads(threads_)
-            for (int t = 0; t < threads_; ++t) {
-                std::vector<std::uint32_t>& list = part[static_cast<std::size_t>(t)];
-                for (std::size_t i = cut[static_cast<std::size_t>(t)];
-                     i < cut[static_cast<std::size_t>(t) + 1]; ++i) {
-                    const std::size_t b = list.size();
-                    const double reach = rl[i] + 2.0 * kTouch + 1e-6;
-                    atoms.query_slots(centres[i], reach + ramax, [&](std::size_t slot) {
-                        const std::array<double, 4>& a = packed[slot];
-                        const double dx = centres[i].x() - a[0], dy = centres[i].y() - a[1],
-                                     dz = centres[i].z() - a[2], r = reach + a[3];
-                        const std::uint32_t k = atoms.item(slot);
-                        if (k != i && dx * dx + dy * dy + dz * dz <= r * r) list.push_back(k);
-                    });
-                    touch_start[i + 1] = static_cast<std::uint32_t>(list.size() - b);
-                }
-            }
-            for (std::size_t i = 0; i < na; ++i) touch_start[i + 1] += touch_start[i];
-            touch.resize(touch_start[na]);
-#pragma omp parallel for schedule(static, 1) num_threads(threads_)
-            for (int t = 0; t < threads_; ++t) {
-                const std::vector<std::uint32_t>& list = part[static_cast<std::size_t>(t)];
-                std::copy(list.begin(), list.end(),
-                          touch.begin() + touch_start[cut[static_cast<std::size_t>(t)]]);
-            }
-        }
+        detail::build_rows_in_runs(
+            na,
+            [&](std::size_t i, std::vector<std::uint32_t>& list) {
+                const double reach = rl[i] + 2.0 * kTouch + 1e-6;
+                atoms.query_slots(centres[i], reach + ramax, [&](std::size_t slot) {
+                    const std::array<double, 4>& a = packed[slot];
+                    const double dx = centres[i].x() - a[0], dy = centres[i].y() - a[1],
+                                 dz = centres[i].z() - a[2], r = reach + a[3];
+                    const std::uint32_t k = atoms.item(slot);
+                    if (k != i && dx * dx + dy * dy + dz * dz <= r * r) list.push_back(k);
+                });
+            },
+            touch_start, touch, threads_);
         // Each thread takes one run of vertices (static schedule), neighbours in space: the
         // previous vertex's atom is a hint.
 #pragma omp parallel num_threads(threads_)

@@ -129,18 +129,11 @@ UnionOfBalls::UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii,
     drop_contained_balls(threads);
     const std::size_t n = c_.size();
 
-    // Neighbour lists: balls that intersect, sorted. Each thread lists a run of balls into
-    // its own array (no array per ball), then the runs are copied into place.
-    const int parts = std::max(1, threads);
-    std::vector<std::vector<std::uint32_t>> part(static_cast<std::size_t>(parts));
-    const std::vector<std::size_t> first = even_cuts(n, parts);
-    nbr_start_.assign(n + 1, 0);
+    // Neighbour lists: balls that intersect, sorted (each thread lists a run of balls).
     const std::vector<std::array<double, 4>> packed = cells_.packed(c_, r_);
-#pragma omp parallel for schedule(static, 1) num_threads(parts)
-    for (int t = 0; t < parts; ++t) {
-        std::vector<std::uint32_t>& list = part[static_cast<std::size_t>(t)];
-        for (std::size_t i = first[static_cast<std::size_t>(t)];
-             i < first[static_cast<std::size_t>(t) + 1]; ++i) {
+    build_rows_in_runs(
+        n,
+        [&](std::size_t i, std::vector<std::uint32_t>& list) {
             const std::size_t b = list.size();
             const double x = c_[i].x(), y = c_[i].y(), z = c_[i].z(), ri = r_[i];
             cells_.query_slots(c_[i], ri + rmax_, [&](std::size_t slot) {
@@ -152,18 +145,8 @@ UnionOfBalls::UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii,
                 }
             });
             std::sort(list.begin() + static_cast<std::ptrdiff_t>(b), list.end());
-            nbr_start_[i + 1] = static_cast<std::uint32_t>(list.size() - b);  // count for now
-        }
-    }
-    for (std::size_t i = 0; i < n; ++i) nbr_start_[i + 1] += nbr_start_[i];
-    nbr_.resize(nbr_start_[n]);
-#pragma omp parallel for schedule(static, 1) num_threads(parts)
-    for (int t = 0; t < parts; ++t) {
-        const std::vector<std::uint32_t>& list = part[static_cast<std::size_t>(t)];
-        std::copy(list.begin(), list.end(),
-                  nbr_.begin() + nbr_start_[first[static_cast<std::size_t>(t)]]);
-    }
-    part.clear();
+        },
+        nbr_start_, nbr_, threads);
     // Per ball, its neighbours largest cap first (CSR by nbr_start_), for the set-up of the
     // circles below and the order of caps_.
     FillVector<std::uint32_t> by_cap(nbr_start_[n]);

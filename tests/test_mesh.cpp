@@ -380,7 +380,7 @@ TEST(Validate, ClosedCertificateAgreesWithAnalysis) {
     EXPECT_FALSE(valid_by_analysis(cases[5].second, true));
 }
 
-// The internal CSR build: every row holds its items in the order they were given, empty rows
+// The internal CSR builds: every row holds its items in the order they were given, empty rows
 // included; and the even split of a range into runs.
 TEST(InternalHelpers, RowsKeepOrderAndCutsAreEven) {
     std::mt19937 rng(7);
@@ -406,6 +406,20 @@ TEST(InternalHelpers, RowsKeepOrderAndCutsAreEven) {
             EXPECT_EQ(std::vector<int>(items.begin() + start[r], items.begin() + start[r + 1]),
                       want[r])
                 << "row " << r;
+        // Rows worked out one by one (by the thread owning them): the same rows, for 1, 2
+        // and 3 threads.
+        for (int threads : {1, 2, 3}) {
+            std::vector<std::uint32_t> run_start;
+            std::vector<int> run_items;
+            detail::build_rows_in_runs(
+                rows,
+                [&](std::size_t r, std::vector<int>& out) {
+                    out.insert(out.end(), want[r].begin(), want[r].end());
+                },
+                run_start, run_items, threads);
+            EXPECT_EQ(run_start, start) << threads << " threads";
+            EXPECT_EQ(run_items, items) << threads << " threads";
+        }
     }
     for (std::size_t n : {std::size_t{0}, std::size_t{7}, std::size_t{1000003}})
         for (int parts : {1, 2, 3, 16}) {
