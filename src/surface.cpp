@@ -2653,8 +2653,8 @@ Mesh Surfacer::run(SurfaceReport* report) {
         // (|c_k - c_h| <= r_h + r_k + 2 kTouch, and a margin for rounding). A vertex x at
         // d0 = |x - c_h| - r_h <= kTouch from the surface of its hint atom h has its nearest
         // atom among h and these: any other atom k has |x - c_k| >= |c_k - c_h| - |x - c_h| >
-        // d0 + r_k. Most vertices lie on the contact patch of the previous vertex's atom
-        // (d0 = 0): a few atoms to look at instead of a cell query.
+        // d0 + r_k. Vertices on the contact patch of the previous vertex's atom (d0 = 0; 37 %
+        // of the ribosome's) then look at a few atoms instead of a cell query.
         constexpr double kTouch = 0.05;
         std::vector<std::uint32_t> touch_start;
         detail::FillVector<std::uint32_t> touch;
