@@ -1964,35 +1964,37 @@ Mesh Surfacer::run(SurfaceReport* report) {
                 if (std::binary_search(need.begin(), need.end(), polys[q].ekey()))
                     where.emplace_back(polys[q].ekey(), q);
         std::sort(where.begin(), where.end());
-        grown.reserve(2 * doubled.size());  // no reallocation: find_poly() gives pointers
-        // The polygon of a lattice edge (its quad, copied to `grown` when first mended).
-        auto find_poly = [&](std::uint64_t ekey) -> Poly* {
+        // The quad of a lattice edge, or kNone.
+        constexpr std::size_t kNone = ~std::size_t{0};
+        auto quad_of = [&](std::uint64_t ekey) {
             auto it =
                 std::lower_bound(where.begin(), where.end(), std::make_pair(ekey, std::size_t{0}));
-            if (it == where.end() || it->first != ekey) return nullptr;
-            for (auto& [q, pl] : grown)
-                if (q == it->second) return &pl;
+            return it != where.end() && it->first == ekey ? it->second : kNone;
+        };
+        // The polygon of quad q: its copy in `grown`, made when it is first mended.
+        grown.reserve(2 * doubled.size());  // no reallocation: polygon() gives pointers
+        auto polygon = [&](std::size_t q) -> Poly* {
+            for (auto& [g, pl] : grown)
+                if (g == q) return &pl;
             Poly pl{};
             pl.n = 4;
-            std::copy(polys[it->second].v, polys[it->second].v + 4, pl.v);
-            grown.emplace_back(it->second, pl);
+            std::copy(polys[q].v, polys[q].v + 4, pl.v);
+            grown.emplace_back(q, pl);
             return &grown.back().second;
         };
         for (std::uint64_t fk : doubled) {
             std::uint64_t fe[3];
             face_edges(fk, fe);
             const std::uint64_t e0 = fe[0], e1 = fe[1], e3 = fe[2];
-            const auto low_inside = [&](std::uint64_t ekey) {
-                auto it = std::lower_bound(where.begin(), where.end(),
-                                           std::make_pair(ekey, std::size_t{0}));
-                return polys[it->second].low_inside();
-            };
-            Poly* q0 = find_poly(e0);
-            Poly* q1 = q0 ? find_poly(low_inside(e0) ? e3 : e1) : nullptr;  // around f00 / f10
-            if (!q0 || !q1)
+            const std::size_t a = quad_of(e0);
+            const std::size_t b =
+                a == kNone ? kNone : quad_of(polys[a].low_inside() ? e3 : e1);  // f00 / f10
+            if (b == kNone)
                 fail<Error>(Surfacer::where(),
                             ": internal error: a face crossed twice has no quads; please "
                             "report this structure");
+            Poly* q0 = polygon(a);
+            Poly* q1 = polygon(b);
             Index shared[2];
             int ns = 0;
             for (int c = 0; c < q0->n; ++c)
@@ -2654,7 +2656,8 @@ Mesh Surfacer::run(SurfaceReport* report) {
         // d0 = |x - c_h| - r_h <= kTouch from the surface of its hint atom h has its nearest
         // atom among h and these: any other atom k has |x - c_k| >= |c_k - c_h| - |x - c_h| >
         // d0 + r_k. Vertices on the contact patch of the previous vertex's atom (d0 = 0; 37 %
-        // of the ribosome's) then look at a few atoms instead of a cell query.
+        // of one thread's half of the ribosome's) then look at a few atoms instead of a cell
+        // query.
         constexpr double kTouch = 0.05;
         std::vector<std::uint32_t> touch_start;
         detail::FillVector<std::uint32_t> touch;

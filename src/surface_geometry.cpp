@@ -296,7 +296,7 @@ UnionOfBalls::UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii,
         if (nbr_start_[i] == nbr_start_[i + 1]) exposed_[i] = 1;
     for (const Circle& C : circles_) exposed_[C.i] = exposed_[C.j] = 1;
     // The caps of buried(), for the exposed spheres only: no query looks at a point of the
-    // others (on the ribosome, 40 % less memory for them).
+    // others.
     cap_start_.assign(n + 1, 0);
     for (std::size_t i = 0; i < n; ++i)
         cap_start_[i + 1] = cap_start_[i] + (exposed_[i] ? nbr_start_[i + 1] - nbr_start_[i] : 0);
@@ -304,7 +304,8 @@ UnionOfBalls::UnionOfBalls(std::vector<Vec3> centres, std::vector<double> radii,
 #pragma omp parallel for schedule(dynamic, 256) num_threads(threads)
     for (std::size_t i = 0; i < n; ++i) {
         if (!exposed_[i]) continue;
-        for (std::uint32_t q = 0; q < cap_start_[i + 1] - cap_start_[i]; ++q) {
+        const std::uint32_t count = cap_start_[i + 1] - cap_start_[i];
+        for (std::uint32_t q = 0; q < count; ++q) {
             const std::uint32_t k = by_cap[nbr_start_[i] + q];
             const Vec3 w = c_[k] - c_[i];
             caps_[cap_start_[i] + q] =
